@@ -1,0 +1,57 @@
+# Jupyter Book 1 configuration. The book root is the repository root.
+title: "Nonholonomic vehicles and formations: the executable thesis"
+author: "thesislib contributors, after A. C. D. Caldeira Matos (Porto, 2011)"
+copyright: "2026"
+logo: ""
+only_build_toc_files: true
+exclude_patterns:
+  - .venv/*
+  - _build/*
+  - "**/.ipynb_checkpoints/*"
+  - README.md
+  - tests/*
+  - benchmarks/*
+  - .pytest_cache/*
+  - .hypothesis/*
+  - .ruff_cache/*
+  - src/*
+
+execute:
+  # Every notebook is executed on a fresh build; unchanged notebooks are reused from the
+  # cache in _build/.jupyter_cache on rebuilds.
+  execute_notebooks: cache
+  cache: _build/.jupyter_cache
+  timeout: 900
+  allow_errors: false
+
+parse:
+  myst_enable_extensions:
+    - amsmath
+    - colon_fence
+    - dollarmath
+    - deflist
+    - substitution
+
+bibtex_bibfiles:
+  - book/references.bib
+
+html:
+  use_issues_button: false
+  use_repository_button: false
+  home_page_in_navbar: true
+
+sphinx:
+  local_extensions:
+    thesis_bibstyle: book/_ext
+  extra_extensions:
+    - sphinx_proof
+  config:
+    bibtex_default_style: thesis
+    bibtex_reference_style: label
+    numfig: true
+    numfig_secnum_depth: 1
+    nb_execution_raise_on_error: true
+    nb_merge_streams: true
+    mathjax3_config:
+      tex:
+        tags: ams

@@ -1,0 +1,14 @@
+# One part per thesis chapter; only chapters that exist are listed.
+format: jb-book
+root: book/intro
+parts:
+  - caption: The thesis, chapter by chapter
+    numbered: true
+    chapters:
+      - file: notebooks/ch01_introduction
+      - file: notebooks/ch02_nonholonomic
+  - caption: About this reproduction
+    chapters:
+      - file: book/reproduction
+      - file: book/deviations
+      - file: book/references

@@ -1,0 +1,299 @@
+"""The small worked examples of Chapter 2, computed rather than drawn.
+
+* :func:`parallel_parking` - the car (2.19) moves sideways by arcs only (Figure 2.1).
+* :func:`disk_reconfiguration` - rotate, roll, rotate (Example 3, Figure 2.3).
+* :func:`turn_decision` and :func:`turn_to_origin` - the discontinuous decision (Figure 2.8).
+* :func:`dog_sampled` and :func:`dog_backward` - the dog paradox (Figures 2.9 and 2.10).
+* :func:`linear_trajectory` - stability concepts on linear systems (Figure 2.7).
+* :func:`flat_cubic_path` - point-to-point planning through the flat output (Figure 2.11).
+
+Piecewise-constant unicycle motions are described by *segments* ``(v, w, duration)`` and
+evaluated exactly with :func:`thesislib.models.unicycle_exact`.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+from scipy.linalg import expm
+
+from .geometry import wrap_angle
+from .models import unicycle_exact
+
+__all__ = [
+    "Segment",
+    "Manoeuvre",
+    "run_segments",
+    "parallel_parking",
+    "disk_reconfiguration",
+    "turn_decision",
+    "turn_to_origin",
+    "DogRun",
+    "dog_sampled",
+    "dog_backward",
+    "linear_trajectory",
+    "FlatPath",
+    "flat_cubic_path",
+]
+
+
+@dataclass(frozen=True)
+class Segment:
+    """Constant unicycle inputs ``v`` (m/s) and ``w`` (rad/s) held for ``duration`` (s)."""
+
+    v: float
+    w: float
+    duration: float
+
+
+@dataclass(frozen=True)
+class Manoeuvre:
+    """A sampled piecewise-constant motion: times, states (K, 3), inputs (K, 2), segments."""
+
+    t: np.ndarray
+    q: np.ndarray
+    u: np.ndarray
+    segments: tuple[Segment, ...]
+
+    @property
+    def final(self) -> np.ndarray:
+        """The final configuration."""
+        return self.q[-1]
+
+
+def run_segments(q0, segments, samples_per_second: float = 50.0) -> Manoeuvre:
+    """Evaluate a sequence of constant-input segments of the unicycle (2.17) exactly."""
+    q = np.asarray(q0, dtype=float)
+    if q.shape != (3,) or not np.all(np.isfinite(q)):
+        raise ValueError(f"q0 must be a finite configuration (x, y, theta); got {q0!r}")
+    segments = tuple(segments)
+    if not segments:
+        raise ValueError("segments must contain at least one Segment")
+    times, states, inputs = [np.array([0.0])], [q[None, :]], []
+    t0 = 0.0
+    for i, seg in enumerate(segments):
+        if not (np.isfinite(seg.duration) and seg.duration >= 0):
+            raise ValueError(f"segments[{i}].duration must be finite and >= 0")
+        if seg.duration == 0:
+            continue
+        count = max(2, int(np.ceil(seg.duration * samples_per_second)) + 1)
+        tau = np.linspace(0.0, seg.duration, count)[1:]
+        arc = unicycle_exact(q, seg.v, seg.w, tau)
+        times.append(t0 + tau)
+        states.append(arc)
+        inputs.append(np.tile([seg.v, seg.w], (tau.size, 1)))
+        q, t0 = arc[-1], t0 + seg.duration
+    u = np.vstack(inputs)
+    return Manoeuvre(np.concatenate(times), np.vstack(states), np.vstack([u[:1], u]), segments)
+
+
+def parallel_parking(lateral_offset: float = 0.8, turning_radius: float = 1.5,
+                     speed: float = 0.5, forward_after: float = 0.0) -> Manoeuvre:
+    """Parallel parking of the car (2.19) starting at the origin with heading 0.
+
+    Reverse along an arc of radius ``R`` turning one way, then along an arc of the same
+    radius turning the other way, each through the angle ``alpha`` with
+    ``2 R (1 - cos alpha) = lateral_offset``: the car ends with its initial heading, displaced
+    sideways by ``lateral_offset`` (to its right) and backwards by ``2 R sin alpha``.  An
+    optional straight forward segment follows.
+    """
+    if not (0 < lateral_offset <= 4 * turning_radius):
+        raise ValueError("lateral_offset must lie in (0, 4 turning_radius]")
+    if not (turning_radius > 0 and speed > 0 and forward_after >= 0):
+        raise ValueError("turning_radius and speed must be positive, forward_after >= 0")
+    alpha = float(np.arccos(1.0 - lateral_offset / (2.0 * turning_radius)))
+    arc_time = alpha * turning_radius / speed
+    curvature = 1.0 / turning_radius
+    # Reversing (v < 0) with curvature c turns at theta' = v c: c < 0 first raises theta.
+    segments = [
+        Segment(-speed, -speed * -curvature, arc_time),
+        Segment(-speed, -speed * curvature, arc_time),
+        Segment(speed, 0.0, forward_after / speed),
+    ]
+    return run_segments([0.0, 0.0, 0.0], segments)
+
+
+def disk_reconfiguration(q_initial, q_final, speed: float = 1.0,
+                         turn_rate: float = 1.0) -> Manoeuvre:
+    """Example 3: rotate towards the goal, roll straight to it, rotate to the final heading.
+
+    Each rotation takes the shorter way; the constraint (2.9) holds throughout because every
+    segment is a motion of the unicycle (2.17).
+    """
+    qi = np.asarray(q_initial, dtype=float)
+    qf = np.asarray(q_final, dtype=float)
+    for name, value in (("q_initial", qi), ("q_final", qf)):
+        if value.shape != (3,) or not np.all(np.isfinite(value)):
+            raise ValueError(f"{name} must be a finite configuration (x, y, theta)")
+    if speed <= 0 or turn_rate <= 0:
+        raise ValueError("speed and turn_rate must be positive")
+    delta = qf[:2] - qi[:2]
+    distance = float(np.hypot(*delta))
+    heading = float(np.arctan2(delta[1], delta[0])) if distance > 0 else qi[2]
+
+    def rotation(angle):
+        return Segment(0.0, np.sign(angle) * turn_rate, abs(angle) / turn_rate)
+
+    first = wrap_angle(heading - qi[2])
+    last = wrap_angle(qf[2] - heading)
+    segments = [rotation(first), Segment(speed, 0.0, distance / speed), rotation(last)]
+    return run_segments(qi, segments)
+
+
+def turn_decision(q, min_radius: float) -> str:
+    """The discontinuous decision of Figure 2.8 for a car with minimum turning radius.
+
+    Turning left is kept when the origin lies outside the left turning circle (an arc of
+    radius ``min_radius`` followed by a straight line then reaches it); otherwise the car
+    must turn right, away from the origin.
+    """
+    x, y, theta = np.asarray(q, dtype=float)
+    if min_radius <= 0:
+        raise ValueError(f"min_radius must be positive; got {min_radius}")
+    centre_left = np.array([x - min_radius * np.sin(theta), y + min_radius * np.cos(theta)])
+    return "left" if np.hypot(*centre_left) >= min_radius else "right"
+
+
+def turn_to_origin(q0, min_radius: float, speed: float = 1.0) -> Manoeuvre:
+    """Arc of radius ``min_radius`` (side from :func:`turn_decision`), then straight to 0."""
+    q0 = np.asarray(q0, dtype=float)
+    side = 1.0 if turn_decision(q0, min_radius) == "left" else -1.0
+    x, y, theta = q0
+    centre = np.array([x - side * min_radius * np.sin(theta), y + side * min_radius * np.cos(theta)])
+    distance = float(np.hypot(*centre))
+    if distance < min_radius:
+        raise ValueError("the origin lies inside both turning circles: no arc-line path")
+    # Tangent points seen from the origin, and the heading of the car on the circle there.
+    gamma = np.arctan2(-centre[1], -centre[0])
+    best = None
+    for sign in (1.0, -1.0):
+        psi = gamma + sign * np.arccos(min_radius / distance)
+        point = centre + min_radius * np.array([np.cos(psi), np.sin(psi)])
+        heading = psi + side * np.pi / 2
+        if np.dot(-point, [np.cos(heading), np.sin(heading)]) > 0:
+            best = (point, heading)
+    point, heading = best
+    turn = np.mod(side * (heading - theta), 2 * np.pi)
+    w = side * speed / min_radius
+    segments = [Segment(speed, w, turn * min_radius / speed),
+                Segment(speed, 0.0, float(np.hypot(*point)) / speed)]
+    return run_segments(q0, segments)
+
+
+@dataclass(frozen=True)
+class DogRun:
+    """Positions of the runner, the cyclist and the dog on a common line, against time."""
+
+    t: np.ndarray
+    runner: np.ndarray
+    cyclist: np.ndarray
+    dog: np.ndarray
+
+
+def dog_sampled(delta: float, t_final: float = 1.0, speed: float = 1.0,
+                samples_per_interval: int = 8) -> DogRun:
+    """The dog of Figure 2.10: its decision is taken at ``t_i = i delta`` and held (CLSS).
+
+    At each sampling instant the dog turns forward if it is at or behind the runner, turns
+    back if it is at or ahead of the cyclist, and otherwise keeps its direction.
+    """
+    if not (delta > 0 and t_final > 0 and speed > 0):
+        raise ValueError("delta, t_final and speed must be positive")
+    n_intervals = int(np.ceil(t_final / delta - 1e-12))
+    times, dog = [0.0], [0.0]
+    position, direction = 0.0, 1.0
+    for i in range(n_intervals):
+        t_i = i * delta
+        if position <= speed * t_i:  # at t = 0 it is at both: it starts forward
+            direction = 1.0
+        elif position >= 2 * speed * t_i:
+            direction = -1.0
+        tau = np.linspace(0.0, min(delta, t_final - t_i), samples_per_interval + 1)[1:]
+        times.extend(t_i + tau)
+        dog.extend(position + 3 * speed * direction * tau)
+        position = dog[-1]
+    t = np.array(times)
+    return DogRun(t, speed * t, 2 * speed * t, np.array(dog))
+
+
+def dog_backward(final_position: float, t_final: float = 1.0, speed: float = 1.0,
+                 moving_forward: bool = True, t_min: float = 1e-6) -> DogRun:
+    """A dog trajectory of the continuous-time rule that ends at ``final_position``.
+
+    Integrating backwards from ``t_final`` the dog meets the runner and the cyclist at times
+    that shrink geometrically to zero (each forward leg doubles the time, each backward leg
+    multiplies it by 5/4), so every final position between the runner and the cyclist is
+    reached from the same initial data: the paradox of Figure 2.9.
+    """
+    lo, hi = speed * t_final, 2 * speed * t_final
+    if not (lo <= final_position <= hi):
+        raise ValueError(f"final_position must lie between the runner ({lo}) and the cyclist ({hi})")
+    v = speed
+    # Last meeting before t_final: with the runner if the dog ends moving forward.
+    if moving_forward:
+        t_meet = (3 * v * t_final - final_position) / (2 * v)
+        at_runner = True
+    else:
+        t_meet = (final_position + 3 * v * t_final) / (5 * v)
+        at_runner = False
+    times, dog = [t_final], [final_position]
+    t = t_meet
+    while t > t_min:
+        if t < times[-1]:  # a final position on the runner or the cyclist is itself a meeting
+            times.append(t)
+            dog.append((v if at_runner else 2 * v) * t)
+        t = t * 4 / 5 if at_runner else t / 2
+        at_runner = not at_runner
+    times.append(0.0)
+    dog.append(0.0)
+    order = np.argsort(times)
+    t = np.array(times)[order]
+    return DogRun(t, v * t, 2 * v * t, np.array(dog)[order])
+
+
+def linear_trajectory(A, x0, t) -> np.ndarray:
+    """Solution ``x(t) = exp(A t) x0`` of ``x' = A x`` at the times ``t``; shape (K, n)."""
+    A = np.atleast_2d(np.asarray(A, dtype=float))
+    x0 = np.asarray(x0, dtype=float)
+    if A.shape[0] != A.shape[1] or x0.shape != (A.shape[0],):
+        raise ValueError("A must be square and x0 must have one entry per row of A")
+    return np.array([expm(A * tk) @ x0 for tk in np.atleast_1d(t)])
+
+
+@dataclass(frozen=True)
+class FlatPath:
+    """A point-to-point plan: path parameter ``s``, states (K, 3) and geometric inputs."""
+
+    s: np.ndarray
+    q: np.ndarray
+    v: np.ndarray
+    w: np.ndarray
+
+
+def flat_cubic_path(q_start, q_goal, k: float = 5.0, samples: int = 201) -> FlatPath:
+    """Cubic Cartesian polynomials through the flat output (x, y), after [SSVO09].
+
+    ``x(s) = s^3 x_f - (s-1)^3 x_i + a_x s^2 (s-1) + b_x s (s-1)^2`` (likewise ``y``) with
+    ``a = k (cos, sin)(theta_f) - 3 p_f`` and ``b = k (cos, sin)(theta_i) + 3 p_i``, so that
+    the path leaves ``q_start`` and enters ``q_goal`` with their headings (``k > 0``).
+    The geometric inputs follow from (2.36) and (2.38) with ``s`` as time.
+    """
+    qi, qf = np.asarray(q_start, dtype=float), np.asarray(q_goal, dtype=float)
+    if qi.shape != (3,) or qf.shape != (3,):
+        raise ValueError("q_start and q_goal must be configurations (x, y, theta)")
+    if not k > 0:
+        raise ValueError(f"k must be positive; got {k}")
+    s = np.linspace(0.0, 1.0, samples)
+    a = k * np.array([np.cos(qf[2]), np.sin(qf[2])]) - 3 * qf[:2]
+    b = k * np.array([np.cos(qi[2]), np.sin(qi[2])]) + 3 * qi[:2]
+    S = s[:, None]
+    p = S**3 * qf[:2] - (S - 1) ** 3 * qi[:2] + a * S**2 * (S - 1) + b * S * (S - 1) ** 2
+    dp = 3 * S**2 * qf[:2] - 3 * (S - 1) ** 2 * qi[:2] + a * (3 * S**2 - 2 * S) + b * (
+        3 * S**2 - 4 * S + 1)
+    ddp = 6 * S * qf[:2] - 6 * (S - 1) * qi[:2] + a * (6 * S - 2) + b * (6 * S - 4)
+    speed2 = np.sum(dp**2, axis=1)
+    v = np.sqrt(speed2)
+    w = (ddp[:, 1] * dp[:, 0] - ddp[:, 0] * dp[:, 1]) / speed2
+    theta = np.unwrap(np.arctan2(dp[:, 1], dp[:, 0]))
+    return FlatPath(s, np.column_stack([p, theta]), v, w)

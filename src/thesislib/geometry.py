@@ -1,0 +1,119 @@
+"""Plane geometry: angle wrapping, headings, rotations and closest points of paths."""
+
+from __future__ import annotations
+
+from collections.abc import Callable
+from dataclasses import dataclass
+
+import numpy as np
+from scipy.optimize import minimize_scalar
+
+__all__ = [
+    "wrap_angle",
+    "heading_to",
+    "rotation_matrix",
+    "rotate",
+    "ClosestPoint",
+    "closest_point",
+]
+
+
+def wrap_angle(angle):
+    """Wrap angles to the half-open interval ``(-pi, pi]``.
+
+    ``wrap_angle(pi) == pi`` and ``wrap_angle(-pi) == pi``; works elementwise on arrays.
+    """
+    angle = np.asarray(angle, dtype=float)
+    if not np.all(np.isfinite(angle)):
+        raise ValueError(f"angle must be finite; got {angle}")
+    wrapped = np.pi - np.mod(np.pi - angle, 2.0 * np.pi)
+    return wrapped if wrapped.ndim else float(wrapped)
+
+
+def heading_to(origin, target):
+    """Heading (rad, in ``(-pi, pi]``) of the vector from ``origin`` to ``target`` (2-D points)."""
+    origin = _point(origin, "origin")
+    target = _point(target, "target")
+    d = target - origin
+    return float(np.arctan2(d[1], d[0]))
+
+
+def rotation_matrix(theta: float) -> np.ndarray:
+    """The 2x2 rotation by ``theta`` (rad), anticlockwise."""
+    if not np.isfinite(theta):
+        raise ValueError(f"theta must be finite; got {theta}")
+    c, s = np.cos(theta), np.sin(theta)
+    return np.array([[c, -s], [s, c]])
+
+
+def rotate(points, theta: float, centre=(0.0, 0.0)) -> np.ndarray:
+    """Rotate 2-D points (array_like, shape (2,) or (K, 2)) by ``theta`` about ``centre``."""
+    points = np.asarray(points, dtype=float)
+    if points.shape[-1] != 2 or points.ndim > 2:
+        raise ValueError(f"points must have shape (2,) or (K, 2); got {points.shape}")
+    centre = _point(centre, "centre")
+    return (points - centre) @ rotation_matrix(theta).T + centre
+
+
+@dataclass(frozen=True)
+class ClosestPoint:
+    """Closest point of a path to a query point: parameter, location and distance."""
+
+    tau: float
+    point: np.ndarray
+    distance: float
+
+
+def closest_point(
+    path: Callable, point, tau_bounds: tuple[float, float], samples: int = 2001
+) -> ClosestPoint:
+    """The path parameter whose path point is closest to ``point``.
+
+    A dense sample of ``tau`` locates the global minimiser of the distance to within one
+    sample spacing; a bounded scalar search on the neighbouring interval refines it.
+
+    Parameters
+    ----------
+    path : callable
+        ``path(tau) -> (x, y)``; it must accept a NumPy array of parameters and return an
+        array of shape ``(2, K)``.
+    point : array_like, shape (2,)
+    tau_bounds : (float, float)
+        The parameter interval ``[tau_min, tau_max]``.
+    samples : int
+        Number of samples of the coarse search (at least 3).
+    """
+    if not callable(path):
+        raise ValueError("path must be callable: path(tau) -> (x, y)")
+    point = _point(point, "point")
+    lo, hi = (float(b) for b in tau_bounds)
+    if not (np.isfinite(lo) and np.isfinite(hi) and lo < hi):
+        raise ValueError(f"tau_bounds must be finite with tau_min < tau_max; got {tau_bounds}")
+    if int(samples) != samples or samples < 3:
+        raise ValueError(f"samples must be an integer >= 3; got {samples}")
+    taus = np.linspace(lo, hi, int(samples))
+    xy = np.asarray(path(taus), dtype=float)
+    if xy.shape != (2, taus.size):
+        raise ValueError(
+            f"path(tau) must return an array of shape (2, K) for K parameters; got {xy.shape}"
+        )
+    d2 = np.sum((xy - point[:, None]) ** 2, axis=0)
+    k = int(np.argmin(d2))
+    a, b = taus[max(k - 1, 0)], taus[min(k + 1, taus.size - 1)]
+
+    def distance_squared(tau):
+        p = np.asarray(path(np.array([tau])), dtype=float)[:, 0]
+        return float(np.sum((p - point) ** 2))
+
+    refined = minimize_scalar(distance_squared, bounds=(a, b), method="bounded",
+                              options={"xatol": 1e-12})
+    tau = float(refined.x) if refined.fun <= d2[k] else float(taus[k])
+    location = np.asarray(path(np.array([tau])), dtype=float)[:, 0]
+    return ClosestPoint(tau=tau, point=location, distance=float(np.linalg.norm(location - point)))
+
+
+def _point(value, name: str) -> np.ndarray:
+    array = np.asarray(value, dtype=float)
+    if array.shape != (2,) or not np.all(np.isfinite(array)):
+        raise ValueError(f"{name} must be a finite 2-D point; got {value!r}")
+    return array

@@ -1,0 +1,390 @@
+"""Kinematic vehicle models of the thesis, each written once.
+
+A model's right-hand side is one Python function ``rhs(q, u, ops, **parameters)`` that uses
+only ``ops.cos``, ``ops.sin`` and ``ops.tan``.  Handing it the ``numpy``, ``casadi`` or
+``sympy`` module gives the NumPy, CasADi and SymPy forms of the same definition, so the
+simulator, the optimisers and the symbolic analysis cannot drift apart.
+
+Conventions
+-----------
+* A state trajectory is an array of shape ``(N + 1, n)``: one row per time instant.
+* A control sequence is an array of shape ``(N, m)``: row ``k`` is held on ``[t_k, t_{k+1})``.
+"""
+
+from __future__ import annotations
+
+import functools
+from collections.abc import Callable, Sequence
+from dataclasses import dataclass, field
+from types import ModuleType
+
+import casadi as ca
+import numpy as np
+import sympy as sp
+
+__all__ = [
+    "KinematicModel",
+    "unicycle",
+    "car_like",
+    "car_curvature",
+    "wheel_speed_robot",
+    "simulate",
+    "unicycle_exact",
+    "simulate_feedback",
+]
+
+RightHandSide = Callable[..., list]
+
+
+@dataclass(frozen=True)
+class KinematicModel:
+    """A control system ``q' = f(q, u)`` defined once for NumPy, CasADi and SymPy.
+
+    Parameters
+    ----------
+    name : str
+        Human-readable name.
+    state_names, control_names : tuple of str
+        Names of the components of ``q`` and ``u`` (also used as SymPy symbol names).
+    rhs : callable
+        ``rhs(q, u, ops, **parameters) -> list`` of the ``n`` components of ``f``; ``ops`` is a
+        module that provides ``cos``, ``sin`` and ``tan``.
+    parameters : tuple of (str, float)
+        Fixed model parameters passed to ``rhs`` as keyword arguments.
+    equation : str
+        The thesis equation the model implements, e.g. ``"(2.17)"``.
+    """
+
+    name: str
+    state_names: tuple[str, ...]
+    control_names: tuple[str, ...]
+    rhs: RightHandSide = field(repr=False)
+    parameters: tuple[tuple[str, float], ...] = ()
+    equation: str = ""
+
+    @property
+    def n(self) -> int:
+        """Number of states."""
+        return len(self.state_names)
+
+    @property
+    def m(self) -> int:
+        """Number of controls."""
+        return len(self.control_names)
+
+    def _evaluate(self, q: Sequence, u: Sequence, ops: ModuleType) -> list:
+        parameters = dict(self.parameters)
+        if ops is sp:  # exact parameters keep SymPy results free of floats
+            parameters = {key: sp.nsimplify(value) for key, value in parameters.items()}
+        return self.rhs(q, u, ops, **parameters)
+
+    # -- NumPy ---------------------------------------------------------------------------
+    def f(self, q, u) -> np.ndarray:
+        """Evaluate ``f(q, u)`` with NumPy.
+
+        Parameters
+        ----------
+        q : array_like, shape (n,) or (n, K)
+            State(s); a second axis evaluates ``K`` states at once.
+        u : array_like, shape (m,) or (m, K)
+            Control(s), broadcast against ``q``.
+
+        Returns
+        -------
+        numpy.ndarray, shape (n,) or (n, K)
+        """
+        q = _as_finite(q, "q", self.n)
+        u = _as_finite(u, "u", self.m)
+        values = np.broadcast_arrays(*self._evaluate(list(q), list(u), np))
+        return np.stack(values, axis=0).astype(float)
+
+    # -- CasADi --------------------------------------------------------------------------
+    def f_casadi(self, q, u):
+        """``f(q, u)`` as a CasADi column built from CasADi symbols or matrices ``q``, ``u``."""
+        q_parts = [q[i] for i in range(self.n)]
+        u_parts = [u[j] for j in range(self.m)]
+        return ca.vertcat(*self._evaluate(q_parts, u_parts, ca))
+
+    def casadi_function(self) -> ca.Function:
+        """A CasADi ``Function`` ``f(q, u) -> q_dot`` (built once per model and cached)."""
+        return _casadi_function(self)
+
+    # -- SymPy ---------------------------------------------------------------------------
+    def symbols(self) -> tuple[sp.Matrix, sp.Matrix]:
+        """Real SymPy symbols for the state and the control, as column matrices."""
+        q = sp.Matrix([sp.Symbol(name, real=True) for name in self.state_names])
+        u = sp.Matrix([sp.Symbol(name, real=True) for name in self.control_names])
+        return q, u
+
+    def f_sympy(self, q: sp.Matrix | None = None, u: sp.Matrix | None = None) -> sp.Matrix:
+        """``f(q, u)`` as a SymPy column matrix (default symbols from :meth:`symbols`)."""
+        q_default, u_default = self.symbols()
+        q = q_default if q is None else sp.Matrix(q)
+        u = u_default if u is None else sp.Matrix(u)
+        return sp.Matrix(self._evaluate(list(q), list(u), sp))
+
+    def input_fields(self, q: sp.Matrix | None = None) -> list[sp.Matrix]:
+        """Control vector fields ``g_j(q) = df/du_j`` of a driftless control-affine model (2.11).
+
+        Raises
+        ------
+        ValueError
+            If the model has a drift (``f(q, 0) != 0``) or is not affine in the controls.
+        """
+        q_sym, u_sym = self.symbols()
+        q = q_sym if q is None else sp.Matrix(q)
+        f = self.f_sympy(q, u_sym)
+        drift = sp.simplify(f.subs({uj: 0 for uj in u_sym}))
+        if drift != sp.zeros(self.n, 1):
+            raise ValueError(f"model {self.name!r} has a drift term {list(drift)}: not driftless")
+        fields = [sp.simplify(f.diff(uj)) for uj in u_sym]
+        for g in fields:
+            if any(sp.simplify(g.diff(uj)) != sp.zeros(self.n, 1) for uj in u_sym):
+                raise ValueError(f"model {self.name!r} is not affine in its controls")
+        return fields
+
+
+@functools.cache
+def _casadi_function(model: KinematicModel) -> ca.Function:
+    q = ca.SX.sym("q", model.n)
+    u = ca.SX.sym("u", model.m)
+    return ca.Function("f", [q, u], [model.f_casadi(q, u)], ["q", "u"], ["q_dot"])
+
+
+def _as_finite(value, name: str, rows: int) -> np.ndarray:
+    array = np.asarray(value, dtype=float)
+    if array.ndim not in (1, 2) or array.shape[0] != rows:
+        raise ValueError(f"{name} must have shape ({rows},) or ({rows}, K); got {array.shape}")
+    if not np.all(np.isfinite(array)):
+        raise ValueError(f"{name} must be finite; got {array}")
+    return array
+
+
+# ---------------------------------------------------------------------------------------------
+# The models
+# ---------------------------------------------------------------------------------------------
+
+
+def _unicycle_rhs(q, u, ops):
+    _, _, theta = q
+    v, w = u
+    return [v * ops.cos(theta), v * ops.sin(theta), w]
+
+
+def _car_like_rhs(q, u, ops, wheelbase):
+    _, _, theta, phi = q
+    v, w = u
+    return [v * ops.cos(theta), v * ops.sin(theta), v * ops.tan(phi) / wheelbase, w]
+
+
+def _car_curvature_rhs(q, u, ops):
+    _, _, theta = q
+    v, c = u
+    return [v * ops.cos(theta), v * ops.sin(theta), v * c]
+
+
+def _wheel_speed_rhs(q, u, ops, speed_gain, turn_gain):
+    _, _, theta = q
+    u1, u2 = u
+    return [
+        speed_gain * (u1 + u2) * ops.cos(theta),
+        speed_gain * (u1 + u2) * ops.sin(theta),
+        turn_gain * (u1 - u2),
+    ]
+
+
+#: Unicycle / differential drive in speed inputs (2.17): q = (x, y, theta), u = (v, w).
+unicycle = KinematicModel(
+    name="unicycle",
+    state_names=("x", "y", "theta"),
+    control_names=("v", "w"),
+    rhs=_unicycle_rhs,
+    equation="(2.17)",
+)
+
+#: Car with curvature input (2.19): q = (x, y, theta), u = (v, c), turning radius 1/|c|.
+car_curvature = KinematicModel(
+    name="car with curvature input",
+    state_names=("x", "y", "theta"),
+    control_names=("v", "c"),
+    rhs=_car_curvature_rhs,
+    equation="(2.19)",
+)
+
+
+def car_like(wheelbase: float = 1.0) -> KinematicModel:
+    """Car-like robot (2.21): q = (x, y, theta, phi), u = (v, w) driving and steering speeds.
+
+    ``theta' = v tan(phi) / L``; the thesis takes ``L = 1``.  The model is singular at
+    ``phi = +-pi/2``.
+    """
+    if not np.isfinite(wheelbase) or wheelbase <= 0:
+        raise ValueError(f"wheelbase must be a positive number; got {wheelbase}")
+    return KinematicModel(
+        name="car-like robot",
+        state_names=("x", "y", "theta", "phi"),
+        control_names=("v", "w"),
+        rhs=_car_like_rhs,
+        parameters=(("wheelbase", float(wheelbase)),),
+        equation="(2.21)",
+    )
+
+
+def wheel_speed_robot(speed_gain: float = 1.0, turn_gain: float = 1.0) -> KinematicModel:
+    """Differential drive in wheel speeds, (7.6)-(7.8): u = (u1, u2) right and left wheel.
+
+    ``x' = a (u1 + u2) cos(theta)``, ``y' = a (u1 + u2) sin(theta)``, ``theta' = b (u1 - u2)``.
+    The defaults ``a = b = 1`` are (7.6)-(7.8); Section 2.2.1 has ``a = 1/2`` and ``b = 1/L``.
+    """
+    for name, value in (("speed_gain", speed_gain), ("turn_gain", turn_gain)):
+        if not np.isfinite(value) or value <= 0:
+            raise ValueError(f"{name} must be a positive number; got {value}")
+    return KinematicModel(
+        name="wheel-speed robot",
+        state_names=("x", "y", "theta"),
+        control_names=("u1", "u2"),
+        rhs=_wheel_speed_rhs,
+        parameters=(("speed_gain", float(speed_gain)), ("turn_gain", float(turn_gain))),
+        equation="(7.6)-(7.8)",
+    )
+
+
+# ---------------------------------------------------------------------------------------------
+# Simulation
+# ---------------------------------------------------------------------------------------------
+
+
+def simulate(model: KinematicModel, q0, controls, dt: float, substeps: int = 10):
+    """Simulate ``model`` under piecewise-constant controls with fixed-step RK4.
+
+    Parameters
+    ----------
+    model : KinematicModel
+    q0 : array_like, shape (n,)
+        Initial state.
+    controls : array_like, shape (N, m)
+        Control ``k`` is held on ``[k dt, (k + 1) dt)``.
+    dt : float
+        Length of each control interval (s).
+    substeps : int
+        RK4 steps per control interval.
+
+    Returns
+    -------
+    t : numpy.ndarray, shape (N + 1,)
+    q : numpy.ndarray, shape (N + 1, n)
+    """
+    q0 = _as_finite(q0, "q0", model.n)
+    if q0.ndim != 1:
+        raise ValueError(f"q0 must have shape ({model.n},); got {q0.shape}")
+    controls = np.asarray(controls, dtype=float)
+    if controls.ndim != 2 or controls.shape[1] != model.m:
+        raise ValueError(f"controls must have shape (N, {model.m}); got {controls.shape}")
+    if not np.all(np.isfinite(controls)):
+        raise ValueError("controls must be finite")
+    if not np.isfinite(dt) or dt <= 0:
+        raise ValueError(f"dt must be positive; got {dt}")
+    if int(substeps) != substeps or substeps < 1:
+        raise ValueError(f"substeps must be a positive integer; got {substeps}")
+    h = dt / substeps
+    q = np.empty((controls.shape[0] + 1, model.n))
+    q[0] = q0
+    state = q0.copy()
+    for k, u in enumerate(controls):
+        for _ in range(substeps):
+            k1 = model.f(state, u)
+            k2 = model.f(state + 0.5 * h * k1, u)
+            k3 = model.f(state + 0.5 * h * k2, u)
+            k4 = model.f(state + h * k3, u)
+            state = state + (h / 6.0) * (k1 + 2 * k2 + 2 * k3 + k4)
+        q[k + 1] = state
+    t = dt * np.arange(controls.shape[0] + 1)
+    return t, q
+
+
+def unicycle_exact(q0, v: float, w: float, t) -> np.ndarray:
+    """Closed-form solution of the unicycle (2.17) for constant ``v`` and ``w``.
+
+    Returns the states at the times ``t`` (array_like, shape (K,)) as an array (K, 3): a
+    circular arc of radius ``v / w``, or a straight segment when ``w = 0``.
+    """
+    x0, y0, th0 = _as_finite(q0, "q0", 3)
+    t = np.atleast_1d(np.asarray(t, dtype=float))
+    theta = th0 + w * t
+    if abs(w) < 1e-12:
+        x = x0 + v * t * np.cos(th0)
+        y = y0 + v * t * np.sin(th0)
+    else:
+        x = x0 + (v / w) * (np.sin(theta) - np.sin(th0))
+        y = y0 - (v / w) * (np.cos(theta) - np.cos(th0))
+    return np.column_stack([x, y, theta])
+
+
+def simulate_feedback(model: KinematicModel, q0, feedback, t_final: float, dt: float,
+                      delta: float | None = None):
+    """Simulate ``q' = f(q, k(t, q))`` with fixed-step RK4.
+
+    Parameters
+    ----------
+    model : KinematicModel
+    q0 : array_like, shape (n,)
+    feedback : callable
+        ``feedback(t, q) -> u`` with ``u`` of shape (m,).
+    t_final, dt : float
+        Horizon and RK4 step (s); ``t_final`` must be a multiple of ``dt``.
+    delta : float, optional
+        Inter-sample time of a sampled feedback, a multiple of ``dt``.  With ``delta`` the
+        control is held between sampling instants, the CLSS trajectory (2.31); without it the
+        feedback is evaluated at every RK4 stage (a classical solution for a smooth feedback).
+
+    Returns
+    -------
+    t : numpy.ndarray, shape (N + 1,)
+    q : numpy.ndarray, shape (N + 1, n)
+    u : numpy.ndarray, shape (N, m)
+        The control applied on each step (at its start, for a continuous feedback).
+    """
+    q0 = _as_finite(q0, "q0", model.n)
+    if not callable(feedback):
+        raise ValueError("feedback must be callable: feedback(t, q) -> u")
+    steps = _whole_multiple(t_final, dt, "t_final", "dt")
+    hold = None if delta is None else _whole_multiple(delta, dt, "delta", "dt")
+
+    def control(t, state):
+        u = np.asarray(feedback(t, state), dtype=float).reshape(-1)
+        if u.shape != (model.m,) or not np.all(np.isfinite(u)):
+            raise ValueError(f"feedback must return {model.m} finite values; got {u}")
+        return u
+
+    q = np.empty((steps + 1, model.n))
+    u_log = np.empty((steps, model.m))
+    q[0] = state = q0.astype(float)
+    held = None
+    for k in range(steps):
+        t = k * dt
+        if hold is not None:
+            if k % hold == 0:
+                held = control(t, state)
+            rhs = lambda _t, x, u=held: model.f(x, u)  # noqa: E731
+            u_log[k] = held
+        else:
+            rhs = lambda _t, x: model.f(x, control(_t, x))  # noqa: E731
+            u_log[k] = control(t, state)
+        k1 = rhs(t, state)
+        k2 = rhs(t + dt / 2, state + dt / 2 * k1)
+        k3 = rhs(t + dt / 2, state + dt / 2 * k2)
+        k4 = rhs(t + dt, state + dt * k3)
+        state = state + dt / 6 * (k1 + 2 * k2 + 2 * k3 + k4)
+        q[k + 1] = state
+    return dt * np.arange(steps + 1), q, u_log
+
+
+def _whole_multiple(value: float, unit: float, name: str, unit_name: str) -> int:
+    if not np.isfinite(unit) or unit <= 0:
+        raise ValueError(f"{unit_name} must be positive; got {unit}")
+    if not np.isfinite(value) or value <= 0:
+        raise ValueError(f"{name} must be positive; got {value}")
+    count = round(value / unit)
+    if count < 1 or abs(count * unit - value) > 1e-9 * max(1.0, abs(value)):
+        raise ValueError(f"{name}={value} must be a whole multiple of {unit_name}={unit}")
+    return int(count)

@@ -1,0 +1,179 @@
+"""Trajectory tracking of the unicycle (Section 2.3.2).
+
+Sign convention (used everywhere in the book): the error is the reference *minus* the robot,
+rotated into the robot's frame, as in (2.39)::
+
+    e = R(theta)^T (q_d - q),   e3 = theta_d - theta.
+
+Chapter 6 (6.18) writes the error the other way round (``q - q_r``); the book converts to
+this convention there.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+import sympy as sp
+
+from .geometry import wrap_angle
+from .models import simulate_feedback, unicycle, unicycle_exact
+
+__all__ = [
+    "tracking_error",
+    "error_dynamics",
+    "linearized_error_model",
+    "derive_error_dynamics",
+    "derive_linearized_error_model",
+    "flat_inputs",
+    "TrackingRun",
+    "track_constant_reference",
+]
+
+
+def tracking_error(q, q_d) -> np.ndarray:
+    """Tracking error (2.39) of the robot ``q`` against the reference ``q_d``.
+
+    Accepts states of shape (3,) or trajectories of shape (K, 3); ``e3`` is wrapped to
+    ``(-pi, pi]``.
+    """
+    q = np.asarray(q, dtype=float)
+    q_d = np.asarray(q_d, dtype=float)
+    if q.shape != q_d.shape or q.shape[-1] != 3:
+        raise ValueError(f"q and q_d must both have shape (3,) or (K, 3); got {q.shape}, {q_d.shape}")
+    dx, dy = q_d[..., 0] - q[..., 0], q_d[..., 1] - q[..., 1]
+    c, s = np.cos(q[..., 2]), np.sin(q[..., 2])
+    e = np.stack([c * dx + s * dy, -s * dx + c * dy, wrap_angle(q_d[..., 2] - q[..., 2])], -1)
+    return e
+
+
+def error_dynamics(e, v: float, w: float, v_d: float, w_d: float) -> np.ndarray:
+    """Right-hand side of the error dynamics (2.42) for the robot inputs ``(v, w)``."""
+    e1, e2, e3 = np.asarray(e, dtype=float)
+    return np.array([e2 * w - v + v_d * np.cos(e3), -e1 * w + v_d * np.sin(e3), w_d - w])
+
+
+def linearized_error_model(v_d: float, w_d: float):
+    """Matrices ``A, B`` of the linearised error model (2.44) for ``u1 = -v + v_d cos e3``,
+    ``u2 = w_d - w``."""
+    for name, value in (("v_d", v_d), ("w_d", w_d)):
+        if not np.isfinite(value):
+            raise ValueError(f"{name} must be finite; got {value}")
+    A = np.array([[0.0, w_d, 0.0], [-w_d, 0.0, v_d], [0.0, 0.0, 0.0]])
+    B = np.array([[1.0, 0.0], [0.0, 0.0], [0.0, 1.0]])
+    return A, B
+
+
+def derive_error_dynamics():
+    """Derive (2.42) symbolically from (2.39) and the unicycle (2.17).
+
+    Returns
+    -------
+    e_dot : sympy.Matrix, shape (3, 1)
+        The derivative of ``e`` written in ``e1, e2, e3, v, w, v_d, w_d``.
+    symbols : dict
+        The symbols used, by name.
+    """
+    t = sp.Symbol("t", real=True)
+    x, y, th, xd, yd, thd = (sp.Function(n, real=True)(t) for n in ("x", "y", "theta",
+                                                                      "x_d", "y_d", "theta_d"))
+    v, w, vd, wd = sp.symbols("v w v_d w_d", real=True)
+    e1, e2, e3 = sp.symbols("e1 e2 e3", real=True)
+    R = sp.Matrix([[sp.cos(th), sp.sin(th), 0], [-sp.sin(th), sp.cos(th), 0], [0, 0, 1]])
+    e = R * sp.Matrix([xd - x, yd - y, thd - th])
+    robot = unicycle.f_sympy(sp.Matrix([x, y, th]), sp.Matrix([v, w]))
+    reference = unicycle.f_sympy(sp.Matrix([xd, yd, thd]), sp.Matrix([vd, wd]))
+    rates = {
+        sp.Derivative(x, t): robot[0], sp.Derivative(y, t): robot[1],
+        sp.Derivative(th, t): robot[2], sp.Derivative(xd, t): reference[0],
+        sp.Derivative(yd, t): reference[1], sp.Derivative(thd, t): reference[2],
+    }
+    e_dot = e.diff(t).subs(rates)
+    # Express the reference through the error: q_d = q + R(theta)^T e.
+    back = {
+        xd: x + sp.cos(th) * e1 - sp.sin(th) * e2,
+        yd: y + sp.sin(th) * e1 + sp.cos(th) * e2,
+        thd: th + e3,
+    }
+    e_dot = e_dot.subs(back).applyfunc(lambda z: sp.simplify(sp.expand_trig(sp.expand(z))))
+    return e_dot, {"v": v, "w": w, "v_d": vd, "w_d": wd, "e1": e1, "e2": e2, "e3": e3}
+
+
+def derive_linearized_error_model():
+    """Linearise (2.42) at ``e = 0`` in the inputs ``u1 = -v + v_d cos e3``, ``u2 = w_d - w``.
+
+    Returns the exact nonlinear form (2.43) and the Jacobians ``A, B`` of (2.44), as SymPy
+    matrices in ``e1, e2, e3, u1, u2, v_d, w_d``.
+    """
+    e_dot, s = derive_error_dynamics()
+    u1, u2 = sp.symbols("u1 u2", real=True)
+    inputs = {s["v"]: s["v_d"] * sp.cos(s["e3"]) - u1, s["w"]: s["w_d"] - u2}
+    nonlinear = e_dot.subs(inputs).applyfunc(sp.expand)
+    e = sp.Matrix([s["e1"], s["e2"], s["e3"]])
+    u = sp.Matrix([u1, u2])
+    at_zero = {s["e1"]: 0, s["e2"]: 0, s["e3"]: 0, u1: 0, u2: 0}
+    A = nonlinear.jacobian(e).subs(at_zero)
+    B = nonlinear.jacobian(u).subs(at_zero)
+    return nonlinear, A, B, {**s, "u1": u1, "u2": u2}
+
+
+def flat_inputs(x_dot, y_dot, x_ddot, y_ddot, forward: bool = True):
+    """Reference inputs (2.36) and (2.38) from a Cartesian trajectory and its derivatives.
+
+    ``v_d = +-sqrt(x'^2 + y'^2)`` and ``w_d = (y'' x' - x'' y') / (x'^2 + y'^2)``; the sign of
+    ``v_d`` selects forward or backward motion.  Undefined where the speed vanishes.
+    """
+    x_dot, y_dot = np.asarray(x_dot, dtype=float), np.asarray(y_dot, dtype=float)
+    speed2 = x_dot**2 + y_dot**2
+    if np.any(speed2 == 0):
+        raise ValueError("the trajectory must have non-zero speed: (2.38) divides by it")
+    v = np.sqrt(speed2) * (1.0 if forward else -1.0)
+    w = (np.asarray(y_ddot) * x_dot - np.asarray(x_ddot) * y_dot) / speed2
+    return v, w
+
+
+@dataclass(frozen=True)
+class TrackingRun:
+    """Closed-loop tracking run: time, robot and reference states, error and inputs."""
+
+    t: np.ndarray
+    q: np.ndarray
+    q_d: np.ndarray
+    e: np.ndarray
+    u: np.ndarray
+
+
+def track_constant_reference(q0, q_d0, v_d: float, w_d: float, K, t_final: float,
+                             dt: float = 0.01) -> TrackingRun:
+    """Track a reference unicycle with constant ``(v_d, w_d)`` by ``u = -K e`` on (2.43).
+
+    The robot applies ``v = v_d cos e3 - u1`` and ``w = w_d - u2`` (the change of inputs before
+    (2.43)); the reference moves along the exact arc of (2.17).
+
+    Parameters
+    ----------
+    q0, q_d0 : array_like, shape (3,)
+        Initial robot and reference configurations.
+    v_d, w_d : float
+        Constant reference inputs.
+    K : array_like, shape (2, 3)
+        Gain of the linear feedback on the error.
+    t_final, dt : float
+        Horizon and integration step (s).
+    """
+    K = np.asarray(K, dtype=float)
+    if K.shape != (2, 3) or not np.all(np.isfinite(K)):
+        raise ValueError(f"K must be a finite array of shape (2, 3); got {K.shape}")
+    q_d0 = np.asarray(q_d0, dtype=float)
+
+    def reference(t):
+        return unicycle_exact(q_d0, v_d, w_d, [t])[0]
+
+    def feedback(t, q):
+        e = tracking_error(q, reference(t))
+        u1, u2 = -K @ e
+        return np.array([v_d * np.cos(e[2]) - u1, w_d - u2])
+
+    t, q, u = simulate_feedback(unicycle, q0, feedback, t_final, dt)
+    q_d = unicycle_exact(q_d0, v_d, w_d, t)
+    return TrackingRun(t=t, q=q, q_d=q_d, e=tracking_error(q, q_d), u=u)
