@@ -1,0 +1,223 @@
+"""Feedback laws of Chapters 5 and 6 for the unicycle (2.17)/(5.1).
+
+* :func:`k_aux` - the auxiliary stabilising feedback (5.2)/(6.5): turn towards the origin
+  while creeping forward, then turn to heading zero.
+* :class:`BangBangFeedback` - the switching-surface feedbacks (5.14)-(5.19), whose surfaces
+  are a fixed part ``sigma_aux`` plus an affine part ``Lambda [1; q]``.
+* :class:`TargetSet` - the target set Sigma of (5.3)/(6.6).
+
+Every law exists in a NumPy form (one state, for simulation) and a CasADi form (symbolic, for
+use inside an optimisation problem); both are written once, over the same expressions.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+
+import casadi as ca
+import numpy as np
+
+from .geometry import wrap_angle
+
+__all__ = [
+    "TargetSet",
+    "heading_to_origin",
+    "KAuxParameters",
+    "k_aux",
+    "k_aux_casadi",
+    "k_aux_scalar",
+    "BangBangFeedback",
+    "default_sigma_aux",
+]
+
+
+@dataclass(frozen=True)
+class TargetSet:
+    """The target set Sigma = {||(x, y)|| <= radius, |theta| <= heading} of (5.3) and (6.6)."""
+
+    radius: float = 0.05
+    heading: float = 0.1
+
+    def __post_init__(self):
+        if not (self.radius > 0 and self.heading > 0):
+            raise ValueError("radius and heading of the target set must be positive")
+
+    def contains(self, q) -> bool:
+        """Whether the configuration ``q = (x, y, theta)`` lies in Sigma (theta wrapped)."""
+        x, y, theta = _state(q)
+        return bool(np.hypot(x, y) <= self.radius and abs(wrap_angle(theta)) <= self.heading)
+
+
+def heading_to_origin(x, y):
+    """phi(x, y) of (6.4): the heading that points from (x, y) to the origin, ATAN2(-y, -x).
+
+    Returns 0 at the origin (NumPy's convention for ``arctan2(-0, -0)`` is avoided).
+    """
+    x = np.asarray(x, dtype=float)
+    y = np.asarray(y, dtype=float)
+    phi = np.where((x == 0) & (y == 0), 0.0, np.arctan2(-y, -x))
+    return phi if phi.ndim else float(phi)
+
+
+@dataclass(frozen=True)
+class KAuxParameters:
+    """Constants of k_aux (5.2)/(6.5), with the saturation that the thesis leaves implicit.
+
+    ``gain`` multiplies the heading error (pi/4 in the thesis), ``creep_speed`` is the forward
+    speed while turning (0.1), ``target_radius`` the radius of the ball where the robot only
+    rotates (0.05) and ``w_max`` the bound on ``|w|`` (1): ``-(pi/4) a`` reaches ``pi^2/4`` for
+    a heading error ``a`` of ``pi``, so ``w`` is clipped to ``[-w_max, w_max]``.
+    """
+
+    gain: float = np.pi / 4
+    creep_speed: float = 0.1
+    target_radius: float = 0.05
+    w_max: float = 1.0
+
+
+def _wrap(angle: float) -> float:
+    """Scalar wrap to (-pi, pi] (same convention as geometry.wrap_angle)."""
+    return math.pi - (math.pi - angle) % (2.0 * math.pi)
+
+
+def _phi(x: float, y: float) -> float:
+    return 0.0 if x == 0.0 and y == 0.0 else math.atan2(-y, -x)
+
+
+def k_aux_scalar(x: float, y: float, theta: float,
+                 parameters: KAuxParameters = KAuxParameters()) -> tuple[float, float]:
+    """k_aux on plain floats, for tight simulation loops; see :func:`k_aux`."""
+    p = parameters
+    if math.hypot(x, y) < p.target_radius:
+        v, error = 0.0, _wrap(theta)
+    else:
+        v, error = p.creep_speed, _wrap(theta - _phi(x, y))
+    return v, min(max(-p.gain * error, -p.w_max), p.w_max)
+
+
+def k_aux(q, parameters: KAuxParameters = KAuxParameters()) -> np.ndarray:
+    """Auxiliary feedback k_aux (5.2)/(6.5) at one configuration; returns ``(v, w)``.
+
+    Far from the origin (``||(x, y)|| >= target_radius``) the robot turns towards the origin,
+    ``w = -gain * wrap(theta - phi(x, y))``, while moving at ``creep_speed``; inside the ball it
+    stops and turns to heading zero, ``w = -gain * wrap(theta)``.  The heading errors are
+    wrapped to ``(-pi, pi]`` and ``w`` is saturated to ``[-w_max, w_max]``.  This follows the
+    distance test of (5.2): Algorithm (5.10) prints it the other way round.
+    """
+    x, y, theta = _state(q)
+    return np.array(k_aux_scalar(float(x), float(y), float(theta), parameters))
+
+
+def _wrap_casadi(angle):
+    return ca.atan2(ca.sin(angle), ca.cos(angle))
+
+
+def k_aux_casadi(q, parameters: KAuxParameters = KAuxParameters()):
+    """k_aux (5.2)/(6.5) as a CasADi expression of a symbolic state ``q`` (3 entries).
+
+    The branch is an ``if_else``; angles are wrapped with ``atan2(sin, cos)``, which agrees with
+    :func:`thesislib.geometry.wrap_angle` except exactly at ``+-pi``.
+    """
+    p = parameters
+    x, y, theta = q[0], q[1], q[2]
+    r2 = x**2 + y**2
+    inside = r2 < p.target_radius**2
+    far_error = _wrap_casadi(theta - ca.atan2(-y, -x))
+    error = ca.if_else(inside, _wrap_casadi(theta), far_error)
+    w = ca.fmin(ca.fmax(-p.gain * error, -p.w_max), p.w_max)
+    v = ca.if_else(inside, 0.0, p.creep_speed)
+    return ca.vertcat(v, w)
+
+
+def default_sigma_aux(q, target: TargetSet = TargetSet(), facing_tolerance: float = 0.2):
+    """The fixed part sigma_aux of the switching surfaces (5.15) chosen by this book.
+
+    The thesis does not give sigma_aux.  This one makes the bang-bang feedback with
+    ``Lambda = 0`` a bang-bang version of k_aux:
+
+    * ``sigma_1 = min(r - radius, cos(a) - cos(facing_tolerance))`` with ``a = theta - phi``:
+      drive (``v = v_max``) only away from the target ball and roughly facing the origin;
+    * ``sigma_2 = -a`` away from the ball and ``-theta`` inside it: turn towards the origin,
+      then towards heading zero.
+    """
+    x, y, theta = (float(v) for v in _state(q))
+    return np.array(_sigma_aux_scalar(x, y, theta, target.radius, facing_tolerance))
+
+
+def _sigma_aux_scalar(x, y, theta, radius, facing_tolerance):
+    r = math.hypot(x, y)
+    a = _wrap(theta - _phi(x, y))
+    sigma_1 = min(r - radius, math.cos(a) - math.cos(facing_tolerance))
+    sigma_2 = -a if r > radius else -_wrap(theta)
+    return sigma_1, sigma_2
+
+
+@dataclass(frozen=True)
+class BangBangFeedback:
+    """Switching-surface feedback of bang-bang type, (5.14)-(5.19).
+
+    ``k_j(q) = 0`` in the target set Sigma, ``u_max_j`` where ``sigma_j(q) >= 0`` and
+    ``u_min_j`` where ``sigma_j(q) < 0``, with ``sigma(q) = sigma_aux(q) + Lambda [1; q]``
+    and ``Lambda`` in ``R^{m x (n+1)}`` (2 x 4 for the unicycle).
+
+    The default extremes are ``v in {0, 0.5}`` and ``w in {-1, 1}``: like k_aux the strategy
+    never reverses, and one sampling interval of 0.1 s moves the robot by at most half the
+    size of Sigma (0.05 m, 0.1 rad), so the closed loop can land inside it.
+    """
+
+    u_min: tuple[float, float] = (0.0, -1.0)
+    u_max: tuple[float, float] = (0.5, 1.0)
+    target: TargetSet = TargetSet()
+    facing_tolerance: float = 0.2
+
+    def __post_init__(self):
+        if len(self.u_min) != 2 or len(self.u_max) != 2:
+            raise ValueError("u_min and u_max must have one entry per control (v, w)")
+        if any(lo > hi for lo, hi in zip(self.u_min, self.u_max, strict=True)):
+            raise ValueError(f"u_min {self.u_min} must not exceed u_max {self.u_max}")
+
+    @property
+    def parameter_shape(self) -> tuple[int, int]:
+        """Shape of Lambda: (m, n + 1)."""
+        return (2, 4)
+
+    def sigma(self, q, Lambda) -> np.ndarray:
+        """The switching functions sigma(q) = sigma_aux(q) + Lambda [1; q] of (5.15)-(5.18)."""
+        Lambda = self._lambda(Lambda)
+        q = _state(q)
+        return default_sigma_aux(q, self.target, self.facing_tolerance) + Lambda @ np.r_[1.0, q]
+
+    def __call__(self, q, Lambda) -> np.ndarray:
+        """The control k_Lambda(q) of (5.19)."""
+        if self.target.contains(q):
+            return np.zeros(2)
+        s = self.sigma(q, Lambda)
+        return np.where(s >= 0, self.u_max, self.u_min).astype(float)
+
+    def scalar(self, x: float, y: float, theta: float, Lambda) -> tuple[float, float]:
+        """The control (5.19) on plain floats with a validated 2 x 4 ``Lambda`` (fast path)."""
+        t = self.target
+        if math.hypot(x, y) <= t.radius and abs(_wrap(theta)) <= t.heading:
+            return 0.0, 0.0
+        s1, s2 = _sigma_aux_scalar(x, y, theta, t.radius, self.facing_tolerance)
+        row1, row2 = Lambda
+        s1 += row1[0] + row1[1] * x + row1[2] * y + row1[3] * theta
+        s2 += row2[0] + row2[1] * x + row2[2] * y + row2[3] * theta
+        return (self.u_max[0] if s1 >= 0 else self.u_min[0],
+                self.u_max[1] if s2 >= 0 else self.u_min[1])
+
+    def _lambda(self, Lambda) -> np.ndarray:
+        Lambda = np.asarray(Lambda, dtype=float)
+        if Lambda.size == 8:
+            Lambda = Lambda.reshape(2, 4)
+        if Lambda.shape != (2, 4) or not np.all(np.isfinite(Lambda)):
+            raise ValueError(f"Lambda must be a finite 2 x 4 matrix; got shape {Lambda.shape}")
+        return Lambda
+
+
+def _state(q) -> np.ndarray:
+    q = np.asarray(q, dtype=float)
+    if q.shape != (3,) or not np.all(np.isfinite(q)):
+        raise ValueError(f"q must be a finite configuration (x, y, theta); got {q!r}")
+    return q

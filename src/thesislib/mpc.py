@@ -1,0 +1,557 @@
+"""The sampled-data receding-horizon loop (4.2) and two optimisers for it.
+
+At each sampling instant ``t_i = i delta`` the loop measures the plant, asks an *optimiser*
+for an open-loop plan over the prediction horizon ``Tp``, applies the plan's first control on
+``[t_i, t_i + delta)``, and simulates the plant with its own integrator (independent of the
+optimiser's discretisation).  If a solve fails, the loop applies what remains of the last
+successful plan, whose tail beyond the control horizon is k_aux, and records that it did.
+
+Optimisers share one method, ``solve(t, q, previous) -> Plan``:
+
+* :class:`SampledDataMPC` - problem (4.2) transcribed by multiple shooting on the sampling
+  grid: free piecewise-constant controls on ``[t, t + Tc]``, the sampled k_aux on
+  ``[t + Tc, t + Tp]``, running cost L, terminal cost W, terminal set S as a constraint and
+  control bounds; built once in CasADi and solved by IPOPT, warm-started from the shifted
+  previous plan.
+* :class:`BangBangMPC` - the bang-bang feedbacks (5.20)-(5.21): one parameter matrix
+  ``Lambda_i`` per sampling interval of the control horizon, chosen derivative-free by SciPy's
+  Nelder-Mead (the thesis used Matlab's fminsearch, the same method).
+"""
+
+from __future__ import annotations
+
+import math
+import time
+from dataclasses import dataclass, field
+
+import casadi as ca
+import numpy as np
+from scipy.optimize import minimize
+
+from .feedback import (
+    BangBangFeedback,
+    KAuxParameters,
+    TargetSet,
+    k_aux,
+    k_aux_casadi,
+    k_aux_scalar,
+)
+from .geometry import wrap_angle
+from .models import KinematicModel, unicycle
+from .ocp import running_cost, terminal_cost
+
+#: The thesis' horizon T = pi / w_max = pi (5.4)/(6.7) rounded *up* to the sampling grid of
+#: delta = 0.1 s, so that a half turn at w_max = 1 still fits in the horizon.
+DEFAULT_TP = 3.2
+
+__all__ = [
+    "DEFAULT_TP",
+    "HeadingTerminalSet",
+    "Plan",
+    "MPCResult",
+    "SampledDataMPC",
+    "BangBangMPC",
+    "run_mpc",
+    "horizon_steps",
+]
+
+
+def horizon_steps(delta: float, Tc: float, Tp: float) -> tuple[int, int]:
+    """``(Nc, Np)`` with ``Tc = Nc delta`` and ``Tp = Np delta``; checks ``delta <= Tc <= Tp``."""
+    if not (np.isfinite(delta) and delta > 0):
+        raise ValueError(f"delta must be positive; got {delta}")
+    if not (np.isfinite(Tc) and np.isfinite(Tp)):
+        raise ValueError("Tc and Tp must be finite")
+    if Tc > Tp + 1e-12:
+        raise ValueError(f"Tc={Tc} must not exceed Tp={Tp}")
+    counts = []
+    for name, horizon in (("Tc", Tc), ("Tp", Tp)):
+        count = round(horizon / delta)
+        if count < 1 or abs(count * delta - horizon) > 1e-9 * max(1.0, horizon):
+            raise ValueError(f"{name}={horizon} must be a positive multiple of delta={delta}")
+        counts.append(int(count))
+    return counts[0], counts[1]
+
+
+@dataclass(frozen=True)
+class HeadingTerminalSet:
+    """Terminal set S of (6.6) in the form (7.21): heading towards the origin, or in Sigma.
+
+    ``q`` is in S if its heading is within ``tolerance`` of phi(x, y), the heading that points
+    at the origin, or if ``q`` lies in the target set Sigma, or if ``(x, y) = (0, 0)``.  The
+    printed (6.6) lost the heading condition; (7.21) writes it with bounds
+    ``phi_m(x, y) <= theta <= phi_M(x, y)``, here ``phi -+ tolerance``.
+    """
+
+    tolerance: float = 0.1
+    target: TargetSet = TargetSet()
+    smoothing: float = 1e-10
+
+    def __post_init__(self):
+        if not 0 < self.tolerance < np.pi:
+            raise ValueError(f"tolerance must lie in (0, pi); got {self.tolerance}")
+
+    def violation(self, q) -> float:
+        """Zero inside S, positive outside: ``min(heading violation, Sigma violation)``."""
+        x, y, theta = (float(v) for v in q)
+        r = math.hypot(x, y)
+        if r == 0.0:
+            return 0.0
+        # cos(theta - phi) * r = -(x cos(theta) + y sin(theta))
+        heading = math.cos(self.tolerance) * r + (x * math.cos(theta) + y * math.sin(theta))
+        sigma = max(r - self.target.radius, abs(wrap_angle(theta)) - self.target.heading)
+        return max(0.0, min(heading, sigma))
+
+    def contains(self, q) -> bool:
+        """Whether ``q`` lies in S."""
+        return self.violation(q) <= 0.0
+
+    def constraint(self, q):
+        """A CasADi expression that is ``<= 0`` exactly on S (up to ``smoothing``)."""
+        x, y, theta = q[0], q[1], q[2]
+        r = ca.sqrt(x**2 + y**2 + self.smoothing)
+        heading = math.cos(self.tolerance) * r + (x * ca.cos(theta) + y * ca.sin(theta))
+        wrapped = ca.atan2(ca.sin(theta), ca.cos(theta))
+        sigma = ca.fmax(x**2 + y**2 - self.target.radius**2, wrapped**2 - self.target.heading**2)
+        return ca.fmin(heading, sigma)
+
+
+@dataclass(frozen=True)
+class Plan:
+    """An open-loop plan from one sampling instant.
+
+    ``u`` holds the predicted controls of every sampling interval of the prediction horizon,
+    ``(Np, m)``: the optimised ones on the control horizon (the first ``control_horizon``
+    rows), then the tail law along the predicted states.  ``q`` holds the predicted states at
+    the sampling instants, ``(Np + 1, n)``.  ``warm`` is what the optimiser needs to
+    warm-start its next solve.
+    """
+
+    u: np.ndarray
+    control_horizon: int
+    q: np.ndarray
+    cost: float
+    status: str
+    success: bool
+    iterations: int
+    solve_time: float
+    warm: object = field(default=None, repr=False)
+
+
+@dataclass(frozen=True)
+class MPCResult:
+    """A closed-loop MPC run.
+
+    Attributes
+    ----------
+    t : (K + 1,) array
+        Sampling instants (s), the last one included.
+    q : (K + 1, n) array
+        Plant state at the sampling instants.
+    u : (K, m) array
+        Control applied on each sampling interval.
+    solve_times : (K,) array
+        Wall time of each optimiser call (s).
+    statuses : tuple of str
+        The optimiser's status at each call.
+    fallback : (K,) bool array
+        True where the optimiser failed and the loop applied the previous plan's tail.
+    iterations : (K,) int array
+    predicted_costs : (K,) array
+        Optimal cost of each open-loop problem (NaN where it failed).
+    predictions : tuple of arrays
+        Predicted states of each accepted plan, ``(Np + 1, n)``.
+    closed_loop_cost : float
+        ``int_0^{t_final} L(q(t)) dt`` along the simulated plant.
+    fine_t, fine_q : arrays
+        The plant trajectory at the plant integrator's resolution.
+    """
+
+    t: np.ndarray
+    q: np.ndarray
+    u: np.ndarray
+    solve_times: np.ndarray
+    statuses: tuple
+    fallback: np.ndarray
+    iterations: np.ndarray
+    predicted_costs: np.ndarray
+    predictions: tuple = field(repr=False)
+    closed_loop_cost: float = 0.0
+    fine_t: np.ndarray = field(default=None, repr=False)
+    fine_q: np.ndarray = field(default=None, repr=False)
+
+    def first_entry(self, target: TargetSet = TargetSet(), stay: bool = True) -> float:
+        """First sampling instant from which the state is in ``target`` (and stays, if
+        ``stay``); ``inf`` if it never is."""
+        inside = np.array([target.contains(q) for q in self.q])
+        if stay:
+            outside = np.flatnonzero(~inside)
+            if outside.size == 0:
+                return float(self.t[0])
+            k = outside[-1] + 1
+            return float(self.t[k]) if k < len(self.t) else math.inf
+        hits = np.flatnonzero(inside)
+        return float(self.t[hits[0]]) if hits.size else math.inf
+
+
+# ---------------------------------------------------------------------------------------------
+# Gradient-based optimiser: problem (4.2) by multiple shooting
+# ---------------------------------------------------------------------------------------------
+
+
+class SampledDataMPC:
+    """The open-loop problem (4.2) for the unicycle, built once and solved with IPOPT.
+
+    Parameters
+    ----------
+    delta : float
+        Inter-sample time (s).
+    Tc, Tp : float
+        Control and prediction horizons, multiples of ``delta`` with ``Tc <= Tp``; k_aux
+        acts on ``[t + Tc, t + Tp]``.  ``Tc`` defaults to ``Tp``, ``Tp`` to
+        :data:`DEFAULT_TP`.
+    terminal_set : HeadingTerminalSet or None
+        Imposed on ``q(t + Tp)`` as a constraint; ``None`` drops it.
+    use_terminal_cost : bool
+        Whether W (6.9) is added at ``t + Tp`` (False gives the unconstrained scheme of
+        Section 4.3.2 when ``terminal_set`` is None as well).
+    u_min, u_max : sequence of float
+        Control bounds.
+    substeps : int
+        RK4 steps per sampling interval inside the optimiser.
+    ipopt_options : dict, optional
+    """
+
+    def __init__(self, delta: float = 0.1, Tc: float | None = None, Tp: float = DEFAULT_TP,
+                 terminal_set: HeadingTerminalSet | None = HeadingTerminalSet(),
+                 use_terminal_cost: bool = True, u_min=(-1.0, -1.0), u_max=(1.0, 1.0),
+                 model: KinematicModel = unicycle, substeps: int = 2,
+                 kaux_parameters: KAuxParameters = KAuxParameters(),
+                 ipopt_options: dict | None = None):
+        Tc = Tp if Tc is None else Tc
+        self.Nc, self.Np = horizon_steps(delta, Tc, Tp)
+        if int(substeps) != substeps or substeps < 1:
+            raise ValueError(f"substeps must be a positive integer; got {substeps}")
+        self.delta, self.model, self.substeps = float(delta), model, int(substeps)
+        self.u_min = np.asarray(u_min, dtype=float)
+        self.u_max = np.asarray(u_max, dtype=float)
+        if self.u_min.shape != (model.m,) or self.u_max.shape != (model.m,):
+            raise ValueError(f"u_min and u_max must have {model.m} entries each")
+        if np.any(self.u_min > self.u_max):
+            raise ValueError(f"u_min {self.u_min} must not exceed u_max {self.u_max}")
+        self.terminal_set, self.use_terminal_cost = terminal_set, use_terminal_cost
+        self.kaux_parameters = kaux_parameters
+        self._build(ipopt_options or {})
+
+    def _interval(self) -> ca.Function:
+        n, m = self.model.n, self.model.m
+        x = ca.SX.sym("x", n + 1)
+        u = ca.SX.sym("u", m)
+        h = self.delta / self.substeps
+
+        def rhs(state):
+            q = state[:n]
+            return ca.vertcat(self.model.f_casadi(q, u), running_cost(q, u, ca))
+
+        state = x
+        for _ in range(self.substeps):
+            k1 = rhs(state)
+            k2 = rhs(state + h / 2 * k1)
+            k3 = rhs(state + h / 2 * k2)
+            k4 = rhs(state + h * k3)
+            state = state + h / 6 * (k1 + 2 * k2 + 2 * k3 + k4)
+        return ca.Function("interval", [x, u], [state])
+
+    def _build(self, ipopt_options: dict) -> None:
+        n, m, Nc, Np = self.model.n, self.model.m, self.Nc, self.Np
+        self._step = self._interval()
+        q_t = ca.SX.sym("q_t", n)
+        X = ca.SX.sym("X", n + 1, Np + 1)
+        U = ca.SX.sym("U", m, Nc)
+        g = [X[:, 0] - ca.vertcat(q_t, 0)]
+        for i in range(Np):
+            u_i = U[:, i] if i < Nc else k_aux_casadi(X[:n, i], self.kaux_parameters)
+            g.append(X[:, i + 1] - self._step(X[:, i], u_i))
+        lbg = [0.0] * ((n + 1) * (Np + 1))
+        ubg = list(lbg)
+        if self.terminal_set is not None:
+            g.append(self.terminal_set.constraint(X[:n, Np]))
+            lbg.append(-np.inf)
+            ubg.append(0.0)
+        objective = X[n, Np]
+        if self.use_terminal_cost:
+            objective = objective + terminal_cost(X[:n, Np], ca, 1e-10)
+        w = ca.vertcat(ca.vec(X), ca.vec(U))
+        options = {"print_time": False, "ipopt.print_level": 0, "ipopt.sb": "yes",
+                   "ipopt.max_iter": 200, "ipopt.tol": 1e-8,
+                   "ipopt.warm_start_init_point": "yes"}
+        options.update({f"ipopt.{k}": v for k, v in ipopt_options.items()})
+        self._solver = ca.nlpsol("mpc", "ipopt", {"x": w, "p": q_t, "f": objective,
+                                                  "g": ca.vertcat(*g)}, options)
+        n_x = (n + 1) * (Np + 1)
+        self._lbx = np.r_[-np.inf * np.ones(n_x), np.tile(self.u_min, Nc)]
+        self._ubx = np.r_[np.inf * np.ones(n_x), np.tile(self.u_max, Nc)]
+        self._lbg, self._ubg = np.array(lbg), np.array(ubg)
+        self._n_x = n_x
+
+    def rollout(self, q, controls) -> np.ndarray:
+        """Predicted augmented states ``(Np + 1, n + 1)`` for controls on the control horizon,
+        followed by the sampled k_aux."""
+        states = np.empty((self.Np + 1, self.model.n + 1))
+        states[0] = np.r_[q, 0.0]
+        for i in range(self.Np):
+            u_i = controls[i] if i < self.Nc else k_aux(states[i, :3], self.kaux_parameters)
+            states[i + 1] = np.asarray(self._step(states[i], u_i)).ravel()
+        return states
+
+    def _initial_guess(self, q, previous: Plan | None) -> np.ndarray:
+        if previous is not None and previous.warm is not None:
+            free = previous.u[: previous.control_horizon]
+            nxt = previous.u[previous.control_horizon] if previous.control_horizon < len(
+                previous.u) else free[-1]
+            controls = np.vstack([free[1:], nxt[None, :]])
+        else:
+            controls = np.array([np.clip(k_aux(q, self.kaux_parameters), self.u_min, self.u_max)]
+                                * self.Nc)
+            states = self.rollout(q, controls)
+            # Re-derive the k_aux guess along its own prediction, interval by interval.
+            for i in range(self.Nc):
+                controls[i] = np.clip(k_aux(states[i, :3], self.kaux_parameters),
+                                      self.u_min, self.u_max)
+                states = self.rollout(q, controls)
+        states = self.rollout(q, controls)
+        return np.r_[states.ravel(), controls.ravel()]
+
+    def solve(self, t: float, q, previous: Plan | None = None) -> Plan:
+        """Solve (4.2) from the measured state ``q`` at time ``t``."""
+        q = np.asarray(q, dtype=float)
+        if q.shape != (self.model.n,) or not np.all(np.isfinite(q)):
+            raise ValueError(f"q must be a finite state of shape ({self.model.n},); got {q!r}")
+        w0 = self._initial_guess(q, previous)
+        start = time.perf_counter()
+        solution = self._solver(x0=w0, p=q, lbx=self._lbx, ubx=self._ubx, lbg=self._lbg,
+                                ubg=self._ubg)
+        solve_time = time.perf_counter() - start
+        stats = self._solver.stats()
+        w = np.asarray(solution["x"]).ravel()
+        states = w[: self._n_x].reshape(self.Np + 1, self.model.n + 1)
+        free = w[self._n_x:].reshape(self.Nc, self.model.m)
+        tail = [k_aux(states[i, :3], self.kaux_parameters) for i in range(self.Nc, self.Np)]
+        controls = np.vstack([free] + ([np.array(tail)] if tail else []))
+        return Plan(u=controls, control_horizon=self.Nc, q=states[:, : self.model.n],
+                    cost=float(solution["f"]),
+                    status=str(stats["return_status"]), success=bool(stats["success"]),
+                    iterations=int(stats["iter_count"]), solve_time=solve_time, warm=w)
+
+
+# ---------------------------------------------------------------------------------------------
+# Derivative-free optimiser: bang-bang feedbacks (5.20)-(5.21)
+# ---------------------------------------------------------------------------------------------
+
+
+class BangBangMPC:
+    """Receding-horizon choice of the switching-surface parameters Lambda_1..Lambda_Nc.
+
+    On the i-th sampling interval of the control horizon the control is
+    ``k_{Lambda_i}(q(t_i))`` (5.20); beyond it, k_aux (5.21).  The predicted cost
+    ``int L + W(q(t + Tp))`` plus ``penalty`` times the terminal-set violation is minimised
+    over the ``Nc x 2 x 4`` parameters by Nelder-Mead, started from the shifted previous
+    parameters.  Predictions use the exact arcs of the unicycle between samples.
+
+    Parameters
+    ----------
+    feedback : BangBangFeedback
+    delta, Tc, Tp : float
+        As for :class:`SampledDataMPC`.
+    terminal_set : HeadingTerminalSet
+    penalty : float
+        Weight of the terminal-set violation.
+    max_evaluations : int
+        Budget of cost evaluations per solve.
+    tail : {"k_aux", "bang_bang"}
+        The law on ``[t + Tc, t + Tp]``: k_aux as in (5.21), or the bang-bang feedback with
+        ``Lambda = 0`` (a bang-bang version of k_aux that turns at full rate).
+    """
+
+    def __init__(self, feedback: BangBangFeedback = BangBangFeedback(), delta: float = 0.1,
+                 Tc: float = 0.2, Tp: float = DEFAULT_TP,
+                 terminal_set: HeadingTerminalSet = HeadingTerminalSet(),
+                 penalty: float = 100.0, max_evaluations: int = 400,
+                 kaux_parameters: KAuxParameters = KAuxParameters(), quadrature_points: int = 3,
+                 tail: str = "k_aux"):
+        if tail not in ("k_aux", "bang_bang"):
+            raise ValueError(f"tail must be 'k_aux' or 'bang_bang'; got {tail!r}")
+        self.tail = tail
+        self.Nc, self.Np = horizon_steps(delta, Tc, Tp)
+        if int(max_evaluations) != max_evaluations or max_evaluations < 1:
+            raise ValueError(f"max_evaluations must be a positive integer; got {max_evaluations}")
+        if quadrature_points not in (3, 5):
+            raise ValueError("quadrature_points must be 3 or 5 (Simpson's rule)")
+        self.feedback, self.delta, self.terminal_set = feedback, float(delta), terminal_set
+        self.penalty, self.max_evaluations = float(penalty), int(max_evaluations)
+        self.kaux_parameters = kaux_parameters
+        taus = np.linspace(0.0, self.delta, quadrature_points)
+        weights = np.ones(quadrature_points)
+        weights[1:-1:2], weights[2:-1:2] = 4.0, 2.0
+        self._taus, self._weights = taus, weights * (taus[1] - taus[0]) / 3.0
+
+    def predict(self, q, Lambdas):
+        """Predicted states ``(Np + 1, 3)``, controls ``(Np, 2)`` and predicted cost."""
+        Lambdas = np.asarray(Lambdas, dtype=float).reshape(self.Nc, 2, 4)
+        x, y, theta = (float(v) for v in q)
+        states, controls, cost = [(x, y, theta)], [], 0.0
+        for i in range(self.Np):
+            if i < self.Nc:
+                v, w = self.feedback.scalar(x, y, theta, Lambdas[i])
+            elif self.tail == "k_aux":
+                v, w = k_aux_scalar(x, y, theta, self.kaux_parameters)
+            else:
+                v, w = self.feedback.scalar(x, y, theta, _ZERO_LAMBDA)
+            for tau, weight in zip(self._taus, self._weights, strict=True):
+                xs, ys, ths = _arc(x, y, theta, v, w, tau)
+                cost += weight * (xs * xs + ys * ys + ths * ths)
+            x, y, theta = _arc(x, y, theta, v, w, self.delta)
+            states.append((x, y, theta))
+            controls.append((v, w))
+        cost += float(terminal_cost(np.array([x, y, theta])))
+        return np.array(states), np.array(controls), cost
+
+    def objective(self, q, Lambdas) -> float:
+        """Predicted cost plus the terminal-set penalty."""
+        states, _, cost = self.predict(q, Lambdas)
+        return cost + self.penalty * self.terminal_set.violation(states[-1])
+
+    def solve(self, t: float, q, previous: Plan | None = None) -> Plan:
+        """Choose Lambda_1..Lambda_Nc from the measured state ``q``."""
+        q = np.asarray(q, dtype=float)
+        if q.shape != (3,) or not np.all(np.isfinite(q)):
+            raise ValueError(f"q must be a finite configuration (x, y, theta); got {q!r}")
+        if previous is not None and previous.warm is not None:
+            start_point = np.vstack([previous.warm[1:], previous.warm[-1:]])
+        else:
+            start_point = np.zeros((self.Nc, 2, 4))
+        x0 = start_point.ravel()
+        clock = time.perf_counter()
+        # The cost is piecewise constant in Lambda at fine scales: a simplex of size ~0.1
+        # keeps Nelder-Mead looking at switching surfaces that really move.
+        simplex = np.vstack([x0] + [x0 + 0.3 * e for e in np.eye(x0.size)])
+        result = minimize(lambda z: self.objective(q, z), x0, method="Nelder-Mead",
+                          options={"maxfev": self.max_evaluations, "initial_simplex": simplex,
+                                   "xatol": 1e-3, "fatol": 1e-9})
+        solve_time = time.perf_counter() - clock
+        Lambdas = result.x.reshape(self.Nc, 2, 4)
+        if self.objective(q, Lambdas) > self.objective(q, x0):  # never worse than the start
+            Lambdas = start_point
+        states, controls, cost = self.predict(q, Lambdas)
+        feasible = self.terminal_set.contains(states[-1])
+        return Plan(u=controls, control_horizon=self.Nc, q=states, cost=cost,
+                    status="feasible" if feasible else "terminal set not reached",
+                    success=feasible, iterations=int(result.nit), solve_time=solve_time,
+                    warm=Lambdas)
+
+
+_ZERO_LAMBDA = ((0.0, 0.0, 0.0, 0.0), (0.0, 0.0, 0.0, 0.0))
+
+
+def _arc(x, y, theta, v, w, tau):
+    """Exact unicycle motion for constant (v, w) over tau (scalar fast path)."""
+    if abs(w) < 1e-12:
+        return x + v * tau * math.cos(theta), y + v * tau * math.sin(theta), theta
+    th = theta + w * tau
+    return (x + v / w * (math.sin(th) - math.sin(theta)),
+            y - v / w * (math.cos(th) - math.cos(theta)), th)
+
+
+# ---------------------------------------------------------------------------------------------
+# The loop
+# ---------------------------------------------------------------------------------------------
+
+
+def run_mpc(optimizer, q0, t_final: float, plant: KinematicModel = unicycle,
+            plant_substeps: int = 20, kaux_parameters: KAuxParameters = KAuxParameters(),
+            disturbance=None, progress=None) -> MPCResult:
+    """Closed loop of the sampled-data MPC (4.2) with the optimiser ``optimizer``.
+
+    Parameters
+    ----------
+    optimizer
+        An object with ``delta`` and ``solve(t, q, previous) -> Plan``, built once.
+    q0 : array_like, shape (n,)
+    t_final : float
+        Length of the run (s), a multiple of ``optimizer.delta``.
+    plant : KinematicModel
+        The simulated plant (by default the unicycle).
+    plant_substeps : int
+        RK4 steps per sampling interval of the plant simulation.
+    disturbance : callable, optional
+        ``disturbance(i, q, u) -> (q_next_offset)`` added to the state after each interval.
+    progress : callable, optional
+        Called as ``progress(i, steps)`` after each sampling interval.
+    """
+    delta = float(optimizer.delta)
+    q = np.asarray(q0, dtype=float)
+    if q.shape != (plant.n,) or not np.all(np.isfinite(q)):
+        raise ValueError(f"q0 must be a finite state of shape ({plant.n},); got {q0!r}")
+    steps = round(t_final / delta)
+    if steps < 1 or abs(steps * delta - t_final) > 1e-9 * max(1.0, t_final):
+        raise ValueError(f"t_final={t_final} must be a positive multiple of delta={delta}")
+    if int(plant_substeps) != plant_substeps or plant_substeps < 1:
+        raise ValueError(f"plant_substeps must be a positive integer; got {plant_substeps}")
+    states = [q.copy()]
+    applied, times, statuses, fallback, iterations, costs, predictions = ([] for _ in range(7))
+    fine_t, fine_q = [0.0], [q.copy()]
+    closed_loop_cost = 0.0
+    previous, since_success = None, 0
+    h = delta / plant_substeps
+    for i in range(steps):
+        t_i = i * delta
+        plan = optimizer.solve(t_i, q, previous)
+        times.append(plan.solve_time)
+        statuses.append(plan.status)
+        iterations.append(plan.iterations)
+        if plan.success:
+            previous, since_success = plan, 0
+            u = np.asarray(plan.u[0], dtype=float)
+            fallback.append(False)
+            costs.append(plan.cost)
+            predictions.append(plan.q)
+        else:
+            since_success += 1
+            if previous is not None and since_success < len(previous.u):
+                # The rest of the last accepted plan: its free controls, then its tail law.
+                u = np.asarray(previous.u[since_success], dtype=float)
+            else:  # past the last plan's horizon: k_aux at the measured state
+                u = k_aux(q[:3], kaux_parameters)
+            fallback.append(True)
+            costs.append(np.nan)
+        applied.append(u)
+        for k in range(plant_substeps):
+            q, stage = _rk4_with_cost(plant, q, u, h)
+            closed_loop_cost += stage
+            fine_t.append(t_i + (k + 1) * h)
+            fine_q.append(q.copy())
+        if disturbance is not None:
+            q = q + np.asarray(disturbance(i, q, u), dtype=float)
+        states.append(q.copy())
+        if progress is not None:
+            progress(i + 1, steps)
+    return MPCResult(
+        t=delta * np.arange(steps + 1), q=np.array(states), u=np.array(applied),
+        solve_times=np.array(times), statuses=tuple(statuses), fallback=np.array(fallback),
+        iterations=np.array(iterations), predicted_costs=np.array(costs),
+        predictions=tuple(predictions), closed_loop_cost=closed_loop_cost,
+        fine_t=np.array(fine_t), fine_q=np.array(fine_q),
+    )
+
+
+def _rk4_with_cost(model: KinematicModel, q, u, h):
+    def rhs(state):
+        return np.r_[model.f(state[:-1], u), running_cost(state[:-1])]
+
+    x = np.r_[q, 0.0]
+    k1 = rhs(x)
+    k2 = rhs(x + h / 2 * k1)
+    k3 = rhs(x + h / 2 * k2)
+    k4 = rhs(x + h * k3)
+    x = x + h / 6 * (k1 + 2 * k2 + 2 * k3 + k4)
+    return x[:-1], float(x[-1])

@@ -1,0 +1,478 @@
+"""Direct methods for the optimal control test problem of Chapter 5.
+
+The Bolza problem (5.7) on the unicycle (5.1),
+
+    minimise  int_0^T L(q, u) dt + W(q(T))   subject to  q' = f(q, u),  q(0) = q0,  u in U,
+
+is put in Mayer form with the extra state ``z' = L(q, u)``, ``z(0) = 0`` (Section 5.3.1),
+discretised on the grid ``t_k = k h``, ``h = T / N`` by Euler's method (5.9) or classical RK4,
+and handed to IPOPT through CasADi.  Three control parameterisations are offered:
+
+``"piecewise_constant"``
+    ``u(t) = u_k`` on ``[t_k, t_{k+1})`` (5.11).
+``"polynomial"``
+    ``u(t) = sum_i alpha_i (t / T)^i`` of degree ``M`` (5.13).  The thesis writes the monomials
+    in ``t``; monomials in ``t / T`` span the same functions and keep the problem well scaled.
+``"affine_feedback"``
+    ``u(t) = K q(t_k) + F`` on ``[t_k, t_{k+1})`` (Section 5.3.3; not implemented in the
+    thesis).
+
+Each problem can be posed *simultaneously* (states and control parameters are all decision
+variables, with the dynamics as equality constraints, as in (5.11)) or by *single shooting*
+(only the control parameters; the states follow by recursion).  A :class:`DirectMethod` is
+built once and solved for any number of initial states; :func:`solve_direct` is the one-call
+entry point.
+"""
+
+from __future__ import annotations
+
+import functools
+import time
+from dataclasses import dataclass, field
+
+import casadi as ca
+import numpy as np
+
+from .feedback import KAuxParameters, k_aux
+from .models import KinematicModel, unicycle
+
+__all__ = [
+    "TEST_PROBLEM_Q0",
+    "running_cost",
+    "terminal_cost",
+    "PARAMETERIZATIONS",
+    "OCPResult",
+    "DirectMethod",
+    "solve_direct",
+    "polynomial_controls",
+    "fit_polynomial",
+    "continuous_cost",
+]
+
+#: Initial state of the test problem of Section 5.3.1.
+TEST_PROBLEM_Q0 = (0.0, 1.0, np.pi / 2)
+
+PARAMETERIZATIONS = ("piecewise_constant", "polynomial", "affine_feedback")
+_DEFAULT_FORMULATION = {
+    "piecewise_constant": "simultaneous",  # option B of Section 5.3.1, as the thesis did
+    "polynomial": "single_shooting",  # (5.13) optimises over alpha only
+    "affine_feedback": "single_shooting",
+}
+
+
+def running_cost(q, u=None, ops=np):
+    """Running cost L(q) = x^2 + y^2 + theta^2 (5.5)/(6.8); ``ops`` is numpy or casadi."""
+    return q[0] ** 2 + q[1] ** 2 + q[2] ** 2
+
+
+def terminal_cost(q, ops=np, smoothing: float = 0.0):
+    """Terminal cost W(q) = (r^3 + |theta|^3) / 3 + r theta^2, r = ||(x, y)|| (5.6)/(6.9).
+
+    ``smoothing`` > 0 replaces ``r`` by ``sqrt(x^2 + y^2 + smoothing)``, which keeps the
+    Hessian bounded at ``r = 0`` inside a gradient-based optimiser.
+    """
+    absolute = ca.fabs if ops is ca else np.abs
+    r = ops.sqrt(q[0] ** 2 + q[1] ** 2 + smoothing)
+    return (r**3 + absolute(q[2]) ** 3) / 3 + r * q[2] ** 2
+
+
+@dataclass(frozen=True)
+class OCPResult:
+    """Solution of a direct method.
+
+    Attributes
+    ----------
+    t : (N + 1,) array
+        Grid times (s).
+    q : (N + 1, n) array
+        States at the grid times.
+    u : (N, m) array
+        Control applied on each grid interval.
+    cost : float
+        ``z_N + W(q_N)`` of the discretised problem.
+    guess_cost : float
+        The same cost for the initial guess the solver started from.
+    status : str
+        IPOPT's return status; ``success`` says whether it is a solution.
+    iterations : int
+    solve_time : float
+        Wall time of the solver call (s).
+    defect : float
+        Largest violation of the discrete dynamics when the returned controls are replayed
+        from ``q0`` through the same integrator.
+    parameters : array
+        The optimised control parameters (``u_k``, ``alpha`` or ``(K, F)``), flattened.
+    """
+
+    parameterization: str
+    formulation: str
+    integrator: str
+    t: np.ndarray
+    q: np.ndarray
+    u: np.ndarray
+    cost: float
+    guess_cost: float
+    status: str
+    success: bool
+    iterations: int
+    solve_time: float
+    defect: float
+    parameters: np.ndarray = field(repr=False)
+
+    @property
+    def final_distance(self) -> float:
+        """Distance of the final position to the origin (m)."""
+        return float(np.hypot(*self.q[-1, :2]))
+
+
+def polynomial_controls(coefficients, t, horizon: float) -> np.ndarray:
+    """Evaluate ``u(t) = sum_i alpha_i (t / horizon)^i`` (5.13); coefficients shape (m, M + 1)."""
+    coefficients = np.atleast_2d(np.asarray(coefficients, dtype=float))
+    s = np.asarray(t, dtype=float) / horizon
+    powers = s[:, None] ** np.arange(coefficients.shape[1])[None, :]
+    return powers @ coefficients.T
+
+
+def fit_polynomial(t, u, degree: int, horizon: float) -> np.ndarray:
+    """Least-squares coefficients (m, degree + 1) of :func:`polynomial_controls` fitting ``u``."""
+    s = np.asarray(t, dtype=float) / horizon
+    u = np.asarray(u, dtype=float).reshape(len(s), -1)
+    basis = s[:, None] ** np.arange(degree + 1)[None, :]
+    coefficients, *_ = np.linalg.lstsq(basis, u, rcond=None)
+    return coefficients.T
+
+
+class DirectMethod:
+    """A direct transcription of the test problem (5.7), built once in CasADi.
+
+    Parameters
+    ----------
+    parameterization : {"piecewise_constant", "polynomial", "affine_feedback"}
+    T : float
+        Horizon (s); the thesis takes 20.
+    N : int
+        Number of grid intervals; the thesis takes 100 (h = 0.2).
+    integrator : {"euler", "rk4"}
+    formulation : {"simultaneous", "single_shooting"}, optional
+        Defaults to simultaneous for piecewise-constant controls (5.11) and single shooting
+        for the other two, as in the thesis.
+    degree : int
+        Polynomial degree ``M`` (3 in the thesis).
+    u_min, u_max : sequence of float
+        Control bounds, enforced at every grid interval.
+    model : KinematicModel
+        The plant (default: the unicycle (5.1)).
+    kaux_parameters : KAuxParameters
+        The k_aux that produces the initial guess (5.10)/(5.12).
+    ipopt_options : dict, optional
+        Extra IPOPT options (``{"max_iter": 500}``, ...).
+    smoothing : float
+        See :func:`terminal_cost`.
+    polynomial_basis : {"scaled", "raw"}
+        Monomials in ``t / T`` (default) or in ``t`` as printed in (5.13).
+    """
+
+    def __init__(self, parameterization: str = "piecewise_constant", T: float = 20.0,
+                 N: int = 100, integrator: str = "euler", formulation: str | None = None,
+                 degree: int = 3, u_min=(-1.0, -1.0), u_max=(1.0, 1.0),
+                 model: KinematicModel = unicycle,
+                 kaux_parameters: KAuxParameters = KAuxParameters(),
+                 ipopt_options: dict | None = None, smoothing: float = 1e-10,
+                 polynomial_basis: str = "scaled"):
+        if parameterization not in PARAMETERIZATIONS:
+            raise ValueError(
+                f"parameterization must be one of {PARAMETERIZATIONS}; got {parameterization!r}")
+        formulation = formulation or _DEFAULT_FORMULATION[parameterization]
+        if formulation not in ("simultaneous", "single_shooting"):
+            raise ValueError(
+                f"formulation must be 'simultaneous' or 'single_shooting'; got {formulation!r}")
+        if integrator not in ("euler", "rk4"):
+            raise ValueError(f"integrator must be 'euler' or 'rk4'; got {integrator!r}")
+        if not (np.isfinite(T) and T > 0):
+            raise ValueError(f"T must be a positive horizon; got {T}")
+        if int(N) != N or N < 1:
+            raise ValueError(f"N must be an integer >= 1; got {N}")
+        if int(degree) != degree or degree < 0:
+            raise ValueError(f"degree must be a non-negative integer; got {degree}")
+        self.u_min = np.asarray(u_min, dtype=float)
+        self.u_max = np.asarray(u_max, dtype=float)
+        if self.u_min.shape != (model.m,) or self.u_max.shape != (model.m,):
+            raise ValueError(f"u_min and u_max must have {model.m} entries each")
+        if np.any(self.u_min > self.u_max):
+            raise ValueError(f"u_min {self.u_min} must not exceed u_max {self.u_max}")
+        if polynomial_basis not in ("scaled", "raw"):
+            raise ValueError(f"polynomial_basis must be 'scaled' or 'raw'; got {polynomial_basis!r}")
+        # Monomials in t / T ("scaled") or in t itself as printed in (5.13) ("raw").
+        self.polynomial_scale = float(T) if polynomial_basis == "scaled" else 1.0
+        self.parameterization, self.formulation, self.integrator = (
+            parameterization, formulation, integrator)
+        self.T, self.N, self.h, self.degree = float(T), int(N), float(T) / int(N), int(degree)
+        self.model, self.kaux_parameters = model, kaux_parameters
+        self.smoothing = smoothing
+        self.t = self.h * np.arange(self.N + 1)
+        self._step = self._build_step()
+        self._build_nlp(ipopt_options or {})
+
+    # ------------------------------------------------------------------------------------
+    # Building
+    # ------------------------------------------------------------------------------------
+    def _build_step(self) -> ca.Function:
+        """One grid step of the augmented (Mayer) dynamics [q; z]' = [f(q, u); L(q, u)]."""
+        n, m, h = self.model.n, self.model.m, self.h
+        x = ca.SX.sym("x", n + 1)
+        u = ca.SX.sym("u", m)
+
+        def rhs(state):
+            q = state[:n]
+            return ca.vertcat(self.model.f_casadi(q, u), running_cost(q, u, ca))
+
+        if self.integrator == "euler":
+            x_next = x + h * rhs(x)
+        else:
+            k1 = rhs(x)
+            k2 = rhs(x + h / 2 * k1)
+            k3 = rhs(x + h / 2 * k2)
+            k4 = rhs(x + h * k3)
+            x_next = x + h / 6 * (k1 + 2 * k2 + 2 * k3 + k4)
+        return ca.Function("step", [x, u], [x_next])
+
+    def _n_parameters(self) -> int:
+        m, n = self.model.m, self.model.n
+        return {"piecewise_constant": m * self.N, "polynomial": m * (self.degree + 1),
+                "affine_feedback": m * (n + 1)}[self.parameterization]
+
+    def _control(self, P, k: int, q):
+        """Control on interval k from the parameters P (CasADi) and the state q at t_k."""
+        m, n = self.model.m, self.model.n
+        if self.parameterization == "piecewise_constant":
+            return P[k * m:(k + 1) * m]
+        if self.parameterization == "polynomial":
+            alpha = ca.reshape(P, m, self.degree + 1)
+            s = self.t[k] / self.polynomial_scale
+            return ca.mtimes(alpha, ca.DM(s ** np.arange(self.degree + 1)))
+        K = ca.reshape(P[: m * n], m, n)
+        return ca.mtimes(K, q) + P[m * n:]
+
+    def _build_nlp(self, ipopt_options: dict) -> None:
+        n, m, N = self.model.n, self.model.m, self.N
+        q0 = ca.SX.sym("q0", n)
+        P = ca.SX.sym("P", self._n_parameters())
+        simultaneous = self.formulation == "simultaneous"
+        if simultaneous:
+            X = ca.SX.sym("X", n + 1, N + 1)
+            w = ca.vertcat(ca.vec(X), P)
+        else:
+            w = P
+        g, lbg, ubg = [], [], []
+        state = X[:, 0] if simultaneous else ca.vertcat(q0, 0)
+        if simultaneous:
+            g.append(X[:, 0] - ca.vertcat(q0, 0))
+            lbg += [0.0] * (n + 1)
+            ubg += [0.0] * (n + 1)
+        controls = []
+        for k in range(N):
+            u_k = self._control(P, k, state[:n])
+            controls.append(u_k)
+            if self.parameterization != "piecewise_constant":
+                g.append(u_k)
+                lbg += list(self.u_min)
+                ubg += list(self.u_max)
+            x_next = self._step(state, u_k)
+            if simultaneous:
+                g.append(X[:, k + 1] - x_next)
+                lbg += [0.0] * (n + 1)
+                ubg += [0.0] * (n + 1)
+                state = X[:, k + 1]
+            else:
+                state = x_next
+        objective = state[n] + terminal_cost(state[:n], ca, self.smoothing)
+        self._trajectory = ca.Function("trajectory", [w, q0], [
+            X if simultaneous else self._replay_symbolic(P, q0), ca.horzcat(*controls)])
+        self._replay_parameters = ca.Function("replay", [P, q0], [self._replay_symbolic(P, q0)])
+        nlp = {"x": w, "p": q0, "f": objective, "g": ca.vertcat(*g)}
+        options = {"print_time": False, "ipopt.print_level": 0, "ipopt.sb": "yes",
+                   "ipopt.tol": 1e-10, "ipopt.constr_viol_tol": 1e-10,
+                   "ipopt.max_iter": 3000}
+        options.update({f"ipopt.{k}": v for k, v in ipopt_options.items()})
+        self._solver = ca.nlpsol("direct", "ipopt", nlp, options)
+        self._lbg, self._ubg = np.array(lbg), np.array(ubg)
+        lbx = -np.inf * np.ones(w.shape[0])
+        ubx = np.inf * np.ones(w.shape[0])
+        if self.parameterization == "piecewise_constant":
+            offset = (n + 1) * (N + 1) if simultaneous else 0
+            lbx[offset:] = np.tile(self.u_min, N)
+            ubx[offset:] = np.tile(self.u_max, N)
+        self._lbx, self._ubx = lbx, ubx
+        self._nlp_size = (int(w.shape[0]), int(sum(1 for _ in lbg)))
+        # The raw NLP functions, for other solvers (see benchmarks/bench_direct_methods.py).
+        self.nlp_functions = {
+            "f": ca.Function("f", [w, q0], [objective]),
+            "grad_f": ca.Function("grad_f", [w, q0], [ca.gradient(objective, w)]),
+            "g": ca.Function("g", [w, q0], [ca.vertcat(*g)]),
+            "jac_g": ca.Function("jac_g", [w, q0], [ca.jacobian(ca.vertcat(*g), w)]),
+        }
+
+    def _replay_symbolic(self, P, q0):
+        state = ca.vertcat(q0, 0)
+        columns = [state]
+        for k in range(self.N):
+            state = self._step(state, self._control(P, k, state[: self.model.n]))
+            columns.append(state)
+        return ca.horzcat(*columns)
+
+    @property
+    def size(self) -> tuple[int, int]:
+        """(number of decision variables, number of constraints) of the NLP."""
+        return self._nlp_size
+
+    @property
+    def bounds(self):
+        """(lbx, ubx, lbg, ubg) of the NLP."""
+        return self._lbx, self._ubx, self._lbg, self._ubg
+
+    # ------------------------------------------------------------------------------------
+    # Initial guess, replay and solve
+    # ------------------------------------------------------------------------------------
+    def replay(self, q0, controls) -> np.ndarray:
+        """States ``(N + 1, n + 1)`` (with ``z``) under a control sequence ``(N, m)``."""
+        states = np.empty((self.N + 1, self.model.n + 1))
+        states[0] = np.r_[q0, 0.0]
+        for k in range(self.N):
+            states[k + 1] = np.asarray(self._step(states[k], controls[k])).ravel()
+        return states
+
+    def kaux_guess(self, q0):
+        """Controls ``(N, m)`` and states of k_aux applied at the grid points (5.10)/(5.12)."""
+        states = np.empty((self.N + 1, self.model.n + 1))
+        states[0] = np.r_[q0, 0.0]
+        controls = np.empty((self.N, self.model.m))
+        for k in range(self.N):
+            controls[k] = np.clip(k_aux(states[k, :3], self.kaux_parameters), self.u_min,
+                                  self.u_max)
+            states[k + 1] = np.asarray(self._step(states[k], controls[k])).ravel()
+        return controls, states
+
+    def guess_parameters(self, q0) -> np.ndarray:
+        """Control parameters fitted to the k_aux guess, as the thesis initialises them."""
+        controls, states = self.kaux_guess(q0)
+        if self.parameterization == "piecewise_constant":
+            return controls.ravel()
+        if self.parameterization == "polynomial":
+            # Least-squares fit of the k_aux controls (step 1(b) of the algorithm of (5.13)).
+            return fit_polynomial(self.t[:-1], controls, self.degree,
+                                  self.polynomial_scale).ravel(order="F")
+        regressors = np.column_stack([states[:-1, :3], np.ones(self.N)])
+        coefficients, *_ = np.linalg.lstsq(regressors, controls, rcond=None)
+        K, F = coefficients[:3].T, coefficients[3]
+        return np.r_[K.ravel(order="F"), F]
+
+    def _decision_vector(self, q0, parameters) -> np.ndarray:
+        if self.formulation == "single_shooting":
+            return parameters
+        # Replaying the parameters gives a dynamically consistent state guess; vec(X) stacks
+        # the states of the grid one after the other.
+        states = self._states_from_parameters(q0, parameters)
+        return np.r_[states.ravel(), parameters]
+
+    def _states_from_parameters(self, q0, parameters) -> np.ndarray:
+        return np.asarray(self._replay_parameters(parameters, q0)).T
+
+    def controls(self, q0, parameters) -> np.ndarray:
+        """The grid controls ``(N, m)`` that control parameters produce from ``q0``."""
+        q0 = _initial_state(q0, self.model.n)
+        parameters = np.asarray(parameters, dtype=float).ravel()
+        _, U = self._trajectory(self._decision_vector(q0, parameters), q0)
+        return np.asarray(U).T
+
+    def objective(self, q0, parameters) -> float:
+        """Cost ``z_N + W(q_N)`` of control parameters under this transcription."""
+        q0 = _initial_state(q0, self.model.n)
+        states = self._states_from_parameters(q0, np.asarray(parameters, dtype=float))
+        return float(states[-1, -1] + terminal_cost(states[-1, :3], np, self.smoothing))
+
+    def solve(self, q0, initial_parameters=None) -> OCPResult:
+        """Solve from ``q0``; the default initial guess is the k_aux guess of the thesis."""
+        q0 = _initial_state(q0, self.model.n)
+        parameters0 = (self.guess_parameters(q0) if initial_parameters is None
+                       else np.asarray(initial_parameters, dtype=float).ravel())
+        if parameters0.shape != (self._n_parameters(),):
+            raise ValueError(f"initial_parameters must have {self._n_parameters()} entries")
+        w0 = self._decision_vector(q0, parameters0)
+        guess_cost = self.objective(q0, parameters0)
+        start = time.perf_counter()
+        solution = self._solver(x0=w0, p=q0, lbx=self._lbx, ubx=self._ubx, lbg=self._lbg,
+                                ubg=self._ubg)
+        solve_time = time.perf_counter() - start
+        stats = self._solver.stats()
+        w = np.asarray(solution["x"]).ravel()
+        X, U = (np.asarray(a) for a in self._trajectory(w, q0))
+        parameters = w[-self._n_parameters():]
+        controls = U.T
+        replayed = self.replay(q0, controls)
+        defect = float(np.max(np.abs(replayed - X.T)))
+        return OCPResult(
+            parameterization=self.parameterization, formulation=self.formulation,
+            integrator=self.integrator, t=self.t.copy(), q=X.T[:, : self.model.n],
+            u=controls, cost=float(solution["f"]), guess_cost=guess_cost,
+            status=str(stats["return_status"]), success=bool(stats["success"]),
+            iterations=int(stats["iter_count"]), solve_time=solve_time, defect=defect,
+            parameters=parameters,
+        )
+
+
+def continuous_cost(q0, t, controls, substeps: int = 50, model: KinematicModel = unicycle):
+    """Cost of piecewise-constant controls on the *continuous* problem (5.7).
+
+    The controls ``(N, m)`` are held on the intervals of the grid ``t`` and the plant is
+    integrated with ``substeps`` RK4 steps per interval, so results on different grids and
+    integrators can be compared on the same footing.
+    """
+    q0 = _initial_state(q0, model.n)
+    t = np.asarray(t, dtype=float)
+    controls = np.asarray(controls, dtype=float)
+    total, q = 0.0, q0.copy()
+    for k, u in enumerate(controls):
+        h = (t[k + 1] - t[k]) / substeps
+        for _ in range(substeps):
+            def rhs(x, u=u):
+                return np.r_[model.f(x[:-1], u), running_cost(x[:-1])]
+            x = np.r_[q, 0.0]
+            k1 = rhs(x)
+            k2 = rhs(x + h / 2 * k1)
+            k3 = rhs(x + h / 2 * k2)
+            k4 = rhs(x + h * k3)
+            x = x + h / 6 * (k1 + 2 * k2 + 2 * k3 + k4)
+            q, total = x[:-1], total + x[-1]
+    return float(total + terminal_cost(q))
+
+
+def _initial_state(q0, n: int) -> np.ndarray:
+    q0 = np.asarray(q0, dtype=float)
+    if q0.shape != (n,):
+        raise ValueError(f"q0 must have shape ({n},); got {q0.shape}")
+    if not np.all(np.isfinite(q0)):
+        raise ValueError(f"q0 must be finite; got {q0}")
+    return q0
+
+
+@functools.lru_cache(maxsize=32)
+def _cached_method(parameterization, T, N, integrator, formulation, degree, u_min, u_max):
+    return DirectMethod(parameterization, T, N, integrator, formulation, degree, u_min, u_max)
+
+
+def solve_direct(parameterization: str, q0=TEST_PROBLEM_Q0, T: float = 20.0, N: int = 100,
+                 integrator: str = "euler", formulation: str | None = None, degree: int = 3,
+                 u_min=(-1.0, -1.0), u_max=(1.0, 1.0), initial_parameters=None) -> OCPResult:
+    """Solve the test problem (5.7) by a direct method; see :class:`DirectMethod`.
+
+    The transcription is built once per distinct set of options and cached, so repeated calls
+    only solve.
+    """
+    q0 = _initial_state(q0, unicycle.n)
+    if parameterization not in PARAMETERIZATIONS:
+        raise ValueError(
+            f"parameterization must be one of {PARAMETERIZATIONS}; got {parameterization!r}")
+    method = _cached_method(parameterization, float(T), int(N) if int(N) == N else N,
+                            integrator, formulation, degree, tuple(np.ravel(u_min).tolist()),
+                            tuple(np.ravel(u_max).tolist()))
+    return method.solve(q0, initial_parameters)
