@@ -7,6 +7,9 @@ parts:
     chapters:
       - file: notebooks/ch01_introduction
       - file: notebooks/ch02_nonholonomic
+      - file: notebooks/ch03_optimal_control
+      - file: notebooks/ch04_mpc
+      - file: notebooks/ch05_direct_methods
   - caption: About this reproduction
     chapters:
       - file: book/reproduction

@@ -33,5 +33,7 @@ assert np.allclose(loop, batch) and np.allclose(batch, cas)
 
 print(f"unicycle (2.17) right-hand side at {K} states")
 print(f"  Python loop over states : {1e3 * loop_time:9.2f} ms")
-print(f"  NumPy vectorised        : {1e3 * numpy_time:9.2f} ms  ({loop_time / numpy_time:7.0f}x faster than the loop)")
-print(f"  CasADi Function.map     : {1e3 * casadi_time:9.2f} ms  ({loop_time / casadi_time:7.0f}x faster than the loop)")
+print(f"  NumPy vectorised        : {1e3 * numpy_time:9.2f} ms  "
+      f"({loop_time / numpy_time:7.0f}x faster than the loop)")
+print(f"  CasADi Function.map     : {1e3 * casadi_time:9.2f} ms  "
+      f"({loop_time / casadi_time:7.0f}x faster than the loop)")

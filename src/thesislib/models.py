@@ -28,6 +28,7 @@ __all__ = [
     "car_like",
     "car_curvature",
     "wheel_speed_robot",
+    "double_integrator",
     "simulate",
     "unicycle_exact",
     "simulate_feedback",
@@ -183,6 +184,10 @@ def _car_curvature_rhs(q, u, ops):
     return [v * ops.cos(theta), v * ops.sin(theta), v * c]
 
 
+def _double_integrator_rhs(q, u, ops):
+    return [q[1], u[0]]
+
+
 def _wheel_speed_rhs(q, u, ops, speed_gain, turn_gain):
     _, _, theta = q
     u1, u2 = u
@@ -209,6 +214,17 @@ car_curvature = KinematicModel(
     control_names=("v", "c"),
     rhs=_car_curvature_rhs,
     equation="(2.19)",
+)
+
+
+#: The simple car of Example 4 (Section 3.2): a unit point mass pushed by the force u,
+#: q = (position, velocity).
+double_integrator = KinematicModel(
+    name="double integrator",
+    state_names=("position", "velocity"),
+    control_names=("force",),
+    rhs=_double_integrator_rhs,
+    equation="Example 4",
 )
 
 

@@ -65,12 +65,12 @@ def horizon_steps(delta: float, Tc: float, Tp: float) -> tuple[int, int]:
     if Tc > Tp + 1e-12:
         raise ValueError(f"Tc={Tc} must not exceed Tp={Tp}")
     counts = []
-    for name, horizon in (("Tc", Tc), ("Tp", Tp)):
+    for name, horizon in (("Tp", Tp), ("Tc", Tc)):
         count = round(horizon / delta)
         if count < 1 or abs(count * delta - horizon) > 1e-9 * max(1.0, horizon):
             raise ValueError(f"{name}={horizon} must be a positive multiple of delta={delta}")
         counts.append(int(count))
-    return counts[0], counts[1]
+    return counts[1], counts[0]
 
 
 @dataclass(frozen=True)
@@ -85,7 +85,6 @@ class HeadingTerminalSet:
 
     tolerance: float = 0.1
     target: TargetSet = TargetSet()
-    smoothing: float = 1e-10
 
     def __post_init__(self):
         if not 0 < self.tolerance < np.pi:
@@ -107,10 +106,15 @@ class HeadingTerminalSet:
         return self.violation(q) <= 0.0
 
     def constraint(self, q):
-        """A CasADi expression that is ``<= 0`` exactly on S (up to ``smoothing``)."""
+        """A smooth-by-pieces CasADi expression that is ``<= 0`` exactly on S.
+
+        Facing the origin within the tolerance means ``p . d <= 0`` and
+        ``(p . d)^2 >= cos^2(tolerance) |p|^2`` for the position ``p`` and the heading
+        direction ``d``; both are polynomial in ``(x, y)``, so no square root appears.
+        """
         x, y, theta = q[0], q[1], q[2]
-        r = ca.sqrt(x**2 + y**2 + self.smoothing)
-        heading = math.cos(self.tolerance) * r + (x * ca.cos(theta) + y * ca.sin(theta))
+        along = x * ca.cos(theta) + y * ca.sin(theta)
+        heading = ca.fmax(along, math.cos(self.tolerance) ** 2 * (x**2 + y**2) - along**2)
         wrapped = ca.atan2(ca.sin(theta), ca.cos(theta))
         sigma = ca.fmax(x**2 + y**2 - self.target.radius**2, wrapped**2 - self.target.heading**2)
         return ca.fmin(heading, sigma)
@@ -165,6 +169,8 @@ class MPCResult:
         ``int_0^{t_final} L(q(t)) dt`` along the simulated plant.
     fine_t, fine_q : arrays
         The plant trajectory at the plant integrator's resolution.
+    interval_costs : (K,) array
+        ``int L`` over each sampling interval of the closed loop.
     """
 
     t: np.ndarray
@@ -179,6 +185,7 @@ class MPCResult:
     closed_loop_cost: float = 0.0
     fine_t: np.ndarray = field(default=None, repr=False)
     fine_q: np.ndarray = field(default=None, repr=False)
+    interval_costs: np.ndarray = field(default=None, repr=False)
 
     def first_entry(self, target: TargetSet = TargetSet(), stay: bool = True) -> float:
         """First sampling instant from which the state is in ``target`` (and stays, if
@@ -220,6 +227,13 @@ class SampledDataMPC:
     substeps : int
         RK4 steps per sampling interval inside the optimiser.
     ipopt_options : dict, optional
+    running_cost : callable, optional
+        ``running_cost(q, u, ops)`` with ``ops`` numpy or casadi; default L of (6.8).
+    terminal_cost : callable, optional
+        ``terminal_cost(q, ops)``; default W of (6.9).
+    tail : (callable, callable), optional
+        The law on ``[t + Tc, t + Tp]`` as ``(casadi_form(q), numpy_form(q))``; default k_aux.
+        It is also what :func:`run_mpc` falls back to past the last plan.
     """
 
     def __init__(self, delta: float = 0.1, Tc: float | None = None, Tp: float = DEFAULT_TP,
@@ -227,7 +241,14 @@ class SampledDataMPC:
                  use_terminal_cost: bool = True, u_min=(-1.0, -1.0), u_max=(1.0, 1.0),
                  model: KinematicModel = unicycle, substeps: int = 2,
                  kaux_parameters: KAuxParameters = KAuxParameters(),
-                 ipopt_options: dict | None = None):
+                 ipopt_options: dict | None = None, running_cost=None, terminal_cost=None,
+                 tail=None):
+        self.running_cost = running_cost or _default_running_cost
+        self.terminal_cost = terminal_cost or _default_terminal_cost
+        if tail is None:
+            tail = (lambda q: k_aux_casadi(q, kaux_parameters),
+                    lambda q: k_aux(q, kaux_parameters))
+        self.tail_casadi, self.fallback = tail
         Tc = Tp if Tc is None else Tc
         self.Nc, self.Np = horizon_steps(delta, Tc, Tp)
         if int(substeps) != substeps or substeps < 1:
@@ -251,7 +272,7 @@ class SampledDataMPC:
 
         def rhs(state):
             q = state[:n]
-            return ca.vertcat(self.model.f_casadi(q, u), running_cost(q, u, ca))
+            return ca.vertcat(self.model.f_casadi(q, u), self.running_cost(q, u, ca))
 
         state = x
         for _ in range(self.substeps):
@@ -270,7 +291,7 @@ class SampledDataMPC:
         U = ca.SX.sym("U", m, Nc)
         g = [X[:, 0] - ca.vertcat(q_t, 0)]
         for i in range(Np):
-            u_i = U[:, i] if i < Nc else k_aux_casadi(X[:n, i], self.kaux_parameters)
+            u_i = U[:, i] if i < Nc else self.tail_casadi(X[:n, i])
             g.append(X[:, i + 1] - self._step(X[:, i], u_i))
         lbg = [0.0] * ((n + 1) * (Np + 1))
         ubg = list(lbg)
@@ -280,10 +301,10 @@ class SampledDataMPC:
             ubg.append(0.0)
         objective = X[n, Np]
         if self.use_terminal_cost:
-            objective = objective + terminal_cost(X[:n, Np], ca, 1e-10)
+            objective = objective + self.terminal_cost(X[:n, Np], ca)
         w = ca.vertcat(ca.vec(X), ca.vec(U))
         options = {"print_time": False, "ipopt.print_level": 0, "ipopt.sb": "yes",
-                   "ipopt.max_iter": 200, "ipopt.tol": 1e-8,
+                   "ipopt.max_iter": 200, "ipopt.tol": 1e-8, "ipopt.constr_viol_tol": 1e-8,
                    "ipopt.warm_start_init_point": "yes"}
         options.update({f"ipopt.{k}": v for k, v in ipopt_options.items()})
         self._solver = ca.nlpsol("mpc", "ipopt", {"x": w, "p": q_t, "f": objective,
@@ -300,7 +321,7 @@ class SampledDataMPC:
         states = np.empty((self.Np + 1, self.model.n + 1))
         states[0] = np.r_[q, 0.0]
         for i in range(self.Np):
-            u_i = controls[i] if i < self.Nc else k_aux(states[i, :3], self.kaux_parameters)
+            u_i = controls[i] if i < self.Nc else self.fallback(states[i, : self.model.n])
             states[i + 1] = np.asarray(self._step(states[i], u_i)).ravel()
         return states
 
@@ -311,13 +332,12 @@ class SampledDataMPC:
                 previous.u) else free[-1]
             controls = np.vstack([free[1:], nxt[None, :]])
         else:
-            controls = np.array([np.clip(k_aux(q, self.kaux_parameters), self.u_min, self.u_max)]
-                                * self.Nc)
+            # The tail law applied along its own prediction, interval by interval.
+            controls = np.array([np.clip(self.fallback(q), self.u_min, self.u_max)] * self.Nc)
             states = self.rollout(q, controls)
-            # Re-derive the k_aux guess along its own prediction, interval by interval.
             for i in range(self.Nc):
-                controls[i] = np.clip(k_aux(states[i, :3], self.kaux_parameters),
-                                      self.u_min, self.u_max)
+                controls[i] = np.clip(self.fallback(states[i, : self.model.n]), self.u_min,
+                                      self.u_max)
                 states = self.rollout(q, controls)
         states = self.rollout(q, controls)
         return np.r_[states.ravel(), controls.ravel()]
@@ -336,7 +356,7 @@ class SampledDataMPC:
         w = np.asarray(solution["x"]).ravel()
         states = w[: self._n_x].reshape(self.Np + 1, self.model.n + 1)
         free = w[self._n_x:].reshape(self.Nc, self.model.m)
-        tail = [k_aux(states[i, :3], self.kaux_parameters) for i in range(self.Nc, self.Np)]
+        tail = [self.fallback(states[i, : self.model.n]) for i in range(self.Nc, self.Np)]
         controls = np.vstack([free] + ([np.array(tail)] if tail else []))
         return Plan(u=controls, control_horizon=self.Nc, q=states[:, : self.model.n],
                     cost=float(solution["f"]),
@@ -453,6 +473,14 @@ class BangBangMPC:
 _ZERO_LAMBDA = ((0.0, 0.0, 0.0, 0.0), (0.0, 0.0, 0.0, 0.0))
 
 
+def _default_running_cost(q, u, ops):
+    return running_cost(q, u, ops)
+
+
+def _default_terminal_cost(q, ops):
+    return terminal_cost(q, ops, 1e-10)
+
+
 def _arc(x, y, theta, v, w, tau):
     """Exact unicycle motion for constant (v, w) over tau (scalar fast path)."""
     if abs(w) < 1e-12:
@@ -467,7 +495,7 @@ def _arc(x, y, theta, v, w, tau):
 # ---------------------------------------------------------------------------------------------
 
 
-def run_mpc(optimizer, q0, t_final: float, plant: KinematicModel = unicycle,
+def run_mpc(optimizer, q0, t_final: float, plant: KinematicModel | None = None,
             plant_substeps: int = 20, kaux_parameters: KAuxParameters = KAuxParameters(),
             disturbance=None, progress=None) -> MPCResult:
     """Closed loop of the sampled-data MPC (4.2) with the optimiser ``optimizer``.
@@ -479,8 +507,8 @@ def run_mpc(optimizer, q0, t_final: float, plant: KinematicModel = unicycle,
     q0 : array_like, shape (n,)
     t_final : float
         Length of the run (s), a multiple of ``optimizer.delta``.
-    plant : KinematicModel
-        The simulated plant (by default the unicycle).
+    plant : KinematicModel, optional
+        The simulated plant; by default the optimiser's ``model`` (or the unicycle).
     plant_substeps : int
         RK4 steps per sampling interval of the plant simulation.
     disturbance : callable, optional
@@ -489,6 +517,9 @@ def run_mpc(optimizer, q0, t_final: float, plant: KinematicModel = unicycle,
         Called as ``progress(i, steps)`` after each sampling interval.
     """
     delta = float(optimizer.delta)
+    plant = plant or getattr(optimizer, "model", unicycle)
+    cost_of = getattr(optimizer, "running_cost", _default_running_cost)
+    fallback_law = getattr(optimizer, "fallback", lambda state: k_aux(state, kaux_parameters))
     q = np.asarray(q0, dtype=float)
     if q.shape != (plant.n,) or not np.all(np.isfinite(q)):
         raise ValueError(f"q0 must be a finite state of shape ({plant.n},); got {q0!r}")
@@ -500,7 +531,7 @@ def run_mpc(optimizer, q0, t_final: float, plant: KinematicModel = unicycle,
     states = [q.copy()]
     applied, times, statuses, fallback, iterations, costs, predictions = ([] for _ in range(7))
     fine_t, fine_q = [0.0], [q.copy()]
-    closed_loop_cost = 0.0
+    closed_loop_cost, interval_costs = 0.0, []
     previous, since_success = None, 0
     h = delta / plant_substeps
     for i in range(steps):
@@ -520,16 +551,19 @@ def run_mpc(optimizer, q0, t_final: float, plant: KinematicModel = unicycle,
             if previous is not None and since_success < len(previous.u):
                 # The rest of the last accepted plan: its free controls, then its tail law.
                 u = np.asarray(previous.u[since_success], dtype=float)
-            else:  # past the last plan's horizon: k_aux at the measured state
-                u = k_aux(q[:3], kaux_parameters)
+            else:  # past the last plan's horizon: the tail law (k_aux) at the measured state
+                u = np.asarray(fallback_law(q), dtype=float)
             fallback.append(True)
             costs.append(np.nan)
         applied.append(u)
+        interval_cost = 0.0
         for k in range(plant_substeps):
-            q, stage = _rk4_with_cost(plant, q, u, h)
-            closed_loop_cost += stage
+            q, stage = _rk4_with_cost(plant, q, u, h, cost_of)
+            interval_cost += stage
             fine_t.append(t_i + (k + 1) * h)
             fine_q.append(q.copy())
+        interval_costs.append(interval_cost)
+        closed_loop_cost += interval_cost
         if disturbance is not None:
             q = q + np.asarray(disturbance(i, q, u), dtype=float)
         states.append(q.copy())
@@ -540,13 +574,13 @@ def run_mpc(optimizer, q0, t_final: float, plant: KinematicModel = unicycle,
         solve_times=np.array(times), statuses=tuple(statuses), fallback=np.array(fallback),
         iterations=np.array(iterations), predicted_costs=np.array(costs),
         predictions=tuple(predictions), closed_loop_cost=closed_loop_cost,
-        fine_t=np.array(fine_t), fine_q=np.array(fine_q),
+        fine_t=np.array(fine_t), fine_q=np.array(fine_q), interval_costs=np.array(interval_costs),
     )
 
 
-def _rk4_with_cost(model: KinematicModel, q, u, h):
+def _rk4_with_cost(model: KinematicModel, q, u, h, cost_of):
     def rhs(state):
-        return np.r_[model.f(state[:-1], u), running_cost(state[:-1])]
+        return np.r_[model.f(state[:-1], u), float(cost_of(state[:-1], u, np))]
 
     x = np.r_[q, 0.0]
     k1 = rhs(x)

@@ -254,7 +254,7 @@ class DirectMethod:
         return ca.mtimes(K, q) + P[m * n:]
 
     def _build_nlp(self, ipopt_options: dict) -> None:
-        n, m, N = self.model.n, self.model.m, self.N
+        n, N = self.model.n, self.N
         q0 = ca.SX.sym("q0", n)
         P = ca.SX.sym("P", self._n_parameters())
         simultaneous = self.formulation == "simultaneous"

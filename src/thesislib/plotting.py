@@ -24,6 +24,7 @@ __all__ = [
     "draw_disk",
     "plot_path",
     "glyphs_along",
+    "plot_partition",
     "annotate_arrow",
 ]
 
@@ -148,6 +149,28 @@ def glyphs_along(ax, q, count: int = 5, drawer=draw_unicycle, **style):
     q = np.asarray(q, dtype=float)
     for index in np.linspace(0, len(q) - 1, count).round().astype(int):
         drawer(ax, q[index], **style)
+
+
+def plot_partition(ax, law, highlight=None, cmap="tab20", alpha=0.55, edgecolor="white"):
+    """Draw the polyhedral partition of a 2-D explicit law (``explicit.PiecewiseAffineLaw``).
+
+    Every region is filled with its own colour; ``highlight`` (a region index) gets a thick
+    outline.  Returns the number of regions drawn.
+    """
+    colours = mpl.colormaps[cmap]
+    drawn = 0
+    for k in range(law.region_count):
+        vertices = law.region_vertices(k)
+        if len(vertices) < 3:
+            continue
+        ax.add_patch(Polygon(vertices, closed=True, facecolor=colours(k % colours.N),
+                             edgecolor=edgecolor, linewidth=0.6, alpha=alpha))
+        if highlight is not None and k == highlight:
+            ax.add_patch(Polygon(vertices, closed=True, fill=False, edgecolor="black",
+                                 linewidth=1.6))
+        drawn += 1
+    ax.autoscale_view()
+    return drawn
 
 
 def annotate_arrow(ax, start, end, text: str | None = None, color: str = "black",

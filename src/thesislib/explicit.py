@@ -1,0 +1,339 @@
+"""Constrained LQR as a condensed QP (3.43), and its explicit piecewise-affine solution.
+
+The finite-horizon problem (3.42),
+
+    minimise  sum_{k=0}^{N-1} (q_k' Q q_k + u_k' R u_k) + q_N' P q_N
+    subject to q_{k+1} = A q_k + B u_k,  u_min <= u_k <= u_max,  x_min <= q_k <= x_max,
+               D q_k <= d  (k = 1..N),
+
+is condensed by eliminating the states, ``q_k = A^k q0 + sum_{j<k} A^{k-1-j} B u_j``, into
+
+    minimise  1/2 U' H U + q0' F U + 1/2 q0' Y q0   subject to  G U <= W + E q0.    (3.43)
+
+Online, the QP is solved by DAQP (a dual active-set solver).  Offline, the same QP with ``q0``
+as a parameter is a multiparametric QP whose solution is piecewise affine over a polyhedral
+partition of the feasible parameters (Theorem 17, [BMDP02]).  It is computed by PPOPT with
+its graph algorithm, GLPK for the linear sub-problems and DAQP for the quadratic ones.
+"""
+
+from __future__ import annotations
+
+import contextlib
+import io
+import time
+from dataclasses import dataclass, field
+
+import daqp
+import numpy as np
+
+from .lqr import check_lq
+
+__all__ = [
+    "CondensedQP",
+    "condensed_qp",
+    "OnlineSolution",
+    "solve_online",
+    "InfeasibleStateError",
+    "PiecewiseAffineLaw",
+    "solve_explicit",
+    "agreement",
+]
+
+
+@dataclass(frozen=True)
+class CondensedQP:
+    """The matrices of (3.43) and the problem they came from.
+
+    ``m`` inputs over ``N`` steps give ``N m`` decision variables ``U = (u_0, ..., u_{N-1})``.
+    ``Sx`` and ``Su`` give the predicted states ``(q_1, ..., q_N) = Sx q0 + Su U``.
+    """
+
+    H: np.ndarray
+    F: np.ndarray
+    Y: np.ndarray
+    G: np.ndarray
+    W: np.ndarray
+    E: np.ndarray
+    Sx: np.ndarray
+    Su: np.ndarray
+    n: int
+    m: int
+    N: int
+
+    def cost(self, U, q0) -> float:
+        """``1/2 U'HU + q0'FU + 1/2 q0'Yq0``, the cost of (3.42)."""
+        U, q0 = np.asarray(U, dtype=float), np.asarray(q0, dtype=float)
+        return float(0.5 * U @ self.H @ U + q0 @ self.F @ U + 0.5 * q0 @ self.Y @ q0)
+
+    def feasible(self, U, q0, tol: float = 1e-8) -> bool:
+        """Whether ``U`` satisfies ``G U <= W + E q0``."""
+        return bool(np.all(self.G @ U <= self.W + self.E @ q0 + tol))
+
+
+def condensed_qp(A, B, Q, R, N: int, P=None, u_min=None, u_max=None, x_min=None, x_max=None,
+                 D=None, d=None) -> CondensedQP:
+    """Build (3.43) for the constrained LQR (3.42); ``P`` defaults to ``Q`` as in (3.42).
+
+    Bounds may be omitted (``None``) or given per component (``+-inf`` entries are dropped).
+    ``D q_k <= d`` adds general polyhedral state constraints (forbidden zones, Chapter 7).
+    """
+    A, B, Q, R = check_lq(A, B, Q, R)
+    n, m = B.shape
+    if int(N) != N or N < 1:
+        raise ValueError(f"N must be an integer >= 1; got {N}")
+    N = int(N)
+    P = Q if P is None else np.atleast_2d(np.asarray(P, dtype=float))
+    check_lq(A, B, P)
+    powers = [np.eye(n)]
+    for _ in range(N):
+        powers.append(A @ powers[-1])
+    Sx = np.vstack(powers[1:])
+    Su = np.zeros((n * N, m * N))
+    for k in range(1, N + 1):
+        for j in range(k):
+            Su[(k - 1) * n:k * n, j * m:(j + 1) * m] = powers[k - 1 - j] @ B
+    Qbar = np.kron(np.eye(N), Q)
+    Qbar[-n:, -n:] = P
+    Rbar = np.kron(np.eye(N), R)
+    H = 2 * (Su.T @ Qbar @ Su + Rbar)
+    F = 2 * Sx.T @ Qbar @ Su
+    Y = 2 * (Q + Sx.T @ Qbar @ Sx)
+
+    rows_G, rows_W, rows_E = [], [], []
+
+    def add(G_rows, W_rows, E_rows):
+        keep = np.isfinite(W_rows)
+        rows_G.append(G_rows[keep])
+        rows_W.append(W_rows[keep])
+        rows_E.append(E_rows[keep])
+
+    zeros_u = np.zeros((N * m, n))
+    if u_max is not None:
+        add(np.eye(N * m), np.tile(_vector(u_max, m, "u_max"), N), zeros_u)
+    if u_min is not None:
+        add(-np.eye(N * m), -np.tile(_vector(u_min, m, "u_min"), N), zeros_u)
+    if u_min is not None and u_max is not None and np.any(
+            _vector(u_min, m, "u_min") > _vector(u_max, m, "u_max")):
+        raise ValueError("u_min must not exceed u_max")
+    if x_max is not None:
+        add(Su, np.tile(_vector(x_max, n, "x_max"), N), -Sx)
+    if x_min is not None:
+        add(-Su, -np.tile(_vector(x_min, n, "x_min"), N), Sx)
+    if (D is None) != (d is None):
+        raise ValueError("D and d must be given together")
+    if D is not None:
+        D = np.atleast_2d(np.asarray(D, dtype=float))
+        d = np.asarray(d, dtype=float).ravel()
+        if D.shape[1] != n or D.shape[0] != d.size:
+            raise ValueError(f"D must have {n} columns and one row per entry of d")
+        DN = np.kron(np.eye(N), D)
+        add(DN @ Su, np.tile(d, N), -DN @ Sx)
+    if rows_G:
+        G, W, E = np.vstack(rows_G), np.concatenate(rows_W), np.vstack(rows_E)
+    else:
+        G, W, E = np.zeros((0, N * m)), np.zeros(0), np.zeros((0, n))
+    return CondensedQP(H=0.5 * (H + H.T), F=F, Y=0.5 * (Y + Y.T), G=G, W=W, E=E, Sx=Sx, Su=Su,
+                       n=n, m=m, N=N)
+
+
+def _vector(value, size, name):
+    array = np.asarray(value, dtype=float).ravel()
+    if array.size == 1:
+        array = np.full(size, float(array[0]))
+    if array.shape != (size,) or np.any(np.isnan(array)):
+        raise ValueError(f"{name} must have {size} entries (or one)")
+    return array
+
+
+@dataclass(frozen=True)
+class OnlineSolution:
+    """Result of one online QP solve: ``U``, cost, DAQP's exit flag and ``success``."""
+
+    U: np.ndarray
+    cost: float
+    exitflag: int
+    success: bool
+    iterations: int
+
+
+def solve_online(qp: CondensedQP, q0) -> OnlineSolution:
+    """Solve (3.43) for one initial state with DAQP; ``success`` is False if infeasible."""
+    q0 = np.asarray(q0, dtype=float)
+    if q0.shape != (qp.n,) or not np.all(np.isfinite(q0)):
+        raise ValueError(f"q0 must be a finite state of shape ({qp.n},)")
+    f = qp.F.T @ q0
+    upper = qp.W + qp.E @ q0
+    lower = np.full_like(upper, -1e30)
+    sense = np.zeros(upper.size, dtype=np.int32)
+    x, _, exitflag, info = daqp.solve(qp.H, f, qp.G, upper, lower, sense)
+    U = np.asarray(x, dtype=float)
+    success = exitflag == 1
+    cost = qp.cost(U, q0) if success else np.nan
+    return OnlineSolution(U=U, cost=cost, exitflag=int(exitflag), success=success,
+                          iterations=int(info.get("iterations", 0)))
+
+
+class InfeasibleStateError(ValueError):
+    """Raised by :meth:`PiecewiseAffineLaw.evaluate` for a state outside the feasible set.
+
+    Outside the partition the constrained problem (3.42) has no solution at all (or the state
+    lies outside the parameter box the law was computed for), so there is no control to give.
+    """
+
+
+@dataclass(frozen=True)
+class PiecewiseAffineLaw:
+    """The explicit solution ``U*(q) = F_k q + G_k`` on regions ``{q : E_k q <= f_k}``.
+
+    Point location stacks the inequalities of all regions into one matrix, so locating one
+    state is one matrix-vector product and locating many is one matrix-matrix product.
+    """
+
+    gains: np.ndarray            # (regions, N m, n)
+    offsets: np.ndarray          # (regions, N m)
+    inequalities: np.ndarray     # (total rows, n)
+    bounds: np.ndarray           # (total rows,)
+    starts: np.ndarray           # first row of each region in the stacked inequalities
+    m: int
+    offline_time: float
+    tolerance: float = 1e-7
+    parameter_box: tuple = field(default=None, repr=False)
+
+    @property
+    def region_count(self) -> int:
+        """Number of polyhedral regions of the partition."""
+        return int(self.gains.shape[0])
+
+    def region(self, k: int):
+        """``(E_k, f_k)`` of region ``k``."""
+        stop = self.starts[k + 1] if k + 1 < len(self.starts) else len(self.bounds)
+        return self.inequalities[self.starts[k]:stop], self.bounds[self.starts[k]:stop]
+
+    def region_vertices(self, k: int) -> np.ndarray:
+        """Vertices of region ``k`` (a polytope in the parameter box), in angular order (2-D).
+
+        Uses the Chebyshev centre (a linear programme) as interior point and SciPy's
+        half-space intersection.
+        """
+        from scipy.optimize import linprog
+        from scipy.spatial import HalfspaceIntersection
+
+        E, f = self.region(k)
+        norms = np.linalg.norm(E, axis=1)
+        n = E.shape[1]
+        lp = linprog(np.r_[np.zeros(n), -1.0], A_ub=np.column_stack([E, norms]), b_ub=f,
+                     bounds=[(None, None)] * n + [(0, None)])
+        if not lp.success or lp.x[-1] <= 1e-12:
+            return np.zeros((0, n))
+        centre = lp.x[:n]
+        vertices = HalfspaceIntersection(np.column_stack([E, -f]), centre).intersections
+        if n == 2:
+            angles = np.arctan2(*(vertices - centre).T[::-1])
+            vertices = vertices[np.argsort(angles)]
+        return vertices
+
+    def locate_many(self, states) -> np.ndarray:
+        """Region index of each state (rows of ``states``), ``-1`` where none contains it."""
+        X = np.atleast_2d(np.asarray(states, dtype=float))
+        violation = X @ self.inequalities.T - self.bounds
+        worst = np.maximum.reduceat(violation, self.starts, axis=1)
+        inside = worst <= self.tolerance
+        index = np.argmax(inside, axis=1)
+        return np.where(inside.any(axis=1), index, -1)
+
+    def locate(self, q) -> int:
+        """Region index of one state, ``-1`` outside the partition."""
+        return int(self.locate_many(np.asarray(q, dtype=float)[None, :])[0])
+
+    def evaluate(self, q) -> np.ndarray:
+        """The optimal sequence ``U*(q)``.
+
+        Raises
+        ------
+        InfeasibleStateError
+            If ``q`` lies in no region: (3.42) is infeasible there, or ``q`` is outside the
+            parameter box the law was computed for.
+        """
+        q = np.asarray(q, dtype=float)
+        k = self.locate(q)
+        if k < 0:
+            raise InfeasibleStateError(
+                f"state {q} lies outside the explicit law's feasible set: the constrained "
+                "problem has no solution there (or the state is outside the parameter box)")
+        return self.gains[k] @ q + self.offsets[k]
+
+    def control(self, q) -> np.ndarray:
+        """The first input ``u_0 = [I 0 ... 0] U*(q)`` (the receding-horizon control law)."""
+        return self.evaluate(q)[: self.m]
+
+    def evaluate_many(self, states):
+        """``U*`` for many states at once; rows outside the partition are NaN.
+
+        Returns ``(U, inside)`` with ``U`` of shape ``(K, N m)`` and the boolean mask.
+        """
+        X = np.atleast_2d(np.asarray(states, dtype=float))
+        k = self.locate_many(X)
+        inside = k >= 0
+        U = np.full((X.shape[0], self.gains.shape[1]), np.nan)
+        kk = k[inside]
+        U[inside] = np.einsum("kij,kj->ki", self.gains[kk], X[inside]) + self.offsets[kk]
+        return U, inside
+
+
+def solve_explicit(qp: CondensedQP, parameter_min, parameter_max,
+                   algorithm: str = "graph") -> PiecewiseAffineLaw:
+    """Solve (3.43) as a multiparametric QP over the box ``parameter_min <= q0 <= parameter_max``.
+
+    Uses PPOPT (``algorithm`` is one of its mpQP algorithms: "graph", "combinatorial",
+    "geometric"); the time it takes is stored in ``offline_time``.
+    """
+    from ppopt.mp_solvers.solve_mpqp import mpqp_algorithm, solve_mpqp
+    from ppopt.mpqp_program import MPQP_Program
+    from ppopt.solver import Solver
+
+    lo = _vector(parameter_min, qp.n, "parameter_min")
+    hi = _vector(parameter_max, qp.n, "parameter_max")
+    if np.any(lo >= hi) or not (np.all(np.isfinite(lo)) and np.all(np.isfinite(hi))):
+        raise ValueError("parameter_min must be finite and below parameter_max in every entry")
+    try:
+        chosen = mpqp_algorithm[algorithm]
+    except KeyError:
+        raise ValueError(f"algorithm must be a PPOPT mpQP algorithm name; got {algorithm!r}") from None
+    A_t = np.vstack([np.eye(qp.n), -np.eye(qp.n)])
+    b_t = np.r_[hi, -lo].reshape(-1, 1)
+    start = time.perf_counter()
+    with contextlib.redirect_stdout(io.StringIO()):  # PPOPT prints progress and licence notes
+        program = MPQP_Program(qp.G, qp.W.reshape(-1, 1), np.zeros((qp.H.shape[0], 1)), qp.F.T,
+                               qp.H, A_t, b_t, qp.E,
+                               solver=Solver({"lp": "glpk", "qp": "daqp"}))
+        solution = solve_mpqp(program, chosen)
+    offline_time = time.perf_counter() - start
+    regions = solution.critical_regions
+    if not regions:
+        raise RuntimeError("PPOPT returned no critical region: the problem is infeasible on the box")
+    gains = np.array([cr.A for cr in regions])
+    offsets = np.array([np.ravel(cr.b) for cr in regions])
+    blocks = [np.asarray(cr.E) for cr in regions]
+    starts = np.cumsum([0] + [b.shape[0] for b in blocks[:-1]])
+    return PiecewiseAffineLaw(
+        gains=gains, offsets=offsets, inequalities=np.vstack(blocks),
+        bounds=np.concatenate([np.ravel(cr.f) for cr in regions]), starts=starts, m=qp.m,
+        offline_time=offline_time, parameter_box=(lo, hi))
+
+
+def agreement(law: PiecewiseAffineLaw, qp: CondensedQP, states) -> dict:
+    """Compare the explicit law with the online QP at the given states.
+
+    Returns the largest difference of ``U*`` where both give a solution, and the number of
+    states where exactly one of them does.
+    """
+    U_explicit, inside = law.evaluate_many(states)
+    worst, disagreements, compared = 0.0, 0, 0
+    for q, U, ok in zip(np.atleast_2d(states), U_explicit, inside, strict=True):
+        online = solve_online(qp, q)
+        if online.success and ok:
+            worst = max(worst, float(np.max(np.abs(U - online.U))))
+            compared += 1
+        elif online.success != ok:
+            disagreements += 1
+    return {"max_difference": worst, "compared": compared, "disagreements": disagreements}

@@ -1,0 +1,228 @@
+"""The linear quadratic regulator of Section 3.6: continuous, infinite-horizon and sampled-data.
+
+Conventions
+-----------
+The continuous finite-horizon problem is
+
+    minimise  1/2 int_0^T (q' Q q + u' R u) dt + 1/2 q(T)' M q(T),   q' = A q + B u,
+
+whose optimal cost is ``1/2 q0' P(0) q0`` with ``P`` from the Riccati ODE (3.22)-(3.23).  The
+thesis prints the terminal cost without the factor 1/2 but still ends the Riccati equation at
+``P(T) = M``; the two agree only with the 1/2, which this module uses.
+
+The sampled-data problem integrates the *exact* continuous cost of piecewise-constant inputs,
+``int_{t_k}^{t_{k+1}} (q' Q q + u' R u) dt = q_k' Q_k q_k + 2 q_k' M_k u_k + u_k' R_k u_k``;
+(3.38) prints the cross term without its factor 2.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import control
+import numpy as np
+from scipy.integrate import solve_ivp
+from scipy.linalg import expm, solve_discrete_are
+
+__all__ = [
+    "check_lq",
+    "riccati_ode",
+    "care",
+    "lqr_cost",
+    "simulate_lqr",
+    "SampledDataLQ",
+    "sampled_data_matrices",
+    "remove_cross_term",
+    "sampled_data_lqr",
+]
+
+
+def check_lq(A, B, Q=None, R=None):
+    """Validate and convert the data of an LQ problem; raises ``ValueError`` naming the culprit.
+
+    ``A`` must be square, ``B`` must have as many rows as ``A``, ``Q`` symmetric positive
+    semidefinite and ``R`` symmetric positive definite.
+    """
+    A = np.atleast_2d(np.asarray(A, dtype=float))
+    B = np.asarray(B, dtype=float)
+    if B.ndim == 1:
+        B = B[:, None]
+    if A.ndim != 2 or A.shape[0] != A.shape[1]:
+        raise ValueError(f"A must be a square matrix; got shape {A.shape}")
+    if B.ndim != 2 or B.shape[0] != A.shape[0]:
+        raise ValueError(f"B must have {A.shape[0]} rows to match A; got shape {B.shape}")
+    for name, value in (("A", A), ("B", B)):
+        if not np.all(np.isfinite(value)):
+            raise ValueError(f"{name} must be finite")
+    out = [A, B]
+    if Q is not None:
+        Q = np.atleast_2d(np.asarray(Q, dtype=float))
+        _symmetric(Q, "Q", A.shape[0])
+        if np.min(np.linalg.eigvalsh(Q)) < -1e-10 * max(1.0, np.abs(Q).max()):
+            raise ValueError("Q must be positive semidefinite")
+        out.append(Q)
+    if R is not None:
+        R = np.atleast_2d(np.asarray(R, dtype=float))
+        _symmetric(R, "R", B.shape[1])
+        if np.min(np.linalg.eigvalsh(R)) <= 0:
+            raise ValueError("R must be positive definite")
+        out.append(R)
+    return tuple(out)
+
+
+def _symmetric(X, name, size):
+    if X.shape != (size, size):
+        raise ValueError(f"{name} must be {size} x {size}; got shape {X.shape}")
+    if not np.all(np.isfinite(X)):
+        raise ValueError(f"{name} must be finite")
+    if not np.allclose(X, X.T, atol=1e-12 * max(1.0, np.abs(X).max())):
+        raise ValueError(f"{name} must be symmetric")
+
+
+def riccati_ode(A, B, Q, R, M, T: float, t_eval=None, rtol: float = 1e-10, atol: float = 1e-12):
+    """Integrate the Riccati ODE (3.22) backwards from ``P(T) = M`` (3.23).
+
+    ``-dP/dt = P A + A' P - P B R^{-1} B' P + Q``.
+
+    Returns
+    -------
+    t : (K,) array, increasing
+    P : (K, n, n) array, ``P[k] = P(t[k])``
+    """
+    A, B, Q, R = check_lq(A, B, Q, R)
+    M = np.atleast_2d(np.asarray(M, dtype=float))
+    _symmetric(M, "M", A.shape[0])
+    if not (np.isfinite(T) and T > 0):
+        raise ValueError(f"T must be positive; got {T}")
+    n = A.shape[0]
+    R_inv_Bt = np.linalg.solve(R, B.T)
+
+    def backwards(s, p):  # s = T - t runs forwards
+        P = p.reshape(n, n)
+        dP = P @ A + A.T @ P - P @ B @ R_inv_Bt @ P + Q
+        return dP.ravel()
+
+    t_eval = np.linspace(0.0, T, 201) if t_eval is None else np.asarray(t_eval, dtype=float)
+    s_eval = np.sort(T - t_eval)
+    solution = solve_ivp(backwards, (0.0, T), M.ravel(), t_eval=s_eval, rtol=rtol, atol=atol,
+                         method="LSODA")
+    if not solution.success:
+        raise RuntimeError(f"the Riccati ODE integration failed: {solution.message}")
+    t = T - solution.t[::-1]
+    P = solution.y.T[::-1].reshape(-1, n, n)
+    return t, 0.5 * (P + np.transpose(P, (0, 2, 1)))
+
+
+def care(A, B, Q, R):
+    """Stabilising solution of the algebraic Riccati equation (3.32) and the gain of (3.31).
+
+    Returns ``P`` and ``K`` with ``u = -K q``, ``K = R^{-1} B' P`` (python-control's ``care``).
+    """
+    A, B, Q, R = check_lq(A, B, Q, R)
+    P, _, K = control.care(A, B, Q, R)
+    return np.asarray(P), np.asarray(K)
+
+
+def lqr_cost(P0, q0) -> float:
+    """Optimal cost ``1/2 q0' P(0) q0`` of (3.26)/(3.33)."""
+    q0 = np.asarray(q0, dtype=float)
+    return 0.5 * float(q0 @ np.asarray(P0) @ q0)
+
+
+def simulate_lqr(A, B, Q, R, q0, t, gains):
+    """Simulate ``u = -K(t) q`` and integrate ``1/2 (q'Qq + u'Ru)`` along the closed loop.
+
+    ``gains`` is an array ``(K, m, n)`` of gains at the times ``t`` (linearly interpolated) or
+    one constant ``(m, n)`` gain.  Returns the states ``(K, n)`` and the running cost integral.
+    """
+    A, B, Q, R = check_lq(A, B, Q, R)
+    t = np.asarray(t, dtype=float)
+    gains = np.asarray(gains, dtype=float)
+    n = A.shape[0]
+
+    def gain(s):
+        if gains.ndim == 2:
+            return gains
+        flat = gains.reshape(len(t), -1)
+        return np.array([np.interp(s, t, flat[:, j]) for j in range(flat.shape[1])]).reshape(
+            gains.shape[1:])
+
+    def rhs(s, x):
+        q = x[:n]
+        u = -gain(s) @ q
+        return np.r_[A @ q + B @ u, 0.5 * (q @ Q @ q + u @ R @ u)]
+
+    solution = solve_ivp(rhs, (t[0], t[-1]), np.r_[q0, 0.0], t_eval=t, rtol=1e-10, atol=1e-12)
+    return solution.y[:n].T, float(solution.y[n, -1])
+
+
+@dataclass(frozen=True)
+class SampledDataLQ:
+    """Exact discretisation of the LQ problem for inputs held over ``h`` (3.34)-(3.38).
+
+    ``q_{k+1} = Ad q_k + Bd u_k`` with ``Ad = e^{Ah}`` (3.36) and ``Bd = Z(h) B`` (3.37); the
+    cost over one interval is ``q'Qk q + 2 q'Mk u + u'Rk u``.
+    """
+
+    h: float
+    Ad: np.ndarray
+    Bd: np.ndarray
+    Qk: np.ndarray
+    Rk: np.ndarray
+    Mk: np.ndarray
+
+
+def sampled_data_matrices(A, B, Q, R, h: float) -> SampledDataLQ:
+    """Compute (3.36)-(3.38) exactly with Van Loan's block matrix exponential.
+
+    With the augmented state ``(q, u)``, ``Fa = [[A, B], [0, 0]]`` and ``Qa = diag(Q, R)``,
+    ``expm([[-Fa', Qa], [0, Fa]] h) = [[., G12], [0, G22]]`` gives ``G22 = e^{Fa h}`` (hence
+    ``Ad`` and ``Bd``) and ``G22' G12 = int_0^h e^{Fa' t} Qa e^{Fa t} dt``, the block matrix
+    ``[[Qk, Mk], [Mk', Rk]]``.
+    """
+    A, B, Q, R = check_lq(A, B, Q, R)
+    if not (np.isfinite(h) and h > 0):
+        raise ValueError(f"h must be positive; got {h}")
+    n, m = B.shape
+    Fa = np.zeros((n + m, n + m))
+    Fa[:n, :n], Fa[:n, n:] = A, B
+    Qa = np.zeros((n + m, n + m))
+    Qa[:n, :n], Qa[n:, n:] = Q, R
+    size = n + m
+    block = np.zeros((2 * size, 2 * size))
+    block[:size, :size] = -Fa.T
+    block[:size, size:] = Qa
+    block[size:, size:] = Fa
+    G = expm(block * h)
+    G22, G12 = G[size:, size:], G[:size, size:]
+    W = G22.T @ G12
+    W = 0.5 * (W + W.T)
+    return SampledDataLQ(h=float(h), Ad=G22[:n, :n], Bd=G22[:n, n:], Qk=W[:n, :n],
+                         Rk=W[n:, n:], Mk=W[:n, n:])
+
+
+def remove_cross_term(data: SampledDataLQ):
+    """The equivalent problem (3.40) without the cross term.
+
+    With ``u = v - Rk^{-1} Mk' q`` the stage cost becomes ``q' Q~ q + v' Rk v`` and the
+    dynamics ``q+ = A~ q + Bd v``, with ``A~ = Ad - Bd Rk^{-1} Mk'`` and
+    ``Q~ = Qk - Mk Rk^{-1} Mk'``.  Returns ``(A~, Q~, L)`` with ``u = v - L q``.
+    """
+    L = np.linalg.solve(data.Rk, data.Mk.T)
+    A_tilde = data.Ad - data.Bd @ L
+    Q_tilde = data.Qk - data.Mk @ L
+    return A_tilde, 0.5 * (Q_tilde + Q_tilde.T), L
+
+
+def sampled_data_lqr(A, B, Q, R, h: float):
+    """Optimal sampled-data LQR: gain ``K`` (``u_k = -K q_k``) and the matrix Pi of (3.41).
+
+    Solves the Riccati equation (3.41) of the problem without cross term, then maps the gain
+    back: ``K = (Rk + Bd' Pi Bd)^{-1} Bd' Pi A~ + Rk^{-1} Mk'``.  The optimal cost of the
+    continuous cost with held inputs is ``q0' Pi q0``.
+    """
+    data = sampled_data_matrices(A, B, Q, R, h)
+    A_tilde, Q_tilde, L = remove_cross_term(data)
+    Pi = solve_discrete_are(A_tilde, data.Bd, Q_tilde, data.Rk)
+    K_tilde = np.linalg.solve(data.Rk + data.Bd.T @ Pi @ data.Bd, data.Bd.T @ Pi @ A_tilde)
+    return K_tilde + L, 0.5 * (Pi + Pi.T), data

@@ -1,0 +1,108 @@
+"""The sampled-data MPC loop (4.2) and its optimisers."""
+
+import math
+
+import numpy as np
+import pytest
+from hypothesis import given
+from hypothesis import strategies as st
+
+from thesislib import feedback, mpc
+
+
+def test_horizon_steps_checks_multiples():
+    assert mpc.horizon_steps(0.1, 0.3, 3.2) == (3, 32)
+    with pytest.raises(ValueError, match="Tc"):
+        mpc.horizon_steps(0.1, 0.4, 0.3)
+    with pytest.raises(ValueError, match="Tp"):
+        mpc.horizon_steps(0.1, 0.2, math.pi)
+    with pytest.raises(ValueError, match="delta"):
+        mpc.horizon_steps(0.0, 0.2, 1.0)
+
+
+@given(st.floats(-2, 2), st.floats(-2, 2), st.floats(-4, 4))
+def test_terminal_set_constraint_and_membership_agree(x, y, theta):
+    S = mpc.HeadingTerminalSet(tolerance=0.2)
+    import casadi as ca
+
+    q = ca.SX.sym("q", 3)
+    c = float(ca.Function("c", [q], [S.constraint(q)])([x, y, theta]))
+    if abs(c) > 1e-6:  # away from the boundary the two descriptions agree
+        assert (c <= 0) == S.contains([x, y, theta])
+
+
+def test_terminal_set_examples():
+    S = mpc.HeadingTerminalSet(tolerance=0.1)
+    assert S.contains([1.0, 0.0, math.pi])            # facing the origin
+    assert not S.contains([1.0, 0.0, 0.0])            # facing away
+    assert S.contains([0.01, 0.02, 0.05])             # in Sigma
+    assert S.contains([0.0, 0.0, 2.0])                # at the origin
+
+
+def test_mpc_enters_sigma_and_meets_the_terminal_constraint_at_every_solve():
+    optimiser = mpc.SampledDataMPC(delta=0.1, Tp=3.2)
+    run = mpc.run_mpc(optimiser, [0.0, 1.0, math.pi / 2], 10.0)
+    assert not run.fallback.any()
+    assert run.first_entry() < 10.0
+    assert feedback.TargetSet().contains(run.q[-1])
+    S = optimiser.terminal_set
+    assert all(S.violation(p[-1]) < 1e-6 for p in run.predictions)
+    assert np.all(np.abs(run.u) <= 1 + 1e-8)
+
+
+def test_loop_falls_back_to_k_aux_when_the_solver_fails_and_says_so():
+    failing = mpc.SampledDataMPC(delta=0.1, Tp=1.0, ipopt_options={"max_iter": 1})
+    q0 = [0.0, 1.0, math.pi / 2]
+    run = mpc.run_mpc(failing, q0, 0.5)
+    assert run.fallback.all()
+    assert all(status != "Solve_Succeeded" for status in run.statuses)
+    assert np.all(np.isnan(run.predicted_costs))
+    for q, u in zip(run.q[:-1], run.u, strict=True):
+        np.testing.assert_allclose(u, feedback.k_aux(q))
+
+
+def test_loop_applies_the_rest_of_the_last_plan_after_a_failure():
+    class FailsAfterFirst:
+        delta = 0.1
+
+        def __init__(self):
+            self.inner = mpc.SampledDataMPC(delta=0.1, Tc=0.3, Tp=1.0, terminal_set=None)
+            self.calls = 0
+
+        def solve(self, t, q, previous=None):
+            self.calls += 1
+            plan = self.inner.solve(t, q, previous)
+            if self.calls == 1:
+                return plan
+            return mpc.Plan(u=plan.u, control_horizon=plan.control_horizon, q=plan.q, cost=plan.cost,
+                            status="forced failure", success=False, iterations=0, solve_time=0.0)
+
+    optimiser = FailsAfterFirst()
+    run = mpc.run_mpc(optimiser, [0.5, 0.5, 0.0], 0.4)
+    first_plan = optimiser.inner.solve(0.0, np.array([0.5, 0.5, 0.0]))
+    np.testing.assert_allclose(run.u, first_plan.u[:4], atol=1e-6)
+    np.testing.assert_array_equal(run.fallback, [False, True, True, True])
+
+
+def test_bang_bang_mpc_runs_and_uses_only_extreme_controls():
+    optimiser = mpc.BangBangMPC(delta=0.1, Tc=0.1, Tp=3.2, tail="bang_bang", max_evaluations=60)
+    run = mpc.run_mpc(optimiser, [0.5, 0.5, 0.0], 2.0)
+    law = optimiser.feedback
+    for u in run.u:
+        assert u[0] in (law.u_min[0], law.u_max[0]) and u[1] in (law.u_min[1], law.u_max[1]) \
+            or np.all(u == 0)
+
+
+@pytest.mark.parametrize(("call", "argument"), [
+    (lambda: mpc.SampledDataMPC(delta=-0.1), "delta"),
+    (lambda: mpc.SampledDataMPC(delta=0.1, Tc=0.5, Tp=0.3), "Tc"),
+    (lambda: mpc.SampledDataMPC(delta=0.3, Tp=1.0), "Tp"),
+    (lambda: mpc.SampledDataMPC(u_min=(1.0, 0.0), u_max=(0.0, 1.0)), "u_min"),
+    (lambda: mpc.BangBangMPC(tail="pid"), "tail"),
+    (lambda: mpc.run_mpc(mpc.BangBangMPC(), [0.0, 1.0], 1.0), "q0"),
+    (lambda: mpc.run_mpc(mpc.BangBangMPC(), [0.0, 1.0, np.nan], 1.0), "q0"),
+    (lambda: mpc.run_mpc(mpc.BangBangMPC(), [0.0, 1.0, 0.0], 0.25), "t_final"),
+])
+def test_bad_input_names_the_argument(call, argument):
+    with pytest.raises(ValueError, match=argument):
+        call()
