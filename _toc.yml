@@ -10,6 +10,7 @@ parts:
       - file: notebooks/ch03_optimal_control
       - file: notebooks/ch04_mpc
       - file: notebooks/ch05_direct_methods
+      - file: notebooks/ch06_mpc_vehicles
   - caption: About this reproduction
     chapters:
       - file: book/reproduction

@@ -53,6 +53,8 @@ __all__ = [
     "BangBangMPC",
     "run_mpc",
     "horizon_steps",
+    "stabilize",
+    "stabilizer",
 ]
 
 
@@ -304,8 +306,10 @@ class SampledDataMPC:
             objective = objective + self.terminal_cost(X[:n, Np], ca)
         w = ca.vertcat(ca.vec(X), ca.vec(U))
         options = {"print_time": False, "ipopt.print_level": 0, "ipopt.sb": "yes",
-                   "ipopt.max_iter": 200, "ipopt.tol": 1e-8, "ipopt.constr_viol_tol": 1e-8,
-                   "ipopt.warm_start_init_point": "yes"}
+                   "ipopt.max_iter": 200, "ipopt.tol": 1e-7, "ipopt.constr_viol_tol": 1e-8,
+                   "ipopt.warm_start_init_point": "yes",
+                   # the adaptive barrier update halves the iterations of warm-started solves
+                   "ipopt.mu_strategy": "adaptive"}
         options.update({f"ipopt.{k}": v for k, v in ipopt_options.items()})
         self._solver = ca.nlpsol("mpc", "ipopt", {"x": w, "p": q_t, "f": objective,
                                                   "g": ca.vertcat(*g)}, options)
@@ -327,19 +331,25 @@ class SampledDataMPC:
 
     def _initial_guess(self, q, previous: Plan | None) -> np.ndarray:
         if previous is not None and previous.warm is not None:
+            # Shift the previous solution by one interval: states, controls and the running
+            # cost z (re-based to start at zero), extended by one step at the end.
             free = previous.u[: previous.control_horizon]
             nxt = previous.u[previous.control_horizon] if previous.control_horizon < len(
                 previous.u) else free[-1]
             controls = np.vstack([free[1:], nxt[None, :]])
-        else:
-            # The tail law applied along its own prediction, interval by interval.
-            controls = np.array([np.clip(self.fallback(q), self.u_min, self.u_max)] * self.Nc)
-            states = self.rollout(q, controls)
-            for i in range(self.Nc):
-                controls[i] = np.clip(self.fallback(states[i, : self.model.n]), self.u_min,
-                                      self.u_max)
-                states = self.rollout(q, controls)
+            old = previous.warm[: self._n_x].reshape(self.Np + 1, self.model.n + 1)
+            last_u = controls[-1] if self.Nc == self.Np else self.fallback(old[-1, : self.model.n])
+            states = np.vstack([old[1:], np.asarray(self._step(old[-1], last_u)).ravel()])
+            states[:, -1] -= states[0, -1]
+            states[0, : self.model.n] = q
+            return np.r_[states.ravel(), controls.ravel()]
+        # Cold start: the tail law applied along its own prediction, interval by interval.
+        controls = np.array([np.clip(self.fallback(q), self.u_min, self.u_max)] * self.Nc)
         states = self.rollout(q, controls)
+        for i in range(self.Nc):
+            controls[i] = np.clip(self.fallback(states[i, : self.model.n]), self.u_min,
+                                  self.u_max)
+            states = self.rollout(q, controls)
         return np.r_[states.ravel(), controls.ravel()]
 
     def solve(self, t: float, q, previous: Plan | None = None) -> Plan:
@@ -497,7 +507,7 @@ def _arc(x, y, theta, v, w, tau):
 
 def run_mpc(optimizer, q0, t_final: float, plant: KinematicModel | None = None,
             plant_substeps: int = 20, kaux_parameters: KAuxParameters = KAuxParameters(),
-            disturbance=None, progress=None) -> MPCResult:
+            disturbance=None, progress=None, stop=None) -> MPCResult:
     """Closed loop of the sampled-data MPC (4.2) with the optimiser ``optimizer``.
 
     Parameters
@@ -515,6 +525,9 @@ def run_mpc(optimizer, q0, t_final: float, plant: KinematicModel | None = None,
         ``disturbance(i, q, u) -> (q_next_offset)`` added to the state after each interval.
     progress : callable, optional
         Called as ``progress(i, steps)`` after each sampling interval.
+    stop : callable, optional
+        ``stop(q) -> bool`` checked at each sampling instant after the first; the run ends
+        early (shorter arrays) when it returns True.
     """
     delta = float(optimizer.delta)
     plant = plant or getattr(optimizer, "model", unicycle)
@@ -534,6 +547,7 @@ def run_mpc(optimizer, q0, t_final: float, plant: KinematicModel | None = None,
     closed_loop_cost, interval_costs = 0.0, []
     previous, since_success = None, 0
     h = delta / plant_substeps
+    plant_interval = _plant_interval(plant, cost_of, h, int(plant_substeps))
     for i in range(steps):
         t_i = i * delta
         plan = optimizer.solve(t_i, q, previous)
@@ -556,12 +570,12 @@ def run_mpc(optimizer, q0, t_final: float, plant: KinematicModel | None = None,
             fallback.append(True)
             costs.append(np.nan)
         applied.append(u)
-        interval_cost = 0.0
-        for k in range(plant_substeps):
-            q, stage = _rk4_with_cost(plant, q, u, h, cost_of)
-            interval_cost += stage
-            fine_t.append(t_i + (k + 1) * h)
-            fine_q.append(q.copy())
+        path, interval_cost = plant_interval(q, u)
+        path = np.asarray(path).T
+        interval_cost = float(interval_cost)
+        fine_t.extend(t_i + h * np.arange(1, plant_substeps + 1))
+        fine_q.extend(path)
+        q = path[-1].copy()
         interval_costs.append(interval_cost)
         closed_loop_cost += interval_cost
         if disturbance is not None:
@@ -569,8 +583,10 @@ def run_mpc(optimizer, q0, t_final: float, plant: KinematicModel | None = None,
         states.append(q.copy())
         if progress is not None:
             progress(i + 1, steps)
+        if stop is not None and stop(q):
+            break
     return MPCResult(
-        t=delta * np.arange(steps + 1), q=np.array(states), u=np.array(applied),
+        t=delta * np.arange(len(states)), q=np.array(states), u=np.array(applied),
         solve_times=np.array(times), statuses=tuple(statuses), fallback=np.array(fallback),
         iterations=np.array(iterations), predicted_costs=np.array(costs),
         predictions=tuple(predictions), closed_loop_cost=closed_loop_cost,
@@ -578,14 +594,65 @@ def run_mpc(optimizer, q0, t_final: float, plant: KinematicModel | None = None,
     )
 
 
-def _rk4_with_cost(model: KinematicModel, q, u, h, cost_of):
-    def rhs(state):
-        return np.r_[model.f(state[:-1], u), float(cost_of(state[:-1], u, np))]
+def stabilize(q0, t_final: float = 20.0, delta: float = 0.1, Tp: float = DEFAULT_TP,
+              Tc: float | None = None, heading_tolerance: float = 0.1,
+              terminal_weight: float = 1.0, u_bound: float = 1.0, substeps: int = 2,
+              plant_substeps: int = 20, optimizer: SampledDataMPC | None = None,
+              stop=None) -> MPCResult:
+    """Point stabilisation of the unicycle by MPC, Section 6.2.
 
-    x = np.r_[q, 0.0]
-    k1 = rhs(x)
-    k2 = rhs(x + h / 2 * k1)
-    k3 = rhs(x + h / 2 * k2)
-    k4 = rhs(x + h * k3)
-    x = x + h / 6 * (k1 + 2 * k2 + 2 * k3 + k4)
-    return x[:-1], float(x[-1])
+    The defaults are the thesis' design parameters: Sigma = {||(x, y)|| <= 0.05,
+    |theta| <= 0.1}; S of (6.6) in the form (7.21) with ``heading_tolerance``; ``T = pi``
+    rounded up to the sampling grid (3.2 s); ``delta = 0.1`` s; L (6.8); W (6.9) times
+    ``terminal_weight``; k_aux (6.5); ``|v|, |w| <= u_bound``.  Pass a prebuilt ``optimizer``
+    (from :func:`stabilizer`) to run many initial states without rebuilding it.
+
+    Returns the :class:`MPCResult` of :func:`run_mpc`.
+    """
+    q0 = np.asarray(q0, dtype=float)
+    if q0.shape != (3,) or not np.all(np.isfinite(q0)):
+        raise ValueError(f"q0 must be a finite configuration (x, y, theta); got {q0!r}")
+    if optimizer is None:
+        optimizer = stabilizer(delta, Tp, Tc, heading_tolerance, terminal_weight, u_bound,
+                               substeps)
+    return run_mpc(optimizer, q0, t_final, plant_substeps=plant_substeps, stop=stop)
+
+
+def stabilizer(delta: float = 0.1, Tp: float = DEFAULT_TP, Tc: float | None = None,
+               heading_tolerance: float = 0.1, terminal_weight: float = 1.0,
+               u_bound: float = 1.0, substeps: int = 2) -> SampledDataMPC:
+    """The optimiser of :func:`stabilize`, built once."""
+    if not (np.isfinite(terminal_weight) and terminal_weight >= 0):
+        raise ValueError(f"terminal_weight must be non-negative; got {terminal_weight}")
+    if not (np.isfinite(u_bound) and u_bound > 0):
+        raise ValueError(f"u_bound must be positive; got {u_bound}")
+
+    def weighted_terminal_cost(q, ops):
+        return terminal_weight * terminal_cost(q, ops, 1e-10)
+
+    return SampledDataMPC(
+        delta=delta, Tc=Tc, Tp=Tp, terminal_set=HeadingTerminalSet(tolerance=heading_tolerance),
+        u_min=(-u_bound, -u_bound), u_max=(u_bound, u_bound), substeps=substeps,
+        terminal_cost=weighted_terminal_cost, use_terminal_cost=terminal_weight > 0)
+
+
+def _plant_interval(model: KinematicModel, cost_of, h: float, substeps: int) -> ca.Function:
+    """The plant over one sampling interval: ``substeps`` RK4 steps of ``[f; L]``, compiled in
+    CasADi (independent of the optimiser's own discretisation).  Returns the states after each
+    step and the running cost of the interval."""
+    q = ca.SX.sym("q", model.n)
+    u = ca.SX.sym("u", model.m)
+    x = ca.vertcat(q, 0)
+
+    def rhs(state):
+        return ca.vertcat(model.f_casadi(state[: model.n], u), cost_of(state[: model.n], u, ca))
+
+    states = []
+    for _ in range(substeps):
+        k1 = rhs(x)
+        k2 = rhs(x + h / 2 * k1)
+        k3 = rhs(x + h / 2 * k2)
+        k4 = rhs(x + h * k3)
+        x = x + h / 6 * (k1 + 2 * k2 + 2 * k3 + k4)
+        states.append(x[: model.n])
+    return ca.Function("plant_interval", [q, u], [ca.horzcat(*states), x[model.n]])

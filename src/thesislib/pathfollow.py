@@ -1,0 +1,368 @@
+"""Path following by MPC, Section 6.3.
+
+The path ``(x_d(tau), y_d(tau))`` is turned into the trajectory of a virtual reference
+vehicle, ``tau(t) = tau0 + nu t`` (6.12)-(6.13), with ``tau0`` the closest point of the path to
+the robot (Figure 6.5).  Its heading and inputs follow from the path, (6.16)-(6.17)::
+
+    theta_r = atan2(y_d', x_d'),   v_r = nu ||(x_d', y_d')||,
+    w_r = nu (y_d'' x_d' - x_d'' y_d') / (x_d'^2 + y_d'^2).
+
+The tracking error ``e = R(theta)^T (q_r - q)`` (the convention of (2.39), see
+``thesislib.tracking``) obeys, linearised along the reference, the time-varying model (6.19)
+with ``u1 = -v + v_r cos e3`` and ``u2 = w_r - w`` (6.20).  At every sampling instant the
+controller discretises that model exactly (zero-order hold) over the horizon, solves the
+quadratic programme (6.21)-(6.22) with DAQP, and applies the first ``(v, w)``.
+
+The thesis keeps ``nu`` constant within each problem; with ``speed_bounds`` the controller
+also chooses ``nu`` in each problem, by a bounded scalar search over the QP's optimal cost plus
+``speed_weight (nu - nu)^2``: the speed profile that Section 6.3.1 promises.
+"""
+
+from __future__ import annotations
+
+import time
+from collections.abc import Callable
+from dataclasses import dataclass, field
+
+import control
+import daqp
+import numpy as np
+from scipy.linalg import expm
+from scipy.optimize import minimize_scalar
+
+from .geometry import closest_point, wrap_angle
+from .tracking import tracking_error
+
+__all__ = [
+    "Path",
+    "figure_eight",
+    "NoiseModel",
+    "PathFollowingResult",
+    "PathFollowingMPC",
+    "follow",
+]
+
+
+@dataclass(frozen=True)
+class Path:
+    """A planar path ``tau -> (x_d(tau), y_d(tau))`` on ``tau_range``.
+
+    ``function`` must accept an array of parameters and return an array ``(2, K)``;
+    ``derivative`` and ``second_derivative`` likewise (central differences when omitted).
+    """
+
+    function: Callable
+    tau_range: tuple[float, float]
+    derivative: Callable | None = None
+    second_derivative: Callable | None = None
+
+    def __post_init__(self):
+        if not callable(self.function):
+            raise ValueError("path must be callable: path(tau) -> array of shape (2, K)")
+        lo, hi = self.tau_range
+        if not (np.isfinite(lo) and np.isfinite(hi) and lo < hi):
+            raise ValueError(f"tau_range must be finite and increasing; got {self.tau_range}")
+        probe = np.asarray(self.function(np.linspace(lo, hi, 3)), dtype=float)
+        if probe.shape != (2, 3) or not np.all(np.isfinite(probe)):
+            raise ValueError(f"path(tau) must return a finite array of shape (2, K); got {probe.shape}")
+
+    def point(self, tau) -> np.ndarray:
+        """Path points ``(2, K)`` at the parameters ``tau``."""
+        return np.asarray(self.function(np.atleast_1d(np.asarray(tau, dtype=float))), dtype=float)
+
+    def d1(self, tau) -> np.ndarray:
+        """First derivative ``(2, K)`` with respect to ``tau``."""
+        tau = np.atleast_1d(np.asarray(tau, dtype=float))
+        if self.derivative is not None:
+            return np.asarray(self.derivative(tau), dtype=float)
+        h = 1e-5 * max(1.0, float(np.ptp(self.tau_range)))
+        return (self.point(tau + h) - self.point(tau - h)) / (2 * h)
+
+    def d2(self, tau) -> np.ndarray:
+        """Second derivative ``(2, K)`` with respect to ``tau``."""
+        tau = np.atleast_1d(np.asarray(tau, dtype=float))
+        if self.second_derivative is not None:
+            return np.asarray(self.second_derivative(tau), dtype=float)
+        h = 1e-4 * max(1.0, float(np.ptp(self.tau_range)))
+        return (self.point(tau + h) - 2 * self.point(tau) + self.point(tau - h)) / h**2
+
+    def reference(self, tau, nu: float):
+        """Reference vehicle at ``tau`` moving at ``d tau / dt = nu``: ``(x, y, theta, v, w)``."""
+        p, d, dd = self.point(tau), self.d1(tau), self.d2(tau)
+        speed2 = np.sum(d**2, axis=0)
+        theta = np.arctan2(d[1], d[0])
+        v = nu * np.sqrt(speed2)
+        w = nu * (dd[1] * d[0] - dd[0] * d[1]) / speed2
+        return p[0], p[1], theta, v, w
+
+
+_INFEASIBLE_COST = 1e12
+
+
+def figure_eight() -> Path:
+    """The eight-shaped path of Section 6.3.4: ``(sin(tau/10), sin(tau/20))``, ``tau`` in
+    ``[0, 38 pi]``."""
+    return Path(
+        function=lambda t: np.vstack([np.sin(t / 10), np.sin(t / 20)]),
+        tau_range=(0.0, 38 * np.pi),
+        derivative=lambda t: np.vstack([np.cos(t / 10) / 10, np.cos(t / 20) / 20]),
+        second_derivative=lambda t: np.vstack([-np.sin(t / 10) / 100, -np.sin(t / 20) / 400]),
+    )
+
+
+@dataclass(frozen=True)
+class NoiseModel:
+    """The noisy plant of Section 6.3.4, seeded.
+
+    ``x' = (1 + e1) v cos(theta) + e4``, ``y' = (1 + e2) v sin(theta) + e5``,
+    ``theta' = (1 + e3) w``; each ``e_i`` is white noise held over one sampling interval with
+    the variance ``variances[i]`` (the thesis: "between 0.01 and 0.05").
+    """
+
+    variances: tuple[float, float, float, float, float] = (0.05, 0.05, 0.05, 0.01, 0.01)
+    seed: int = 0
+
+    def __post_init__(self):
+        if len(self.variances) != 5 or any(not v >= 0 for v in self.variances):
+            raise ValueError("variances must be five non-negative numbers")
+
+
+@dataclass(frozen=True)
+class PathFollowingResult:
+    """A closed-loop path-following run.
+
+    ``t`` (K + 1,), ``q`` (K + 1, 3) robot states at the sampling instants, ``u`` (K, 2) the
+    applied ``(v, w)``, ``reference`` (K, 3) the reference state chosen at each instant,
+    ``tau`` (K,) its path parameter, ``nu`` (K,) the path speed used, ``distance`` (K + 1,)
+    the distance from the robot to the path, ``solve_times`` and ``statuses`` of the QPs.
+    """
+
+    t: np.ndarray
+    q: np.ndarray
+    u: np.ndarray
+    reference: np.ndarray
+    tau: np.ndarray
+    nu: np.ndarray
+    distance: np.ndarray
+    solve_times: np.ndarray
+    statuses: tuple = field(repr=False)
+
+    def distance_after(self, t_start: float):
+        """RMS and maximum distance to the path from ``t_start`` on."""
+        d = self.distance[self.t >= t_start]
+        return float(np.sqrt(np.mean(d**2))), float(np.max(d))
+
+
+class PathFollowingMPC:
+    """The MPC of (6.21)-(6.22) on the linearised error model (6.19).
+
+    Parameters
+    ----------
+    path : Path
+    delta : float
+        Sampling time (s).
+    horizon : int
+        Number of sampling intervals in each problem (the thesis integrates to ``T_d / nu``,
+        the whole path; the book uses a receding finite horizon).
+    Q, R : array_like
+        Weights of (6.21); defaults ``diag(1, 1, 0.1)`` and ``diag(0.1, 0.1)``.
+    u_max : float
+        ``|u1|, |u2| <= U_max`` (6.22).
+    v_max, w_max : float
+        Limits of the robot, ``|v| <= v_max``, ``|w| <= w_max`` (Section 6.3.4: 1), imposed on
+        the linearised inputs ``v_r - u1`` and ``w_r - u2``.
+    nu : float
+        Path speed ``d tau / dt`` (the nominal one when the speed is optimised).
+    speed_bounds : (float, float), optional
+        If given, ``nu`` is chosen in these bounds in every problem.
+    speed_weight : float
+        Weight of ``(nu - nu_nominal)^2`` when the speed is optimised.
+    search_window : float
+        ``tau0`` is searched within this distance (in ``tau``) of the previous one, so that
+        the closest point cannot jump across the crossing of the eight.
+    """
+
+    def __init__(self, path: Path, delta: float = 0.1, horizon: int = 20, Q=None, R=None,
+                 u_max: float = 0.5, v_max: float = 1.0, w_max: float = 1.0, nu: float = 3.0,
+                 speed_bounds: tuple[float, float] | None = None, speed_weight: float = 0.05,
+                 search_window: float = 3.0):
+        if not isinstance(path, Path):
+            raise ValueError("path must be a thesislib.pathfollow.Path")
+        if not (np.isfinite(delta) and delta > 0):
+            raise ValueError(f"delta must be positive; got {delta}")
+        if int(horizon) != horizon or horizon < 1:
+            raise ValueError(f"horizon must be a positive integer; got {horizon}")
+        if not (nu > 0 and u_max > 0 and v_max > 0 and w_max > 0):
+            raise ValueError("nu, u_max, v_max and w_max must be positive")
+        if speed_bounds is not None and not (0 < speed_bounds[0] <= nu <= speed_bounds[1]):
+            raise ValueError("speed_bounds must contain nu and be positive")
+        self.path, self.delta, self.horizon = path, float(delta), int(horizon)
+        self.Q = np.diag([1.0, 1.0, 0.1]) if Q is None else np.asarray(Q, dtype=float)
+        self.R = np.diag([0.1, 0.1]) if R is None else np.asarray(R, dtype=float)
+        self.u_max, self.v_max, self.w_max, self.nu = u_max, v_max, w_max, float(nu)
+        self.speed_bounds, self.speed_weight = speed_bounds, float(speed_weight)
+        self.search_window = float(search_window)
+        self._B = np.array([[1.0, 0.0], [0.0, 0.0], [0.0, 1.0]])
+
+    def _discrete(self, v_r, w_r):
+        """Exact ZOH discretisation of (6.19) frozen on one interval (Van Loan's trick)."""
+        A = np.array([[0.0, w_r, 0.0], [-w_r, 0.0, v_r], [0.0, 0.0, 0.0]])
+        block = np.zeros((5, 5))
+        block[:3, :3], block[:3, 3:] = A, self._B
+        G = expm(block * self.delta)
+        return G[:3, :3], G[:3, 3:], A
+
+    def plan(self, q, tau0: float, nu: float):
+        """Solve the QP from the robot state ``q`` with the reference starting at ``tau0``.
+
+        Returns ``(u sequence (horizon, 2), optimal cost, reference (horizon + 1, 5), status)``.
+        """
+        N, n = self.horizon, 3
+        taus = tau0 + nu * self.delta * np.arange(N + 1)
+        xr, yr, thr, vr, wr = self.path.reference(taus, nu)
+        q_r0 = np.array([xr[0], yr[0], thr[0]])
+        e0 = tracking_error(q, q_r0)
+        Phi = np.eye(n)
+        Sx = np.zeros((n * N, n))
+        Su = np.zeros((n * N, 2 * N))
+        blocks = []
+        for k in range(N):
+            Ad, Bd, _ = self._discrete(vr[k], wr[k])
+            blocks.append((Ad, Bd))
+        # prediction e_{k+1} = Ad_k e_k + Bd_k u_k, condensed
+        for k in range(N):
+            Ad, Bd = blocks[k]
+            Phi = Ad @ Phi
+            Sx[k * n:(k + 1) * n] = Phi
+            for j in range(k + 1):
+                prod = blocks[j][1]
+                for i in range(j + 1, k + 1):
+                    prod = blocks[i][0] @ prod
+                Su[k * n:(k + 1) * n, 2 * j:2 * j + 2] = prod
+        _, _, A_end = self._discrete(vr[-1], wr[-1])
+        P, _, _ = control.care(A_end, self._B, self.Q, self.R)
+        Qbar = np.kron(np.eye(N), self.delta * self.Q)
+        Qbar[-n:, -n:] = np.asarray(P)
+        Rbar = np.kron(np.eye(N), self.delta * self.R)
+        H = 2 * (Su.T @ Qbar @ Su + Rbar)
+        f = 2 * Su.T @ Qbar @ (Sx @ e0)
+        constant = float(e0 @ Sx.T @ Qbar @ Sx @ e0 + self.delta * e0 @ self.Q @ e0)
+        # |u| <= U_max and |v_r - u1| <= v_max, |w_r - u2| <= w_max, as simple bounds
+        upper = np.empty(2 * N)
+        lower = np.empty(2 * N)
+        upper[0::2] = np.minimum(self.u_max, vr[:N] + self.v_max)
+        lower[0::2] = np.maximum(-self.u_max, vr[:N] - self.v_max)
+        upper[1::2] = np.minimum(self.u_max, wr[:N] + self.w_max)
+        lower[1::2] = np.maximum(-self.u_max, wr[:N] - self.w_max)
+        # Where the reference turns faster than the robot can follow within |u| <= U_max, the
+        # robot's own limits win: U_max is relaxed just enough to keep the bounds consistent.
+        relaxed = bool(np.any(lower > upper))
+        upper = np.maximum(upper, lower)
+        x, fval, exitflag, _ = daqp.solve(0.5 * (H + H.T), f, np.zeros((0, 2 * N)), upper, lower,
+                                          np.zeros(2 * N, dtype=np.int32))
+        status = ("solved" if exitflag == 1 else f"daqp exit flag {exitflag}") + (
+            ", U_max relaxed" if relaxed else "")
+        cost = float(fval) + constant if exitflag == 1 else _INFEASIBLE_COST
+        if exitflag != 1:
+            x = np.zeros(2 * N)
+        reference = np.column_stack([xr, yr, thr, vr, wr])
+        return np.asarray(x).reshape(N, 2), cost, reference, status
+
+    def closest(self, q, tau_previous: float | None) -> float:
+        """``tau0``: the closest point of the path to the robot (Figure 6.5), searched globally
+        at the first call and then within ``search_window`` of the previous value."""
+        lo, hi = self.path.tau_range
+        if tau_previous is not None:
+            lo, hi = max(lo, tau_previous - self.search_window), min(hi, tau_previous + self.search_window)
+        return closest_point(self.path.point, np.asarray(q)[:2], (lo, hi), samples=401).tau
+
+    def step(self, q, tau_previous: float | None):
+        """One sampling instant: choose ``tau0`` and ``nu``, solve, return the control."""
+        tau0 = self.closest(q, tau_previous)
+        start = time.perf_counter()
+        if self.speed_bounds is None:
+            nu = self.nu
+        else:
+            def objective(candidate):
+                cost = self.plan(q, tau0, candidate)[1]
+                return cost + self.speed_weight * (candidate - self.nu) ** 2
+
+            nu = float(minimize_scalar(objective, bounds=self.speed_bounds, method="bounded",
+                                       options={"xatol": 1e-2}).x)
+        U, cost, reference, status = self.plan(q, tau0, nu)
+        solve_time = time.perf_counter() - start
+        e = tracking_error(q, reference[0, :3])
+        v = np.clip(reference[0, 3] * np.cos(e[2]) - U[0, 0], -self.v_max, self.v_max)
+        w = np.clip(reference[0, 4] - U[0, 1], -self.w_max, self.w_max)
+        return np.array([v, w]), tau0, nu, reference[0, :3], status, solve_time
+
+
+def follow(path: Path, q0, t_final: float, seed: int = 0, noise: NoiseModel | None | bool = True,
+           controller: PathFollowingMPC | None = None, plant_substeps: int = 10,
+           **options) -> PathFollowingResult:
+    """Follow ``path`` from ``q0`` for ``t_final`` seconds with the MPC of Section 6.3.
+
+    Parameters
+    ----------
+    path : Path
+    q0 : array_like, shape (3,)
+    t_final : float
+        A multiple of the sampling time.
+    seed : int
+        Seed of the plant noise.
+    noise : NoiseModel, True or None
+        True uses :class:`NoiseModel` with ``seed``; None or False simulates the nominal plant.
+    controller : PathFollowingMPC, optional
+        A prebuilt controller; otherwise one is built from ``options`` (see
+        :class:`PathFollowingMPC`).
+    """
+    if not isinstance(path, Path):
+        if callable(path):
+            raise ValueError("path must be a thesislib.pathfollow.Path (wrap the callable in Path)")
+        raise ValueError("path must be a thesislib.pathfollow.Path")
+    q = np.asarray(q0, dtype=float)
+    if q.shape != (3,) or not np.all(np.isfinite(q)):
+        raise ValueError(f"q0 must be a finite configuration (x, y, theta); got {q0!r}")
+    controller = controller or PathFollowingMPC(path, **options)
+    delta = controller.delta
+    steps = round(t_final / delta)
+    if steps < 1 or abs(steps * delta - t_final) > 1e-9 * max(1.0, t_final):
+        raise ValueError(f"t_final={t_final} must be a positive multiple of delta={delta}")
+    if noise is True:
+        noise = NoiseModel(seed=seed)
+    rng = np.random.default_rng(noise.seed if noise else seed)
+    states, controls, references, taus, nus, times, statuses = [q.copy()], [], [], [], [], [], []
+    tau_previous = None
+    h = delta / plant_substeps
+    for _ in range(steps):
+        u, tau0, nu, reference, status, solve_time = controller.step(q, tau_previous)
+        tau_previous = tau0
+        eps = rng.normal(0.0, np.sqrt(noise.variances)) if noise else np.zeros(5)
+
+        def rhs(x, u=u, eps=eps):
+            return np.array([(1 + eps[0]) * u[0] * np.cos(x[2]) + eps[3],
+                             (1 + eps[1]) * u[0] * np.sin(x[2]) + eps[4],
+                             (1 + eps[2]) * u[1]])
+
+        for _ in range(plant_substeps):
+            k1 = rhs(q)
+            k2 = rhs(q + h / 2 * k1)
+            k3 = rhs(q + h / 2 * k2)
+            k4 = rhs(q + h * k3)
+            q = q + h / 6 * (k1 + 2 * k2 + 2 * k3 + k4)
+        q[2] = wrap_angle(q[2])
+        states.append(q.copy())
+        controls.append(u)
+        references.append(reference)
+        taus.append(tau0)
+        nus.append(nu)
+        times.append(solve_time)
+        statuses.append(status)
+    states = np.array(states)
+    lo, hi = path.tau_range
+    distance = np.array([closest_point(path.point, s[:2], (lo, hi), samples=2001).distance
+                         for s in states])
+    return PathFollowingResult(t=delta * np.arange(steps + 1), q=states, u=np.array(controls),
+                               reference=np.array(references), tau=np.array(taus),
+                               nu=np.array(nus), distance=distance,
+                               solve_times=np.array(times), statuses=tuple(statuses))

@@ -1,0 +1,86 @@
+"""Path following (Section 6.3) and point stabilisation (Section 6.2) entry points."""
+
+import math
+
+import numpy as np
+import pytest
+
+from thesislib import feedback, geometry, mpc, pathfollow, stability
+
+
+def test_reference_inputs_of_a_circle():
+    radius = 2.0
+    circle = pathfollow.Path(lambda t: np.vstack([radius * np.cos(t), radius * np.sin(t)]),
+                             (0.0, 2 * np.pi))
+    x, y, theta, v, w = circle.reference(np.array([0.3, 1.0]), nu=0.5)
+    np.testing.assert_allclose(v, radius * 0.5, rtol=1e-6)        # (6.16)
+    np.testing.assert_allclose(w, 0.5, rtol=1e-5)                 # (6.17)
+    np.testing.assert_allclose(theta, geometry.wrap_angle(np.array([0.3, 1.0]) + np.pi / 2), atol=1e-8)
+
+
+def test_figure_eight_derivatives_match_finite_differences():
+    analytic = pathfollow.figure_eight()
+    numeric = pathfollow.Path(analytic.function, analytic.tau_range)
+    taus = np.linspace(1.0, 100.0, 7)
+    np.testing.assert_allclose(analytic.d1(taus), numeric.d1(taus), atol=1e-8)
+    np.testing.assert_allclose(analytic.d2(taus), numeric.d2(taus), atol=1e-6)
+
+
+def test_tau0_is_the_true_closest_point_of_a_sampled_path():
+    path = pathfollow.figure_eight()
+    controller = pathfollow.PathFollowingMPC(path)
+    rng = np.random.default_rng(4)
+    dense = np.linspace(*path.tau_range, 200_001)
+    points = path.point(dense)
+    for _ in range(5):
+        q = np.r_[rng.uniform(-1, 1, 2), 0.0]
+        tau0 = controller.closest(q, None)
+        best = np.min(np.hypot(*(points - q[:2, None])))
+        assert np.hypot(*(path.point(tau0)[:, 0] - q[:2])) <= best + 1e-9
+
+
+def test_path_following_error_stays_bounded_under_noise():
+    result = pathfollow.follow(pathfollow.figure_eight(), [0.55, 0.1, 0.0], 15.0, seed=0)
+    rms, worst = result.distance_after(5.0)
+    assert worst < 0.2 and rms < 0.08
+    assert all(status.startswith("solved") for status in result.statuses)
+    again = pathfollow.follow(pathfollow.figure_eight(), [0.55, 0.1, 0.0], 15.0, seed=0)
+    np.testing.assert_array_equal(result.q, again.q)             # seeded: reproducible
+    assert np.all(np.abs(result.u) <= 1.0 + 1e-12)
+
+
+def test_stabilize_enters_sigma_and_stays():
+    run = mpc.stabilize([0.0, 1.0, math.pi / 2], t_final=20.0)
+    sigma = feedback.TargetSet()
+    entry = run.first_entry(sigma)
+    assert entry < 8.0
+    assert all(sigma.contains(q) for q in run.q[run.t >= entry])
+    S = mpc.HeadingTerminalSet()
+    assert max(S.violation(p[-1]) for p in run.predictions) < 1e-6
+
+
+def test_sc5a_fails_for_the_printed_design_and_holds_for_the_corrected_one():
+    thesis = stability.sample_terminal_set(2_000, heading_tolerance=0.1, seed=3)
+    assert max(stability.sc5a_margin(q) for q in thesis) > 0
+    corrected = stability.sample_terminal_set(2_000, heading_tolerance=0.01, seed=3)
+    assert max(stability.sc5a_margin(q, terminal_weight=13.0) for q in corrected) <= 0.0
+    # facing the origin, grad W . f = -0.1 L exactly (creeping at v = 0.1)
+    q = np.array([1.0, 0.5, feedback.heading_to_origin(1.0, 0.5)])
+    assert stability.sc5a_margin(q) == pytest.approx(0.9 * (1.25 + q[2] ** 2))
+
+
+@pytest.mark.parametrize(("call", "argument"), [
+    (lambda: pathfollow.follow(pathfollow.figure_eight(), [0.0, 0.0], 1.0), "q0"),
+    (lambda: pathfollow.follow(pathfollow.figure_eight(), [0.0, np.nan, 0.0], 1.0), "q0"),
+    (lambda: pathfollow.follow(lambda t: t, [0.0, 0.0, 0.0], 1.0), "path"),
+    (lambda: pathfollow.Path("not callable", (0.0, 1.0)), "path"),
+    (lambda: pathfollow.Path(lambda t: np.vstack([t, t, t]), (0.0, 1.0)), "shape"),
+    (lambda: pathfollow.PathFollowingMPC(pathfollow.figure_eight(), delta=0.0), "delta"),
+    (lambda: mpc.stabilize([0.0, 1.0], 1.0), "q0"),
+    (lambda: mpc.stabilize([0.0, 1.0, np.inf], 1.0), "q0"),
+    (lambda: mpc.stabilize([0.0, 1.0, 0.0], 1.0, delta=-0.1), "delta"),
+    (lambda: mpc.stabilize([0.0, 1.0, 0.0], 1.0, Tc=4.0, Tp=3.2), "Tc"),
+])
+def test_bad_input_names_the_argument(call, argument):
+    with pytest.raises(ValueError, match=argument):
+        call()
