@@ -24,7 +24,8 @@ ipopt_time = float(np.median(ipopt_times))
 functions = method.nlp_functions
 lbx, ubx, lbg, ubg = method.bounds
 w0 = method._decision_vector(q0, method.guess_parameters(q0))
-bounds = [(None if np.isinf(lo) else lo, None if np.isinf(hi) else hi) for lo, hi in zip(lbx, ubx, strict=True)]
+bounds = [(None if np.isinf(lo) else lo, None if np.isinf(hi) else hi)
+          for lo, hi in zip(lbx, ubx, strict=True)]
 assert np.all(lbg == ubg), "the piecewise-constant NLP has equality constraints only"
 constraints = [{
     "type": "eq",

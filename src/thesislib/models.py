@@ -32,6 +32,7 @@ __all__ = [
     "simulate",
     "unicycle_exact",
     "simulate_feedback",
+    "rk4_step",
 ]
 
 RightHandSide = Callable[..., list]
@@ -270,6 +271,19 @@ def wheel_speed_robot(speed_gain: float = 1.0, turn_gain: float = 1.0) -> Kinema
 # ---------------------------------------------------------------------------------------------
 
 
+def rk4_step(rhs, x, h):
+    """One classical Runge-Kutta step of ``x' = rhs(x)`` with step ``h``.
+
+    Plain arithmetic, so ``x`` may be a NumPy array or a CasADi expression; every integrator
+    of the library (simulation, transcription, prediction, plant) is this step.
+    """
+    k1 = rhs(x)
+    k2 = rhs(x + h / 2 * k1)
+    k3 = rhs(x + h / 2 * k2)
+    k4 = rhs(x + h * k3)
+    return x + h / 6 * (k1 + 2 * k2 + 2 * k3 + k4)
+
+
 def simulate(model: KinematicModel, q0, controls, dt: float, substeps: int = 10):
     """Simulate ``model`` under piecewise-constant controls with fixed-step RK4.
 
@@ -308,11 +322,7 @@ def simulate(model: KinematicModel, q0, controls, dt: float, substeps: int = 10)
     state = q0.copy()
     for k, u in enumerate(controls):
         for _ in range(substeps):
-            k1 = model.f(state, u)
-            k2 = model.f(state + 0.5 * h * k1, u)
-            k3 = model.f(state + 0.5 * h * k2, u)
-            k4 = model.f(state + h * k3, u)
-            state = state + (h / 6.0) * (k1 + 2 * k2 + 2 * k3 + k4)
+            state = rk4_step(lambda x, u=u: model.f(x, u), state, h)
         q[k + 1] = state
     t = dt * np.arange(controls.shape[0] + 1)
     return t, q
@@ -386,11 +396,10 @@ def simulate_feedback(model: KinematicModel, q0, feedback, t_final: float, dt: f
         else:
             rhs = lambda _t, x: model.f(x, control(_t, x))  # noqa: E731
             u_log[k] = control(t, state)
-        k1 = rhs(t, state)
-        k2 = rhs(t + dt / 2, state + dt / 2 * k1)
-        k3 = rhs(t + dt / 2, state + dt / 2 * k2)
-        k4 = rhs(t + dt, state + dt * k3)
-        state = state + dt / 6 * (k1 + 2 * k2 + 2 * k3 + k4)
+        # time rides along as an extra state, so each RK4 stage sees its own time
+        augmented = rk4_step(lambda z, rhs=rhs: np.r_[rhs(z[-1], z[:-1]), 1.0],
+                             np.r_[state, t], dt)
+        state = augmented[:-1]
         q[k + 1] = state
     return dt * np.arange(steps + 1), q, u_log
 

@@ -37,7 +37,7 @@ from .feedback import (
     k_aux_scalar,
 )
 from .geometry import wrap_angle
-from .models import KinematicModel, unicycle
+from .models import KinematicModel, rk4_step, unicycle
 from .ocp import running_cost, terminal_cost
 
 #: The thesis' horizon T = pi / w_max = pi (5.4)/(6.7) rounded *up* to the sampling grid of
@@ -278,11 +278,7 @@ class SampledDataMPC:
 
         state = x
         for _ in range(self.substeps):
-            k1 = rhs(state)
-            k2 = rhs(state + h / 2 * k1)
-            k3 = rhs(state + h / 2 * k2)
-            k4 = rhs(state + h * k3)
-            state = state + h / 6 * (k1 + 2 * k2 + 2 * k3 + k4)
+            state = rk4_step(rhs, state, h)
         return ca.Function("interval", [x, u], [state])
 
     def _build(self, ipopt_options: dict) -> None:
@@ -649,10 +645,6 @@ def _plant_interval(model: KinematicModel, cost_of, h: float, substeps: int) -> 
 
     states = []
     for _ in range(substeps):
-        k1 = rhs(x)
-        k2 = rhs(x + h / 2 * k1)
-        k3 = rhs(x + h / 2 * k2)
-        k4 = rhs(x + h * k3)
-        x = x + h / 6 * (k1 + 2 * k2 + 2 * k3 + k4)
+        x = rk4_step(rhs, x, h)
         states.append(x[: model.n])
     return ca.Function("plant_interval", [q, u], [ca.horzcat(*states), x[model.n]])

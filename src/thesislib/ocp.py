@@ -34,7 +34,7 @@ import casadi as ca
 import numpy as np
 
 from .feedback import KAuxParameters, k_aux
-from .models import KinematicModel, unicycle
+from .models import KinematicModel, rk4_step, unicycle
 
 __all__ = [
     "TEST_PROBLEM_Q0",
@@ -226,14 +226,7 @@ class DirectMethod:
             q = state[:n]
             return ca.vertcat(self.model.f_casadi(q, u), running_cost(q, u, ca))
 
-        if self.integrator == "euler":
-            x_next = x + h * rhs(x)
-        else:
-            k1 = rhs(x)
-            k2 = rhs(x + h / 2 * k1)
-            k3 = rhs(x + h / 2 * k2)
-            k4 = rhs(x + h * k3)
-            x_next = x + h / 6 * (k1 + 2 * k2 + 2 * k3 + k4)
+        x_next = x + h * rhs(x) if self.integrator == "euler" else rk4_step(rhs, x, h)
         return ca.Function("step", [x, u], [x_next])
 
     def _n_parameters(self) -> int:
@@ -436,12 +429,7 @@ def continuous_cost(q0, t, controls, substeps: int = 50, model: KinematicModel =
         for _ in range(substeps):
             def rhs(x, u=u):
                 return np.r_[model.f(x[:-1], u), running_cost(x[:-1])]
-            x = np.r_[q, 0.0]
-            k1 = rhs(x)
-            k2 = rhs(x + h / 2 * k1)
-            k3 = rhs(x + h / 2 * k2)
-            k4 = rhs(x + h * k3)
-            x = x + h / 6 * (k1 + 2 * k2 + 2 * k3 + k4)
+            x = rk4_step(rhs, np.r_[q, 0.0], h)
             q, total = x[:-1], total + x[-1]
     return float(total + terminal_cost(q))
 

@@ -31,6 +31,7 @@ from scipy.linalg import expm
 from scipy.optimize import minimize_scalar
 
 from .geometry import closest_point, wrap_angle
+from .models import rk4_step
 from .tracking import tracking_error
 
 __all__ = [
@@ -273,7 +274,8 @@ class PathFollowingMPC:
         at the first call and then within ``search_window`` of the previous value."""
         lo, hi = self.path.tau_range
         if tau_previous is not None:
-            lo, hi = max(lo, tau_previous - self.search_window), min(hi, tau_previous + self.search_window)
+            lo = max(lo, tau_previous - self.search_window)
+            hi = min(hi, tau_previous + self.search_window)
         return closest_point(self.path.point, np.asarray(q)[:2], (lo, hi), samples=401).tau
 
     def step(self, q, tau_previous: float | None):
@@ -345,11 +347,7 @@ def follow(path: Path, q0, t_final: float, seed: int = 0, noise: NoiseModel | No
                              (1 + eps[2]) * u[1]])
 
         for _ in range(plant_substeps):
-            k1 = rhs(q)
-            k2 = rhs(q + h / 2 * k1)
-            k3 = rhs(q + h / 2 * k2)
-            k4 = rhs(q + h * k3)
-            q = q + h / 6 * (k1 + 2 * k2 + 2 * k3 + k4)
+            q = rk4_step(rhs, q, h)
         q[2] = wrap_angle(q[2])
         states.append(q.copy())
         controls.append(u)
