@@ -1,0 +1,115 @@
+"""The reorganisation DP of Chapter 8 (without obstacles so far)."""
+
+import math
+
+import numpy as np
+import pytest
+from hypothesis import given, settings
+from hypothesis import strategies as st
+
+from thesislib import reorg
+
+TABLE_8_1 = [(35, 185), (183, 64), (348, 349), (30, 200)]
+TABLE_8_2 = [(95, 258), (294, 258), (195, 169), (195, 347)]
+
+
+@given(st.sets(st.integers(0, 40), max_size=10))
+def test_bit_sets_round_trip(elements):
+    assert reorg.bits_to_set(reorg.set_bits(elements)) == sorted(elements)
+
+
+@given(st.integers(2, 5), st.lists(st.integers(0, 4), min_size=1, max_size=8))
+def test_base_k_numerals_round_trip(base, digits):
+    digits = [d % base for d in digits]
+    value = reorg.encode_sequence(digits, base)
+    assert reorg.decode_sequence(value, len(digits), base) == digits
+    rest, last = reorg.split_sequence(value, base)
+    assert last == digits[-1] and rest == reorg.encode_sequence(digits[:-1], base)
+
+
+def test_example_5_of_the_thesis():
+    assert reorg.encode_sequence([1, 0, 2, 1], 3) == 34
+    assert reorg.split_sequence(34, 3) == (11, 1)
+    assert reorg.set_bits([0, 2]) == 0b101
+
+
+points = st.tuples(st.floats(-50, 50), st.floats(-50, 50))
+
+
+@settings(max_examples=60, deadline=None)
+@given(points, points, points, points, st.floats(0.3, 3), st.floats(0.3, 3))
+def test_closest_approach_agrees_with_dense_sampling(a1, b1, a2, b2, v1, v2):
+    m1 = reorg.Motion(np.array(a1), np.array(b1), v1)
+    m2 = reorg.Motion(np.array(a2), np.array(b2), v2)
+    exact, when = reorg.closest_approach(m1, m2)
+    horizon = max(m1.duration, m2.duration) + 1.0
+    t = np.linspace(0, horizon, 20001)
+    sampled = np.min(np.linalg.norm(m1.position(t) - m2.position(t), axis=1))
+    assert exact <= sampled + 1e-9
+    assert sampled - exact <= (v1 + v2) * horizon / 20000 + 1e-9
+    assert math.isclose(np.linalg.norm(m1.position([when])[0] - m2.position([when])[0]), exact,
+                        rel_tol=1e-9, abs_tol=1e-9)
+
+
+instances = st.integers(0, 10_000)
+
+
+@settings(max_examples=40, deadline=None)
+@given(instances, st.integers(2, 4), st.integers(0, 2), st.integers(1, 3),
+       st.sampled_from(reorg.OBJECTIVES))
+def test_dp_without_collisions_equals_exhaustive_search(seed, n, extra, k, objective):
+    rng = np.random.default_rng(seed)
+    starts = rng.uniform(0, 100, (n, 2))
+    targets = rng.uniform(0, 100, (n + extra, 2))
+    speeds = tuple(np.linspace(0.5, 1.5, k))
+    dp = reorg.reorganize(starts, targets, speeds, objective=objective)
+    brute = reorg.reorganize(starts, targets, speeds, objective=objective, method="exhaustive")
+    assert dp.time == pytest.approx(brute.time)
+    assert len(set(dp.assignment)) == n
+
+
+@settings(max_examples=30, deadline=None)
+@given(instances, st.integers(2, 4), st.integers(1, 3))
+def test_every_solution_with_a_separation_is_collision_free(seed, n, k):
+    rng = np.random.default_rng(seed)
+    starts = rng.uniform(0, 100, (n, 2))
+    targets = rng.uniform(0, 100, (n, 2))
+    result = reorg.reorganize(starts, targets, tuple(np.linspace(0.5, 1.5, k)), separation=10.0)
+    brute = reorg.reorganize(starts, targets, tuple(np.linspace(0.5, 1.5, k)), separation=10.0,
+                             method="exhaustive")
+    if result.feasible:
+        for i in range(n):
+            for j in range(i):
+                assert reorg.closest_approach(result.paths[i], result.paths[j])[0] >= 10.0
+        assert result.time >= brute.time - 1e-9      # never better than the true optimum
+    else:
+        assert math.isinf(result.time)
+
+
+def test_the_example_of_section_8_5():
+    one_free = reorg.reorganize(TABLE_8_1, TABLE_8_2, (1.0,))
+    one_safe = reorg.reorganize(TABLE_8_1, TABLE_8_2, (1.0,), separation=15.0)
+    assert one_free.assignment != one_safe.assignment       # the allocation changes
+    assert one_safe.time > one_free.time                    # and the switch takes longer
+    three_free = reorg.reorganize(TABLE_8_1, TABLE_8_2, (0.5, 0.75, 1.0))
+    three_safe = reorg.reorganize(TABLE_8_1, TABLE_8_2, (0.5, 0.75, 1.0), separation=15.0)
+    assert three_safe.assignment == three_free.assignment   # same allocation
+    assert three_safe.time == pytest.approx(three_free.time)  # no longer
+    assert three_safe.speeds[0] < 1.0                       # vehicle A slows down
+
+
+@pytest.mark.parametrize(("kwargs", "argument"), [
+    ({"targets": [(0, 0)]}, "targets must number"),
+    ({"targets": [(0, 0), (0, 0)]}, "distinct"),
+    ({"speeds": (1.0, -1.0)}, "speeds"),
+    ({"speeds": ()}, "speeds"),
+    ({"separation": 0.0}, "separation"),
+    ({"starts": [(0, np.nan), (1, 1)]}, "finite"),
+    ({"objective": "fuel"}, "objective"),
+    ({"method": "greedy"}, "method"),
+])
+def test_bad_input_names_the_argument(kwargs, argument):
+    arguments = {"starts": [(0, 0), (10, 0)], "targets": [(0, 10), (10, 10)]}
+    arguments.update(kwargs)
+    with pytest.raises(ValueError, match=argument):
+        reorg.reorganize(**arguments)
