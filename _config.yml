@@ -43,6 +43,7 @@ html:
 sphinx:
   local_extensions:
     thesis_bibstyle: book/_ext
+    thesis_numbering: book/_ext
   extra_extensions:
     - sphinx_proof
   config:

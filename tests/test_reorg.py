@@ -39,8 +39,8 @@ points = st.tuples(st.floats(-50, 50), st.floats(-50, 50))
 @settings(max_examples=60, deadline=None)
 @given(points, points, points, points, st.floats(0.3, 3), st.floats(0.3, 3))
 def test_closest_approach_agrees_with_dense_sampling(a1, b1, a2, b2, v1, v2):
-    m1 = reorg.Motion(np.array(a1), np.array(b1), v1)
-    m2 = reorg.Motion(np.array(a2), np.array(b2), v2)
+    m1 = reorg.Motion.straight(a1, b1, v1)
+    m2 = reorg.Motion.straight(a2, b2, v2)
     exact, when = reorg.closest_approach(m1, m2)
     horizon = max(m1.duration, m2.duration) + 1.0
     t = np.linspace(0, horizon, 20001)
@@ -107,9 +107,65 @@ def test_the_example_of_section_8_5():
     ({"starts": [(0, np.nan), (1, 1)]}, "finite"),
     ({"objective": "fuel"}, "objective"),
     ({"method": "greedy"}, "method"),
+    ({"obstacles": [(5.0, 4.0, 0.0, 1.0)]}, "obstacle minimum"),
 ])
 def test_bad_input_names_the_argument(kwargs, argument):
     arguments = {"starts": [(0, 0), (10, 0)], "targets": [(0, 10), (10, 10)]}
     arguments.update(kwargs)
     with pytest.raises(ValueError, match=argument):
         reorg.reorganize(**arguments)
+
+
+def test_obstacle_path_goes_around_and_has_the_printed_arc_length():
+    block = reorg.Obstacle(40.0, 60.0, 40.0, 55.0)
+    pieces, geo = reorg.obstacle_path((20.0, 30.0), (80.0, 70.0), block)
+    motion = reorg.Motion(pieces, 2.0)
+    samples = motion.position(np.linspace(0, motion.duration, 5000))
+    assert not block.contains(samples).any()
+    np.testing.assert_allclose(motion.end, (80.0, 70.0), atol=1e-9)
+    assert pieces[1].length == pytest.approx(2 * geo["r"] * geo["beta"])
+    for point in (geo["A1"], geo["Q"], np.array([80.0, 70.0])):
+        assert np.linalg.norm(point - geo["C"]) == pytest.approx(geo["r"])
+    straight, info = reorg.obstacle_path((0.0, 0.0), (10.0, 0.0), block)
+    assert info["straight"] and len(straight) == 1
+
+
+@settings(max_examples=25, deadline=None)
+@given(points, points, st.floats(0.5, 2.0))
+def test_closest_approach_with_arcs_agrees_with_dense_sampling(a, b, speed):
+    block = reorg.Obstacle(40.0, 60.0, 40.0, 55.0)
+    pieces, _ = reorg.obstacle_path((20.0, 30.0), (80.0, 70.0), block)
+    around = reorg.Motion(pieces, 1.0)
+    other = reorg.Motion.straight(a, b, speed)
+    exact, _ = reorg.closest_approach(around, other)
+    horizon = max(around.duration, other.duration) + 1.0
+    t = np.linspace(0, horizon, 40001)
+    sampled = np.min(np.linalg.norm(around.position(t) - other.position(t), axis=1))
+    assert exact <= sampled + 1e-7
+    assert sampled - exact <= (1.0 + speed) * horizon / 40000 + 1e-7
+
+
+@settings(max_examples=20, deadline=None)
+@given(instances, st.integers(2, 4), st.integers(1, 2))
+def test_branch_and_bound_equals_exhaustive_search_with_collisions(seed, n, k):
+    rng = np.random.default_rng(seed)
+    starts = rng.uniform(0, 80, (n, 2))
+    targets = rng.uniform(0, 80, (n, 2))
+    speeds = tuple(np.linspace(1.0, 0.5, k))
+    exact = reorg.reorganize(starts, targets, speeds, separation=10.0, method="branch_and_bound")
+    brute = reorg.reorganize(starts, targets, speeds, separation=10.0, method="exhaustive")
+    assert exact.feasible == brute.feasible
+    if brute.feasible:
+        assert exact.time == pytest.approx(brute.time)
+        for i in range(n):
+            for j in range(i):
+                assert reorg.closest_approach(exact.paths[i], exact.paths[j])[0] >= 10.0
+
+
+def test_paths_around_obstacles_in_the_reorganisation():
+    block = reorg.Obstacle(40.0, 60.0, 40.0, 55.0)
+    result = reorg.reorganize([(20.0, 30.0), (20.0, 80.0)], [(80.0, 70.0), (90.0, 20.0)],
+                              obstacles=[block])
+    for motion in result.paths:
+        samples = motion.position(np.linspace(0, motion.duration, 2000))
+        assert not block.contains(samples).any()

@@ -25,6 +25,7 @@ __all__ = [
     "plot_path",
     "glyphs_along",
     "plot_partition",
+    "plot_reorganization",
     "annotate_arrow",
 ]
 
@@ -171,6 +172,47 @@ def plot_partition(ax, law, highlight=None, cmap="tab20", alpha=0.55, edgecolor=
         drawn += 1
     ax.autoscale_view()
     return drawn
+
+
+def plot_reorganization(ax, result, starts, targets, separation=None, obstacles=(),
+                        start_labels=None, target_labels=None, mark_closest=True):
+    """Draw a formation switch: starts, targets, each vehicle's path (labelled with its speed),
+    obstacles, and the closest approach of every pair that comes within ``separation``
+    (or of the closest pair when no separation is given)."""
+    from .reorg import closest_approach
+
+    starts, targets = np.asarray(starts, dtype=float), np.asarray(targets, dtype=float)
+    for o in obstacles:
+        ax.add_patch(Polygon(o.vertices, closed=True, facecolor=COLORS["light"], edgecolor="black"))
+    ax.plot(*targets.T, "s", color=COLORS["goal"], markersize=7, label="targets")
+    ax.plot(*starts.T, "o", color=COLORS["robot"], markersize=6, label="vehicles")
+    for k, (x, y) in enumerate(starts):
+        ax.annotate(start_labels[k] if start_labels else str(k), (x, y), xytext=(-12, 6),
+                    textcoords="offset points", fontsize=9)
+    for k, (x, y) in enumerate(targets):
+        ax.annotate(target_labels[k] if target_labels else str(k), (x, y), xytext=(6, 6),
+                    textcoords="offset points", fontsize=9, color=COLORS["goal"])
+    for motion in result.paths:
+        points = motion.position(np.linspace(0, motion.duration, 200))
+        ax.plot(*points.T, color=COLORS["path"], linewidth=1.4)
+        middle = points[len(points) // 2]
+        ax.annotate(f"v={motion.speed:g}", middle, fontsize=7, color=COLORS["neutral"])
+    if mark_closest and len(result.paths) > 1:
+        pairs = []
+        for i in range(len(result.paths)):
+            for k in range(i):
+                d, t = closest_approach(result.paths[i], result.paths[k])
+                pairs.append((d, t, i, k))
+        shown = [p for p in pairs if separation is not None and p[0] < separation] or [min(pairs)]
+        for d, t, i, k in shown:
+            pi, pk = result.paths[i].position(t)[0], result.paths[k].position(t)[0]
+            ax.plot(*np.array([pi, pk]).T, "-", color=COLORS["reference"], linewidth=2)
+            ax.plot(*np.array([pi, pk]).T, "o", color=COLORS["reference"], markersize=4)
+            ax.annotate(f"{d:.1f} at t={t:.0f}", (pi + pk) / 2, xytext=(8, -12),
+                        textcoords="offset points", fontsize=8, color=COLORS["reference"])
+    ax.set_aspect("equal", adjustable="datalim")
+    ax.set_xlabel("x")
+    ax.set_ylabel("y")
 
 
 def annotate_arrow(ax, start, end, text: str | None = None, color: str = "black",

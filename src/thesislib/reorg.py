@@ -17,7 +17,8 @@ Pairwise collisions are decided exactly: the relative motion of two vehicles is 
 linear in time (each moves, then waits), so the closest approach on each piece is the
 minimum of a quadratic.
 
-Obstacles (the arc paths of Section 8.3.3) are not implemented yet.
+A path that meets a rectangular obstacle goes around it by the construction of Section 8.3.3
+(a segment to a point ``Q`` beyond a corner, then a circular arc to the target).
 """
 
 from __future__ import annotations
@@ -34,8 +35,11 @@ __all__ = [
     "encode_sequence",
     "decode_sequence",
     "split_sequence",
+    "Obstacle",
+    "Piece",
     "Motion",
     "closest_approach",
+    "obstacle_path",
     "Reorganization",
     "reorganize",
 ]
@@ -97,52 +101,261 @@ def split_sequence(value: int, base: int) -> tuple[int, int]:
 
 
 @dataclass(frozen=True)
-class Motion:
-    """Constant-speed straight motion from ``start`` to ``end``, then rest at ``end``."""
+class Obstacle:
+    """An axis-aligned rectangular obstacle ``[x_min, x_max] x [y_min, y_max]`` (Section 8.3.3)."""
 
+    x_min: float
+    x_max: float
+    y_min: float
+    y_max: float
+
+    def __post_init__(self):
+        values = (self.x_min, self.x_max, self.y_min, self.y_max)
+        if not all(math.isfinite(v) for v in values):
+            raise ValueError("obstacle bounds must be finite")
+        if self.x_min >= self.x_max or self.y_min >= self.y_max:
+            raise ValueError(f"obstacle minimum must be below its maximum; got {values}")
+
+    @property
+    def vertices(self) -> np.ndarray:
+        """Q1, Q2 (top left, top right), Q3, Q4 (bottom right, bottom left)."""
+        return np.array([[self.x_min, self.y_max], [self.x_max, self.y_max],
+                         [self.x_max, self.y_min], [self.x_min, self.y_min]])
+
+    def contains(self, points, margin: float = 0.0) -> np.ndarray:
+        p = np.atleast_2d(points)
+        return ((p[:, 0] >= self.x_min - margin) & (p[:, 0] <= self.x_max + margin)
+                & (p[:, 1] >= self.y_min - margin) & (p[:, 1] <= self.y_max + margin))
+
+    def segment_intersection(self, a, b):
+        """The part ``[t0, t1]`` (fractions of ``a -> b``) of the segment inside, or None
+        (Liang-Barsky clipping)."""
+        a, b = np.asarray(a, dtype=float), np.asarray(b, dtype=float)
+        d = b - a
+        t0, t1 = 0.0, 1.0
+        for p, q in ((-d[0], a[0] - self.x_min), (d[0], self.x_max - a[0]),
+                     (-d[1], a[1] - self.y_min), (d[1], self.y_max - a[1])):
+            if p == 0:
+                if q < 0:
+                    return None
+                continue
+            r = q / p
+            if p < 0:
+                t0 = max(t0, r)
+            else:
+                t1 = min(t1, r)
+            if t0 > t1:
+                return None
+        return t0, t1
+
+
+@dataclass(frozen=True)
+class Piece:
+    """A line ``start -> end`` or an arc of centre ``centre`` and radius ``radius`` from the
+    angle ``angle0`` sweeping ``sweep`` radians (signed)."""
+
+    kind: str
     start: np.ndarray
     end: np.ndarray
-    speed: float
+    centre: np.ndarray | None = None
+    radius: float = 0.0
+    angle0: float = 0.0
+    sweep: float = 0.0
 
     @property
     def length(self) -> float:
-        return float(np.linalg.norm(self.end - self.start))
+        if self.kind == "line":
+            return float(np.linalg.norm(self.end - self.start))
+        return abs(self.sweep) * self.radius
+
+    def at(self, s) -> np.ndarray:
+        """Points at arc lengths ``s`` (array) from the start of the piece, shape (K, 2)."""
+        s = np.atleast_1d(np.asarray(s, dtype=float))
+        L = self.length
+        if L == 0:
+            return np.tile(self.start, (len(s), 1))
+        f = np.clip(s / L, 0.0, 1.0)
+        if self.kind == "line":
+            return self.start + f[:, None] * (self.end - self.start)
+        angle = self.angle0 + f * self.sweep
+        return self.centre + self.radius * np.column_stack([np.cos(angle), np.sin(angle)])
+
+
+@dataclass(frozen=True)
+class Motion:
+    """A vehicle moving at constant ``speed`` along ``pieces`` (lines and arcs), then at rest."""
+
+    pieces: tuple
+    speed: float
+
+    @classmethod
+    def straight(cls, start, end, speed: float) -> Motion:
+        start, end = np.asarray(start, dtype=float), np.asarray(end, dtype=float)
+        return cls((Piece("line", start, end),), float(speed))
+
+    @property
+    def start(self) -> np.ndarray:
+        return self.pieces[0].start
+
+    @property
+    def end(self) -> np.ndarray:
+        return self.pieces[-1].end
+
+    @property
+    def length(self) -> float:
+        return float(sum(p.length for p in self.pieces))
 
     @property
     def duration(self) -> float:
         return self.length / self.speed
 
-    def velocity(self) -> np.ndarray:
-        if self.length == 0:
-            return np.zeros_like(self.start)
-        return (self.end - self.start) / self.length * self.speed
+    @property
+    def straight_line(self) -> bool:
+        return all(p.kind == "line" for p in self.pieces)
+
+    def breakpoints(self) -> list[float]:
+        """Times at which the motion changes piece (and arrives)."""
+        times, s = [0.0], 0.0
+        for p in self.pieces:
+            s += p.length
+            times.append(s / self.speed)
+        return times
 
     def position(self, t) -> np.ndarray:
-        """Positions at the times ``t`` (array), shape (K, 2)."""
-        t = np.minimum(np.atleast_1d(np.asarray(t, dtype=float)), self.duration)
-        return self.start + t[:, None] * self.velocity()
+        """Positions at the times ``t`` (array), shape (K, 2); at rest after arrival."""
+        s = np.minimum(np.atleast_1d(np.asarray(t, dtype=float)) * self.speed, self.length)
+        out = np.empty((len(s), 2))
+        offset = 0.0
+        for k, p in enumerate(self.pieces):
+            last = k == len(self.pieces) - 1
+            mask = (s >= offset) & ((s <= offset + p.length) if not last else np.ones_like(s, bool))
+            out[mask] = p.at(s[mask] - offset)
+            offset += p.length
+        return out
+
+    def velocity_on(self, t0: float) -> np.ndarray | None:
+        """Constant velocity on the line piece active just after ``t0`` (None on an arc)."""
+        if t0 >= self.duration:
+            return np.zeros(2)
+        s, offset = t0 * self.speed, 0.0
+        for p in self.pieces:
+            if s < offset + p.length - 1e-12:
+                if p.kind != "line":
+                    return None
+                return (p.end - p.start) / p.length * self.speed
+            offset += p.length
+        return np.zeros(2)
 
 
-def closest_approach(first: Motion, second: Motion) -> tuple[float, float]:
+def closest_approach(first: Motion, second: Motion, samples: int = 64) -> tuple[float, float]:
     """The smallest distance between two motions over all times, and when it happens.
 
-    The relative position is linear on each interval between ``0``, the two arrival times and
-    infinity, so each piece is a quadratic in ``t`` minimised in closed form.
+    Time is split where either motion changes piece or arrives.  Where both move on lines (or
+    rest) the relative position is linear and the closest approach is the minimum of a
+    quadratic, in closed form; where an arc is involved, the distance is sampled on the piece
+    and the best sample refined by a bounded scalar search.
     """
-    breaks = sorted({0.0, first.duration, second.duration})
+    from scipy.optimize import minimize_scalar
+
+    breaks = sorted(set(first.breakpoints()) | set(second.breakpoints()))
     best, when = math.inf, 0.0
     for k, t0 in enumerate(breaks):
         t1 = breaks[k + 1] if k + 1 < len(breaks) else math.inf
+        v1, v2 = first.velocity_on(t0), second.velocity_on(t0)
         p0 = first.position(t0)[0] - second.position(t0)[0]
-        w = (first.velocity() if t0 < first.duration else 0.0) - (
-            second.velocity() if t0 < second.duration else 0.0)
-        w = np.asarray(w, dtype=float) * np.ones_like(p0)
-        ww = float(w @ w)
-        tau = 0.0 if ww == 0 else min(max(-float(p0 @ w) / ww, 0.0), t1 - t0)
-        distance = float(np.linalg.norm(p0 + tau * w))
-        if distance < best:
-            best, when = distance, t0 + tau
+        if v1 is not None and v2 is not None:
+            w = v1 - v2
+            ww = float(w @ w)
+            tau = 0.0 if ww == 0 else min(max(-float(p0 @ w) / ww, 0.0), t1 - t0)
+            candidate, t_candidate = float(np.linalg.norm(p0 + tau * w)), t0 + tau
+        else:
+            grid = np.linspace(t0, t1, samples)
+            d = np.linalg.norm(first.position(grid) - second.position(grid), axis=1)
+            i = int(np.argmin(d))
+            lo, hi = grid[max(i - 1, 0)], grid[min(i + 1, len(grid) - 1)]
+            refined = minimize_scalar(
+                lambda t: float(np.linalg.norm(first.position(t)[0] - second.position(t)[0])),
+                bounds=(lo, hi), method="bounded", options={"xatol": 1e-10})
+            candidate, t_candidate = (float(refined.fun), float(refined.x)) if refined.fun < d[i] \
+                else (float(d[i]), float(grid[i]))
+        if candidate < best:
+            best, when = candidate, t_candidate
     return best, when
+
+
+def obstacle_path(a, b, obstacle: Obstacle, push: float | None = None):
+    """The obstacle-avoiding path of Section 8.3.3 (Figures 8.9-8.10), as pieces.
+
+    If ``[A, B]`` misses the obstacle the path is straight.  Otherwise: ``P`` is the midpoint
+    of the part of ``[A, B]`` inside the obstacle and ``A1 = 2P - B``; the side (top or bottom)
+    whose farther vertex is nearer to ``P`` is chosen and that vertex is ``Q0`` (if no push
+    clears the obstacle with it, the other vertices are tried: ``vertex_rank`` records which);
+    ``Q = Q0 + push (Q0 - P)``; the vehicle goes straight from ``A`` to ``Q`` and then along the
+    circle through ``A1``, ``Q`` and ``B`` (the arc from ``Q`` to ``B`` that avoids ``A1``).
+    With ``push=None`` the smallest push in 0.05, 0.1, ... that keeps the path outside the
+    obstacle is used.  Returns ``(pieces, construction)`` where ``construction`` holds the
+    points of the figures.
+    """
+    a, b = np.asarray(a, dtype=float), np.asarray(b, dtype=float)
+    hit = obstacle.segment_intersection(a, b)
+    if hit is None or hit[1] - hit[0] < 1e-12:
+        return (Piece("line", a, b),), {"straight": True}
+    P = a + (hit[0] + hit[1]) / 2 * (b - a)
+    A1 = 2 * P - b
+    V = obstacle.vertices
+    d_top = max(np.linalg.norm(V[0] - P), np.linalg.norm(V[1] - P))
+    d_bottom = max(np.linalg.norm(V[2] - P), np.linalg.norm(V[3] - P))
+    sides = [V[:2], V[2:]] if d_top <= d_bottom else [V[2:], V[:2]]
+    # The thesis takes the farther vertex of the chosen side.  When the straight part to it
+    # would cut the near corner, the near vertex, then the other side, are tried instead.
+    candidates = []
+    for side in sides:
+        order = np.argsort([-np.linalg.norm(v - P) for v in side])
+        candidates.extend(side[k] for k in order)
+    pushes = [push] if push is not None else [0.05 * k for k in range(1, 200)]
+    for rank, Q0 in enumerate(candidates):
+        for lam in pushes:
+            Q = Q0 + lam * (Q0 - P)
+            circle = _circle_through(A1, Q, b)
+            if circle is None:
+                continue
+            C, r = circle
+            angle_q = math.atan2(Q[1] - C[1], Q[0] - C[0])
+            angle_b = math.atan2(b[1] - C[1], b[0] - C[0])
+            angle_a1 = math.atan2(A1[1] - C[1], A1[0] - C[0])
+            sweep = _sweep_avoiding(angle_q, angle_b, angle_a1)
+            pieces = (Piece("line", a, Q),
+                      Piece("arc", Q, b, centre=C, radius=r, angle0=angle_q, sweep=sweep))
+            probe = Motion(pieces, 1.0)
+            samples = probe.position(np.linspace(0, probe.duration, 400))
+            if not np.any(obstacle.contains(samples)):
+                beta = math.acos(min(1.0, np.linalg.norm((Q + b) / 2 - C) / r))
+                return pieces, {"straight": False, "P": P, "A1": A1, "Q0": Q0, "Q": Q, "C": C,
+                                "r": r, "push": lam, "alpha": angle_q, "beta": beta,
+                                "vertex_rank": rank, "hit": (a + hit[0] * (b - a),
+                                                             a + hit[1] * (b - a))}
+    raise ValueError("no vertex and push of Q up to 10 keep the path outside the obstacle")
+
+
+def _circle_through(p1, p2, p3):
+    """Centre and radius of the circle through three points (None if collinear)."""
+    (x1, y1), (x2, y2), (x3, y3) = p1, p2, p3
+    d = 2 * (x1 * (y2 - y3) + x2 * (y3 - y1) + x3 * (y1 - y2))
+    if abs(d) < 1e-12:
+        return None
+    s1, s2, s3 = x1**2 + y1**2, x2**2 + y2**2, x3**2 + y3**2
+    cx = (s1 * (y2 - y3) + s2 * (y3 - y1) + s3 * (y1 - y2)) / d
+    cy = (s1 * (x3 - x2) + s2 * (x1 - x3) + s3 * (x2 - x1)) / d
+    centre = np.array([cx, cy])
+    return centre, float(np.linalg.norm(np.asarray(p1) - centre))
+
+
+def _sweep_avoiding(start, end, avoid):
+    """Signed sweep from ``start`` to ``end`` whose arc does not pass through ``avoid``."""
+    ccw = (end - start) % (2 * math.pi)
+    if (avoid - start) % (2 * math.pi) < ccw:
+        return ccw - 2 * math.pi  # the counter-clockwise arc contains it: go clockwise
+    return ccw
 
 
 # ---------------------------------------------------------------------------------------------
@@ -173,7 +386,7 @@ class Reorganization:
         return self.status != "infeasible"
 
 
-def _check(starts, targets, speeds, separation, objective):
+def _check(starts, targets, speeds, separation, objective, obstacles):
     A = np.asarray(starts, dtype=float)
     F = np.asarray(targets, dtype=float)
     if A.ndim != 2 or A.shape[1] != 2 or len(A) < 1:
@@ -193,15 +406,69 @@ def _check(starts, targets, speeds, separation, objective):
         raise ValueError(f"separation must be positive (or None); got {separation}")
     if objective not in OBJECTIVES:
         raise ValueError(f"objective must be one of {OBJECTIVES}; got {objective!r}")
-    return A, F, speeds
+    obstacles = tuple(o if isinstance(o, Obstacle) else Obstacle(*o) for o in obstacles)
+    return A, F, speeds, obstacles
 
 
-def _stage_cost(distance, speed, objective):
-    return distance if objective == "total_distance" else distance / speed
+class _Instance:
+    """Precomputed paths and lengths, and memoised pairwise collision tests."""
+
+    def __init__(self, A, F, speeds, separation, objective, obstacles):
+        self.A, self.F, self.speeds = A, F, speeds
+        self.separation, self.objective, self.obstacles = separation, objective, obstacles
+        N, M = len(A), len(F)
+        self.pieces = [[None] * M for _ in range(N)]
+        self.D = np.full((N, M), math.inf)
+        for i in range(N):
+            for j in range(M):
+                pieces = _path_pieces(A[i], F[j], obstacles)
+                if pieces is not None:
+                    self.pieces[i][j] = pieces
+                    self.D[i, j] = sum(p.length for p in pieces)
+        self._collisions: dict = {}
+        self.pair_checks = 0
+
+    def motion(self, i, j, v):
+        return Motion(self.pieces[i][j], self.speeds[v])
+
+    def stage_cost(self, i, j, v):
+        d = self.D[i, j]
+        return d if self.objective == "total_distance" else d / self.speeds[v]
+
+    def combine(self, a, b):
+        return max(a, b) if self.objective == "max_time" else a + b
+
+    def collide(self, i, j, vi, k, jk, vk) -> bool:
+        key = (i, j, vi, k, jk, vk)
+        if key not in self._collisions:
+            self.pair_checks += 1
+            distance, _ = closest_approach(self.motion(i, j, vi), self.motion(k, jk, vk))
+            self._collisions[key] = distance < self.separation
+        return self._collisions[key]
+
+    def solution(self, assignment, speed_idx, value, visited, status, method):
+        chosen = tuple(self.speeds[d] for d in speed_idx)
+        paths = tuple(self.motion(i, assignment[i], speed_idx[i]) for i in range(len(self.A)))
+        return Reorganization(tuple(int(j) for j in assignment), chosen, float(value), paths,
+                              visited, status, method)
 
 
-def _combine(a, b, objective):
-    return max(a, b) if objective == "max_time" else a + b
+def _path_pieces(a, b, obstacles):
+    """Straight, or around the first obstacle in the way; None if no path avoids them all."""
+    pieces = (Piece("line", np.asarray(a, float), np.asarray(b, float)),)
+    for obstacle in obstacles:
+        hit = obstacle.segment_intersection(a, b)
+        if hit is not None and hit[1] - hit[0] > 1e-12:
+            try:
+                pieces, _ = obstacle_path(a, b, obstacle)
+            except ValueError:
+                return None
+            break
+    probe = Motion(pieces, 1.0)
+    samples = probe.position(np.linspace(0, probe.duration, 400))
+    if any(np.any(o.contains(samples)) for o in obstacles):
+        return None
+    return pieces
 
 
 def reorganize(starts, targets, speeds=(1.0,), separation: float | None = None,
@@ -217,68 +484,74 @@ def reorganize(starts, targets, speeds=(1.0,), separation: float | None = None,
     separation : float, optional
         Minimum distance ``epsilon`` between any two vehicles at all times (8.1); None allows
         collisions.
-    obstacles : sequence
-        Rectangular obstacles (not implemented yet: a non-empty sequence raises).
+    obstacles : sequence of Obstacle (or (x_min, x_max, y_min, y_max) tuples)
+        Rectangles; a path that meets one goes around it (Section 8.3.3).
     objective : {"max_time", "total_time", "total_distance"}
-    method : {"dp", "exhaustive"}
-        The dynamic programme of Section 8.3 (Algorithms 1-4) or enumeration of every
-        injective assignment and speed tuple (exact; for small N).
+    method : {"dp", "exhaustive", "branch_and_bound"}
+        The dynamic programme of Section 8.3 (Algorithms 1-4); enumeration of every injective
+        assignment and speed tuple; or an exact depth-first branch and bound, started from the
+        DP's solution and pruned by a relaxation bound (scales past enumeration).
+
+    Returns
+    -------
+    Reorganization
+        ``status`` is "infeasible" (with ``time = inf``) when no collision-free solution is
+        found (by an exact method: when none exists).
     """
-    A, F, speeds = _check(starts, targets, speeds, separation, objective)
-    if len(tuple(obstacles)):
-        raise NotImplementedError("obstacle-avoiding paths (Section 8.3.3) are not implemented yet")
+    A, F, speeds, obstacles = _check(starts, targets, speeds, separation, objective, obstacles)
+    instance = _Instance(A, F, speeds, separation, objective, obstacles)
     if method == "dp":
-        return _dynamic_programme(A, F, speeds, separation, objective)
+        return _dynamic_programme(instance)
     if method == "exhaustive":
-        return _exhaustive(A, F, speeds, separation, objective)
-    raise ValueError(f"method must be 'dp' or 'exhaustive'; got {method!r}")
+        return _exhaustive(instance)
+    if method == "branch_and_bound":
+        return _branch_and_bound(instance)
+    raise ValueError(f"method must be 'dp', 'exhaustive' or 'branch_and_bound'; got {method!r}")
 
 
-def _motion(A, F, i, j, speed):
-    return Motion(A[i], F[j], speed)
-
-
-def _collide(A, F, i, j, vi, k, jk, vk, separation):
-    return closest_approach(_motion(A, F, i, j, vi), _motion(A, F, k, jk, vk))[0] < separation
-
-
-def _dynamic_programme(A, F, speeds, separation, objective):
-    N, M, base = len(A), len(F), len(speeds)
-    D = np.linalg.norm(A[:, None, :] - F[None, :, :], axis=2)
+def _dynamic_programme(inst: _Instance) -> Reorganization:
+    N, M, base = len(inst.A), len(inst.F), len(inst.speeds)
     value: dict = {}
     best_target: dict = {}
     collision_memo: dict = {}
-    # Speed choice matters only through collisions (and total time); without a separation
-    # the fastest speed is optimal for the time objectives and any speed for distance.
-    speed_choices = range(base) if separation is not None else (
-        [int(np.argmax(speeds))] if objective != "total_distance" else [0])
+    separation, objective = inst.separation, inst.objective
+    # Speeds interact only through collisions: without a separation the fastest speed is
+    # optimal for the time objectives and any speed for the distance.
+    if separation is not None:
+        speed_choices = range(base)
+    elif objective == "total_distance":
+        speed_choices = [0]
+    else:
+        speed_choices = [int(np.argmax(inst.speeds))]
 
     def collides(i, vi, j, k, V, S):
-        """C(i, v_i, j, k, V, S) of (8.5): does i -> j at speed v_i meet the stored best
-        allocation of vehicles 0..k (0-based) to the targets in S at speeds V?"""
+        """C(i, v_i, j, k, V, S) of (8.5), Algorithm 3: does i -> j at speed v_i meet the
+        stored best allocation of vehicles 0..k to the targets in S at speeds V?"""
         if k < 0:
             return False
         key = (i, vi, j, k, V, S)
         if key in collision_memo:
             return collision_memo[key]
         bj = best_target.get((k, V, S))
-        if bj is None:  # the sub-allocation has no feasible solution: nothing to collide with
+        if bj is None:
             collision_memo[key] = False
             return False
         V_prev, vk = split_sequence(V, base)
-        result = _collide(A, F, i, j, speeds[vi], k, bj, speeds[vk], separation) or collides(
-            i, vi, j, k - 1, V_prev, S & ~(1 << bj))
+        result = inst.collide(i, j, vi, k, bj, vk) or collides(i, vi, j, k - 1, V_prev,
+                                                               S & ~(1 << bj))
         collision_memo[key] = result
         return result
 
     def compute(i, V, S):
-        """f(i, V, S) of (8.2)/(8.6) for vehicles 0..i (0-based); Algorithm 2."""
+        """f(i, V, S) of (8.2)/(8.6) for vehicles 0..i, Algorithm 2."""
         key = (i, V, S)
         if key in value:
             return value[key]
         V_prev, vi = split_sequence(V, base)
         best, best_j = math.inf, None
         for j in bits_to_set(S):
+            if not math.isfinite(inst.D[i, j]):
+                continue
             rest = S & ~(1 << j)
             if i > 0 and bin(rest).count("1") < i:
                 continue
@@ -287,7 +560,7 @@ def _dynamic_programme(A, F, speeds, separation, objective):
                 continue
             if separation is not None and i > 0 and collides(i, vi, j, i - 1, V_prev, rest):
                 continue
-            candidate = _combine(_stage_cost(D[i, j], speeds[vi], objective), sub, objective)
+            candidate = inst.combine(inst.stage_cost(i, j, vi), sub)
             if candidate < best:
                 best, best_j = candidate, j
         value[key] = best
@@ -296,49 +569,91 @@ def _dynamic_programme(A, F, speeds, separation, objective):
 
     full = (1 << M) - 1
     best_value, best_V = math.inf, None
-    for digits in itertools.product(speed_choices, repeat=N):
+    for digits in itertools.product(speed_choices, repeat=N):   # Algorithm 1
         V = encode_sequence(digits, base)
         result = compute(N - 1, V, full)
         if result < best_value:
             best_value, best_V = result, V
     if best_V is None:
         return Reorganization((), (), math.inf, (), len(value), "infeasible", "dp")
-    assignment, speed_idx = [None] * N, decode_sequence(best_V, N, base)
-    S, V = full, best_V
-    for i in range(N - 1, -1, -1):  # Algorithm 4: retrieve the allocation
-        j = best_target[(i, V, S)]
-        assignment[i] = j
+    assignment, S, V = [None] * N, full, best_V
+    for i in range(N - 1, -1, -1):                                # Algorithm 4
+        assignment[i] = best_target[(i, V, S)]
         V, _ = split_sequence(V, base)
-        S &= ~(1 << j)
-    chosen = tuple(speeds[d] for d in speed_idx)
-    paths = tuple(_motion(A, F, i, assignment[i], chosen[i]) for i in range(N))
+        S &= ~(1 << assignment[i])
     status = "optimal" if separation is None else "feasible"
-    return Reorganization(tuple(assignment), chosen, float(best_value), paths, len(value),
-                          status, "dp")
+    return inst.solution(assignment, decode_sequence(best_V, N, base), best_value, len(value),
+                         status, "dp")
 
 
-def _exhaustive(A, F, speeds, separation, objective):
-    N = len(A)
-    D = np.linalg.norm(A[:, None, :] - F[None, :, :], axis=2)
+def _feasible_pairs(inst, assignment, speed_idx):
+    if inst.separation is None:
+        return True
+    N = len(assignment)
+    return not any(inst.collide(i, assignment[i], speed_idx[i], k, assignment[k], speed_idx[k])
+                   for i in range(N) for k in range(i))
+
+
+def _exhaustive(inst: _Instance) -> Reorganization:
+    N = len(inst.A)
     best, best_solution, visited = math.inf, None, 0
-    for targets in itertools.permutations(range(len(F)), N):
-        for speed_idx in itertools.product(range(len(speeds)), repeat=N):
+    for targets in itertools.permutations(range(len(inst.F)), N):
+        for speed_idx in itertools.product(range(len(inst.speeds)), repeat=N):
             visited += 1
-            costs = [_stage_cost(D[i, targets[i]], speeds[speed_idx[i]], objective)
-                     for i in range(N)]
-            total = max(costs) if objective == "max_time" else sum(costs)
-            if total >= best:
-                continue
-            if separation is not None and any(
-                    _collide(A, F, i, targets[i], speeds[speed_idx[i]], k, targets[k],
-                             speeds[speed_idx[k]], separation)
-                    for i in range(N) for k in range(i)):
+            costs = [inst.stage_cost(i, targets[i], speed_idx[i]) for i in range(N)]
+            total = max(costs) if inst.objective == "max_time" else sum(costs)
+            if total >= best or not _feasible_pairs(inst, targets, speed_idx):
                 continue
             best, best_solution = total, (targets, speed_idx)
     if best_solution is None:
         return Reorganization((), (), math.inf, (), visited, "infeasible", "exhaustive")
-    targets, speed_idx = best_solution
-    chosen = tuple(speeds[d] for d in speed_idx)
-    paths = tuple(_motion(A, F, i, targets[i], chosen[i]) for i in range(N))
-    return Reorganization(tuple(targets), chosen, float(best), paths, visited, "optimal",
-                          "exhaustive")
+    return inst.solution(best_solution[0], best_solution[1], best, visited, "optimal",
+                         "exhaustive")
+
+
+def _branch_and_bound(inst: _Instance) -> Reorganization:
+    """Exact: depth-first over vehicles, each given a free target and a speed, children in
+    increasing stage cost; a node is pruned when ``combine(cost so far, bound)`` cannot beat
+    the incumbent, the bound being each remaining vehicle's cheapest free target at its best
+    speed (a relaxation).  The incumbent starts as the DP's collision-free solution."""
+    N, M, K = len(inst.A), len(inst.F), len(inst.speeds)
+    start = _dynamic_programme(inst)
+    incumbent = start.time
+    best = (list(start.assignment), [inst.speeds.index(v) for v in start.speeds]) \
+        if start.feasible else None
+    costs = np.array([[[inst.stage_cost(i, j, v) for v in range(K)] for j in range(M)]
+                      for i in range(N)])
+    cheapest = costs.min(axis=2)
+    nodes = 0
+    assignment, speed_idx = [0] * N, [0] * N
+
+    def bound(i, free):
+        if i == N:
+            return 0.0
+        per_vehicle = [min(cheapest[k, j] for j in free) for k in range(i, N)]
+        return max(per_vehicle) if inst.objective == "max_time" else sum(per_vehicle)
+
+    def search(i, free, so_far):
+        nonlocal incumbent, best, nodes
+        nodes += 1
+        if i == N:
+            if so_far < incumbent:
+                incumbent, best = so_far, (list(assignment), list(speed_idx))
+            return
+        options = sorted((costs[i, j, v], j, v) for j in free for v in range(K)
+                          if math.isfinite(costs[i, j, v]))
+        for c, j, v in options:
+            total = inst.combine(so_far, c)
+            if inst.combine(total, bound(i + 1, free - {j})) >= incumbent - 1e-12:
+                continue
+            if inst.separation is not None and any(
+                    inst.collide(i, j, v, k, assignment[k], speed_idx[k]) for k in range(i)):
+                continue
+            assignment[i], speed_idx[i] = j, v
+            search(i + 1, free - {j}, total)
+
+    search(0, frozenset(range(M)), 0.0)
+    if best is None:
+        return Reorganization((), (), math.inf, (), nodes, "infeasible", "branch_and_bound")
+    return inst.solution(best[0], best[1], incumbent, nodes + start.states_visited, "optimal",
+                         "branch_and_bound")
