@@ -11,6 +11,7 @@ parts:
       - file: notebooks/ch04_mpc
       - file: notebooks/ch05_direct_methods
       - file: notebooks/ch06_mpc_vehicles
+      - file: notebooks/ch07_formation
       - file: notebooks/ch08_reorganization
   - caption: About this reproduction
     chapters:

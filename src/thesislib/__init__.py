@@ -18,8 +18,21 @@ tracking
 examples
     The small worked examples of Chapter 2: parallel parking, the disk reconfiguration, the
     discontinuous decision, the dog paradox, stability curves and flat-output planning.
-plotting
-    One house style for every figure and glyphs for the vehicles.
+feedback, ocp, mpc, stability
+    k_aux and bang-bang feedbacks, direct methods (Chapter 5), the sampled-data MPC loop and
+    its optimisers, the stabilising MPC of Chapter 6 and its stability check.
+optimal, lqr, explicit
+    Example 4 of Chapter 3, LQR and sampled-data LQR, the condensed constrained LQR and its
+    explicit piecewise-affine solution (Chapters 3-4).
+pathfollow
+    Path following with a linear time-varying MPC (Chapter 6).
+formation
+    The formation tree, the relative models (7.13)-(7.14), the explicit formation laws and the
+    two-layer control loop of Chapter 7.
+reorg
+    Optimal reorganisation of formations by dynamic programming (Chapter 8).
+plotting, report
+    One house style for every figure and glyphs for the vehicles; Markdown tables.
 """
 
 __version__ = "0.1.0"

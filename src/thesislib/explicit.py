@@ -241,9 +241,21 @@ class PiecewiseAffineLaw:
         index = np.argmax(inside, axis=1)
         return np.where(inside.any(axis=1), index, -1)
 
-    def locate(self, q) -> int:
-        """Region index of one state, ``-1`` outside the partition."""
-        return int(self.locate_many(np.asarray(q, dtype=float)[None, :])[0])
+    def locate(self, q, hint: int | None = None) -> int:
+        """Region index of one state, ``-1`` outside the partition.
+
+        ``hint`` is a region to try first (in a closed loop, the previous step's region): if
+        it contains ``q`` no other region is looked at.
+        """
+        q = np.asarray(q, dtype=float)
+        if hint is not None and 0 <= hint < len(self.starts):
+            E, f = self.region(hint)
+            if np.all(E @ q <= f + self.tolerance):
+                return int(hint)
+        violation = self.inequalities @ q - self.bounds
+        inside = np.maximum.reduceat(violation, self.starts) <= self.tolerance
+        k = int(np.argmax(inside))
+        return k if inside[k] else -1
 
     def evaluate(self, q) -> np.ndarray:
         """The optimal sequence ``U*(q)``.
@@ -265,6 +277,41 @@ class PiecewiseAffineLaw:
     def control(self, q) -> np.ndarray:
         """The first input ``u_0 = [I 0 ... 0] U*(q)`` (the receding-horizon control law)."""
         return self.evaluate(q)[: self.m]
+
+    def nearest_region(self, q) -> int:
+        """The region whose inequalities ``q`` violates least (``locate`` if ``q`` is inside).
+
+        Outside the feasible set no region contains ``q``; a run-time fallback can use the
+        affine law of this region and saturate it (what :mod:`thesislib.formation` does and
+        records).
+        """
+        q = np.asarray(q, dtype=float)
+        violation = self.inequalities @ q - self.bounds
+        worst = np.maximum.reduceat(violation, self.starts)
+        return int(np.argmin(worst))
+
+    def slice(self, fixed: dict) -> PiecewiseAffineLaw:
+        """The law restricted to the affine slice where the parameters ``fixed`` (index ->
+        value) are held; a law over the remaining parameters, for plotting 2-D cuts of a 3-D
+        partition (Figure 7.3).  Regions that miss the slice keep empty inequality sets and
+        give no vertices."""
+        if not fixed:
+            raise ValueError("fixed must name at least one parameter index")
+        n = self.inequalities.shape[1]
+        if any(int(i) != i or not 0 <= i < n for i in fixed):
+            raise ValueError(f"fixed indices must lie in 0..{n - 1}; got {sorted(fixed)}")
+        held = np.array(sorted(fixed), dtype=int)
+        values = np.array([float(fixed[i]) for i in held])
+        free = np.array([i for i in range(n) if i not in set(held.tolist())], dtype=int)
+        box = None
+        if self.parameter_box is not None:
+            box = (self.parameter_box[0][free], self.parameter_box[1][free])
+        return PiecewiseAffineLaw(
+            gains=self.gains[:, :, free], offsets=self.offsets + self.gains[:, :, held] @ values,
+            inequalities=self.inequalities[:, free],
+            bounds=self.bounds - self.inequalities[:, held] @ values, starts=self.starts,
+            m=self.m, offline_time=self.offline_time, tolerance=self.tolerance,
+            parameter_box=box)
 
     def evaluate_many(self, states):
         """``U*`` for many states at once; rows outside the partition are NaN.

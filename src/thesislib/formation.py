@@ -1,14 +1,218 @@
-"""Formation geometry (Chapter 7).
+"""Two-layer MPC control of a vehicle formation (Chapter 7).
 
-So far this module holds the V shape used for Figure 1.1; the formation tree, the relative
-models and the two-layer loop of Chapter 7 belong here too.
+The formation is a directed tree rooted at a reference vehicle (Section 7.4.3, Figure 7.2):
+every other vehicle has one parent and a desired position relative to it, measured in the
+frame of the reference vehicle (``z1`` along its heading, ``z2`` to its left, Figure 7.1).
+
+* The **trajectory layer** (Section 7.5.1) is the Chapter 6 stabilising MPC, run centrally for
+  the reference vehicle with the wheel-speed model (7.6)-(7.8), the costs (7.18)-(7.19), the
+  horizon (7.20) and the terminal set (7.21), restricted to a share (70 %) of the wheel limits.
+  Its control is sent to every vehicle.
+* The **formation layer** (Section 7.5.2) is, per vehicle, the constrained LQ problem
+  (7.22)-(7.26) on the linearised relative model (7.13) discretised by a zero-order hold,
+  solved offline as an explicit piecewise-affine law (7.27) and applied by lookup within the
+  remaining share (30 %) of the wheel limits.
+
+Conventions of this module (the thesis mixes them, see the book's deviations page): the
+relative pose of vehicle ``i`` is ``z^i = (R(theta_r)' (p_i - p_r), theta_i - theta_r)``; an
+edge stores the desired position of the *child relative to its parent*; the formation error of
+a vehicle is ``e = z^child - z^parent - (offset, 0)``, the third entry the heading difference
+to the parent.  The formation layer's input is the pair of wheel-speed corrections
+``(du1, du2)``; in the variables of (7.13), ``v_l = du1 + du2`` and ``v_w = du1 - du2``.
 """
 
 from __future__ import annotations
 
-import numpy as np
+import math
+import time
+from collections.abc import Callable, Mapping, Sequence
+from dataclasses import dataclass, field
 
-__all__ = ["v_formation_offsets"]
+import casadi as ca
+import numpy as np
+from scipy.linalg import expm, solve_discrete_are
+
+from .explicit import CondensedQP, PiecewiseAffineLaw, condensed_qp, solve_explicit, solve_online
+from .feedback import KAuxParameters, TargetSet, k_aux, k_aux_casadi
+from .geometry import wrap_angle
+from .models import rk4_step, wheel_speed_robot
+from .mpc import DEFAULT_TP, HeadingTerminalSet, Plan, SampledDataMPC
+from .ocp import terminal_cost
+
+__all__ = [
+    "REFERENCE",
+    "Edge",
+    "Formation",
+    "v_formation_offsets",
+    "relative_pose",
+    "relative_dynamics",
+    "linearized_relative_model",
+    "WHEEL_TO_SPEEDS",
+    "zero_order_hold",
+    "FormationLayerDesign",
+    "VehicleLaw",
+    "formation_laws",
+    "CircularObstacle",
+    "TrajectoryLayerDesign",
+    "TrajectoryLayer",
+    "VehicleRun",
+    "FormationRun",
+    "formation_slots",
+    "fitted_reference",
+    "simulate",
+]
+
+#: Default name of the root of the formation tree.
+REFERENCE = "ref"
+
+#: ``(v, w) = WHEEL_TO_SPEEDS @ (u1, u2)`` for the wheel-speed robot (7.6)-(7.8).
+WHEEL_TO_SPEEDS = np.array([[1.0, 1.0], [1.0, -1.0]])
+
+
+# ---------------------------------------------------------------------------------------------
+# The formation tree (Section 7.4.3)
+# ---------------------------------------------------------------------------------------------
+
+
+@dataclass(frozen=True)
+class Edge:
+    """A connection of the formation tree.
+
+    Parameters
+    ----------
+    parent, child : str
+        Vehicle names; ``parent`` may be the reference vehicle.
+    offset : (2,) sequence
+        Desired position of ``child`` relative to ``parent`` in the reference vehicle's frame
+        (m): ``offset[0]`` along the reference heading, ``offset[1]`` to its left.
+    margin : (2,) sequence
+        Half-widths of the box (7.25): ``|z^child - z^parent - offset| <= margin`` entrywise,
+        i.e. the minimum and maximum distance to the parent along each axis (m).
+    """
+
+    parent: str
+    child: str
+    offset: tuple = (0.0, 0.0)
+    margin: tuple = (0.5, 0.5)
+
+    def __post_init__(self):
+        for name in ("parent", "child"):
+            if not isinstance(getattr(self, name), str) or not getattr(self, name):
+                raise ValueError(f"{name} must be a non-empty vehicle name")
+        offset = np.asarray(self.offset, dtype=float)
+        margin = np.asarray(self.margin, dtype=float)
+        if offset.shape != (2,) or not np.all(np.isfinite(offset)):
+            raise ValueError(f"offset must be two finite numbers; got {self.offset!r}")
+        if margin.shape != (2,) or not np.all(np.isfinite(margin)) or np.any(margin <= 0):
+            raise ValueError(f"margin must be two positive numbers; got {self.margin!r}")
+        object.__setattr__(self, "offset", tuple(float(v) for v in offset))
+        object.__setattr__(self, "margin", tuple(float(v) for v in margin))
+
+
+@dataclass(frozen=True)
+class Formation:
+    """A formation: ``vehicles`` connected by ``edges`` into a tree rooted at ``reference``.
+
+    Validation: every edge names known vehicles (or the reference as a parent), every vehicle
+    has exactly one parent, and following parents from any vehicle reaches the reference
+    (no cycles).  Each failure raises ``ValueError`` naming the vehicle.
+    """
+
+    vehicles: tuple
+    edges: tuple
+    reference: str = REFERENCE
+
+    def __post_init__(self):
+        vehicles = tuple(self.vehicles)
+        edges = tuple(self.edges)
+        object.__setattr__(self, "vehicles", vehicles)
+        object.__setattr__(self, "edges", edges)
+        if not vehicles:
+            raise ValueError("vehicles must name at least one vehicle")
+        if len(set(vehicles)) != len(vehicles):
+            raise ValueError(f"vehicles must be distinct; got {vehicles}")
+        if self.reference in vehicles:
+            raise ValueError(f"the reference {self.reference!r} must not be listed in vehicles")
+        known = set(vehicles)
+        parents: dict[str, Edge] = {}
+        for edge in edges:
+            if not isinstance(edge, Edge):
+                raise ValueError(f"edges must be Edge objects; got {edge!r}")
+            if edge.child not in known:
+                raise ValueError(f"edges: unknown vehicle {edge.child!r} (vehicles are {vehicles})")
+            if edge.parent not in known and edge.parent != self.reference:
+                raise ValueError(f"edges: unknown vehicle {edge.parent!r} (vehicles are {vehicles})")
+            if edge.child in parents:
+                raise ValueError(f"edges: vehicle {edge.child!r} has two parents, "
+                                 f"{parents[edge.child].parent!r} and {edge.parent!r}")
+            parents[edge.child] = edge
+        for vehicle in vehicles:
+            if vehicle not in parents:
+                raise ValueError(f"edges: vehicle {vehicle!r} has no parent")
+            seen, node = {vehicle}, vehicle
+            while node != self.reference:
+                node = parents[node].parent
+                if node in seen:
+                    raise ValueError(f"edges: cycle through vehicle {vehicle!r}; the formation "
+                                     "must be a tree rooted at the reference")
+                seen.add(node)
+        object.__setattr__(self, "_parent_edges", parents)
+
+    def edge(self, vehicle: str) -> Edge:
+        """The edge from ``vehicle``'s parent to ``vehicle``."""
+        self._check(vehicle)
+        return self._parent_edges[vehicle]
+
+    def parent(self, vehicle: str) -> str:
+        """The parent ``P_i`` of ``vehicle``."""
+        return self.edge(vehicle).parent
+
+    def children(self, vehicle: str) -> tuple:
+        """The vehicles whose parent is ``vehicle`` (which may be the reference)."""
+        if vehicle != self.reference:
+            self._check(vehicle)
+        return tuple(v for v in self.vehicles if self._parent_edges[v].parent == vehicle)
+
+    def depth(self, vehicle: str) -> int:
+        """Number of edges between ``vehicle`` and the reference."""
+        self._check(vehicle)
+        depth, node = 0, vehicle
+        while node != self.reference:
+            node, depth = self._parent_edges[node].parent, depth + 1
+        return depth
+
+    @property
+    def order(self) -> tuple:
+        """The vehicles root first: every parent comes before its children."""
+        return tuple(sorted(self.vehicles, key=lambda v: (self.depth(v), self.vehicles.index(v))))
+
+    def desired_position(self, vehicle: str) -> np.ndarray:
+        """Desired position of ``vehicle`` in the reference vehicle's frame: the sum of the
+        offsets along its path to the root."""
+        if vehicle == self.reference:
+            return np.zeros(2)
+        edge = self.edge(vehicle)
+        return self.desired_position(edge.parent) + np.asarray(edge.offset)
+
+    def desired_positions(self) -> np.ndarray:
+        """``(M, 2)`` desired positions of :attr:`vehicles`, in that order."""
+        return np.array([self.desired_position(v) for v in self.vehicles])
+
+    def _check(self, vehicle: str) -> None:
+        if vehicle not in self._parent_edges:
+            raise ValueError(f"vehicle: unknown vehicle {vehicle!r} (vehicles are {self.vehicles})")
+
+    @classmethod
+    def diamond(cls, spacing: float = 1.0, margin: float = 0.5) -> Formation:
+        """Four vehicles in a diamond behind the reference: the leader ``L`` on the reference,
+        the wings ``A`` (left) and ``B`` (right) at ``(-spacing, +-spacing)`` from ``L``, and the
+        tail ``C`` at ``(-spacing, -spacing)`` from ``A`` - a tree of depth three."""
+        if not spacing > 0 or not margin > 0:
+            raise ValueError("spacing and margin must be positive")
+        s, m = float(spacing), (float(margin), float(margin))
+        return cls(vehicles=("L", "A", "B", "C"), edges=(
+            Edge(REFERENCE, "L", (0.0, 0.0), m), Edge("L", "A", (-s, s), m),
+            Edge("L", "B", (-s, -s), m), Edge("A", "C", (-s, -s), m)))
 
 
 def v_formation_offsets(n_vehicles: int, spacing: float = 1.0,
@@ -30,3 +234,693 @@ def v_formation_offsets(n_vehicles: int, spacing: float = 1.0,
         rank, side = (k + 1) // 2, (1 if k % 2 else -1)
         offsets[k] = rank * spacing * np.array([-np.cos(half_angle), side * np.sin(half_angle)])
     return offsets
+
+
+# ---------------------------------------------------------------------------------------------
+# Relative models (Section 7.4.2)
+# ---------------------------------------------------------------------------------------------
+
+
+def _poses(q, name: str) -> np.ndarray:
+    q = np.asarray(q, dtype=float)
+    if q.shape[-1:] != (3,) or q.ndim > 2 or not np.all(np.isfinite(q)):
+        raise ValueError(f"{name} must be finite poses (x, y, theta) of shape (3,) or (K, 3)")
+    return q
+
+
+def relative_pose(q, q_reference) -> np.ndarray:
+    """Pose of ``q`` in the frame of ``q_reference`` (Figure 7.1): ``z = (R(theta_r)'
+    (p - p_r), wrap(theta - theta_r))``.  Both arguments are ``(3,)`` or ``(K, 3)``."""
+    q, r = _poses(q, "q"), _poses(q_reference, "q_reference")
+    d = q[..., :2] - r[..., :2]
+    c, s = np.cos(r[..., 2]), np.sin(r[..., 2])
+    return np.stack([c * d[..., 0] + s * d[..., 1], -s * d[..., 0] + c * d[..., 1],
+                     wrap_angle(q[..., 2] - r[..., 2])], axis=-1)
+
+
+def relative_dynamics(z, v_relative, nominal_speed: float, nominal_turn_rate: float):
+    """Exact (nonlinear) rate of the relative pose ``z`` of a unicycle driving at
+    ``(v_n + v_l, w_n + v_w)`` seen from a reference driving at ``(v_n, w_n)``:
+
+        z1' =  w_n z2 + (v_n + v_l) cos z3 - v_n
+        z2' = -w_n z1 + (v_n + v_l) sin z3
+        z3' =  v_w
+
+    Linearised at ``z = 0``, ``(v_l, v_w) = 0`` this is (7.13).  ``v_relative = (v_l, v_w)``.
+    """
+    z = np.asarray(z, dtype=float)
+    vl, vw = np.asarray(v_relative, dtype=float)
+    vn, wn = float(nominal_speed), float(nominal_turn_rate)
+    speed = vn + vl
+    return np.array([wn * z[1] + speed * math.cos(z[2]) - vn,
+                     -wn * z[0] + speed * math.sin(z[2]), vw])
+
+
+def linearized_relative_model(nominal_speed: float, nominal_turn_rate: float = 0.0):
+    """The continuous-time model (7.13): ``z' = A z + B (v_l, v_w)`` with
+    ``A = [[0, w_n, 0], [-w_n, 0, v_n], [0, 0, 0]]`` and ``B = [[1, 0], [0, 0], [0, 1]]``."""
+    vn, wn = float(nominal_speed), float(nominal_turn_rate)
+    if not (np.isfinite(vn) and np.isfinite(wn)):
+        raise ValueError("nominal_speed and nominal_turn_rate must be finite")
+    A = np.array([[0.0, wn, 0.0], [-wn, 0.0, vn], [0.0, 0.0, 0.0]])
+    B = np.array([[1.0, 0.0], [0.0, 0.0], [0.0, 1.0]])
+    return A, B
+
+
+def zero_order_hold(A, B, h: float):
+    """Exact zero-order-hold discretisation: ``A_d = e^{A h}``, ``B_d = int_0^h e^{A s} ds B``,
+    from one matrix exponential of ``[[A, B], [0, 0]] h``.
+
+    This is what (7.14) stands for; the printed (7.14) is ``I + A h`` without the identity.
+    """
+    A, B = np.atleast_2d(np.asarray(A, dtype=float)), np.asarray(B, dtype=float)
+    if B.ndim == 1:
+        B = B[:, None]
+    n = A.shape[0]
+    if A.shape != (n, n) or B.shape[0] != n:
+        raise ValueError(f"A must be square and B must have {n} rows; got {A.shape}, {B.shape}")
+    if not (np.isfinite(h) and h > 0):
+        raise ValueError(f"h must be positive; got {h}")
+    m = B.shape[1]
+    block = np.zeros((n + m, n + m))
+    block[:n, :n], block[:n, n:] = A, B
+    E = expm(block * h)
+    return E[:n, :n], E[:n, n:]
+
+
+# ---------------------------------------------------------------------------------------------
+# Formation layer (Section 7.5.2)
+# ---------------------------------------------------------------------------------------------
+
+
+@dataclass(frozen=True)
+class FormationLayerDesign:
+    """Design parameters of the formation layer; the thesis leaves all but the split open.
+
+    ``h`` is the layer's sampling time (s) and ``N`` its horizon (steps); the model (7.13) is
+    linearised about straight motion at ``nominal_speed`` (m/s) - with ``w_n = 0`` the desired
+    geometry is an equilibrium, which it is not for ``w_n != 0``.  ``Q`` weighs the error
+    ``e``, ``R`` the wheel corrections; ``share`` is the fraction of each wheel's limit
+    ``wheel_limit`` the layer may use (30 %).  ``heading_range`` bounds ``|e3|`` in the
+    parameter box of the explicit law (rad).
+    """
+
+    h: float = 0.1
+    N: int = 3
+    nominal_speed: float = 1.0
+    Q: tuple = (1.0, 1.0, 0.1)
+    R: tuple = (0.1, 0.1)
+    share: float = 0.3
+    wheel_limit: float = 1.0
+    heading_range: float = math.pi / 3
+
+    def __post_init__(self):
+        if not (np.isfinite(self.h) and self.h > 0):
+            raise ValueError(f"h must be positive; got {self.h}")
+        if int(self.N) != self.N or self.N < 1:
+            raise ValueError(f"N must be a positive integer; got {self.N}")
+        if not (np.isfinite(self.nominal_speed) and self.nominal_speed != 0):
+            raise ValueError("nominal_speed must be finite and non-zero: at v_n = 0 the "
+                             f"lateral error of (7.13) is uncontrollable; got {self.nominal_speed}")
+        if not 0 < self.share < 1:
+            raise ValueError(f"share must lie in (0, 1); got {self.share}")
+        if not self.wheel_limit > 0:
+            raise ValueError(f"wheel_limit must be positive; got {self.wheel_limit}")
+        if not 0 < self.heading_range <= math.pi:
+            raise ValueError(f"heading_range must lie in (0, pi]; got {self.heading_range}")
+        if len(self.Q) != 3 or min(self.Q) < 0 or len(self.R) != 2 or min(self.R) <= 0:
+            raise ValueError("Q must be 3 non-negative weights and R 2 positive weights")
+
+    @property
+    def bound(self) -> float:
+        """Largest wheel correction ``|du_k|`` of the layer."""
+        return self.share * self.wheel_limit
+
+    def model(self):
+        """``(A_d, B_d)``: (7.13) at ``(v_n, 0)`` in wheel corrections, zero-order hold ``h``."""
+        A, B = linearized_relative_model(self.nominal_speed, 0.0)
+        return zero_order_hold(A, B @ WHEEL_TO_SPEEDS, self.h)
+
+
+@dataclass(frozen=True)
+class VehicleLaw:
+    """The explicit formation law (7.27) of one vehicle and the QP it solves.
+
+    ``law`` maps the error ``e`` to the optimal correction sequence; ``qp`` is the condensed
+    form of (7.22)-(7.26) (for the online check); ``P`` the discrete ARE solution.
+    """
+
+    vehicle: str
+    edge: Edge
+    qp: CondensedQP = field(repr=False)
+    law: PiecewiseAffineLaw = field(repr=False)
+    P: np.ndarray = field(repr=False)
+    bound: float
+    shared_with: str | None = None
+
+    def lookup(self, error, hint: int | None = None) -> tuple[np.ndarray, bool, int]:
+        """``(du, inside, region)``: the first correction ``(du1, du2)`` for the error ``e``.
+
+        Inside the feasible set this is the PWA law's value in the region containing ``e``
+        (a lookup; ``hint`` is a region to try first, see :meth:`PiecewiseAffineLaw.locate`).
+        Outside it (the constrained problem has no solution) the affine law of the
+        least-violated region is used, saturated to the layer's bound, and ``inside`` is
+        False.
+        """
+        e = np.asarray(error, dtype=float)
+        k = self.law.locate(e, hint)
+        inside = k >= 0
+        if not inside:
+            k = self.law.nearest_region(e)
+        du = self.law.gains[k, : self.law.m] @ e + self.law.offsets[k, : self.law.m]
+        if not inside:
+            du = np.clip(du, -self.bound, self.bound)
+        return du, inside, k
+
+    def control(self, error, hint: int | None = None) -> tuple[np.ndarray, bool]:
+        """``(du, inside)`` of :meth:`lookup`."""
+        du, inside, _ = self.lookup(error, hint)
+        return du, inside
+
+
+def _forbidden(zone, vehicle, formation):
+    D, d = (np.atleast_2d(np.asarray(zone[0], dtype=float)), np.ravel(np.asarray(zone[1],
+                                                                                 dtype=float)))
+    if D.ndim != 2 or D.shape[1] != 3 or d.shape != (D.shape[0],):
+        raise ValueError(f"forbidden_zones[{vehicle!r}] must be (D, d) with D of shape (r, 3) "
+                         "and d of shape (r,)")
+    # D z <= d on the vehicle's pose relative to the reference, z = e + (c, 0) with the
+    # parent taken at its desired place c_parent: D e <= d - D (c_self, 0).
+    centre = np.r_[formation.desired_position(vehicle), 0.0]
+    return D, d - D @ centre
+
+
+def formation_laws(formation: Formation, design: FormationLayerDesign = FormationLayerDesign(),
+                   forbidden_zones: Mapping | None = None,
+                   progress: Callable | None = None) -> dict:
+    """Compute the explicit formation law of every vehicle, offline.
+
+    For vehicle ``i`` with parent ``j`` the problem is (7.22)-(7.26) written in the error
+    ``e = z^i - z^j - (offset, 0)``: with ``z^j`` predicted without correction both relative
+    poses follow the same (7.13), so ``e_{k+1} = A_d e_k + B_d du_k`` exactly.  Cost
+    ``sum_{k<N} e_k' Q e_k + du_k' R du_k + e_N' P e_N`` with P from the discrete ARE; inputs
+    ``|du| <= share * wheel_limit`` (7.24); the box (7.25) ``|e_{1,2}| <= margin`` at
+    ``k = 1..N``; optional forbidden zones ``forbidden_zones[vehicle] = (D, d)`` meaning
+    ``D z <= d`` (7.26) on the vehicle's pose relative to the reference.  The parameter box of
+    the explicit law is the (7.25) box times ``|e3| <= heading_range``.
+
+    Vehicles whose problems coincide share one law (``shared_with`` names the first).
+    ``progress(vehicle, law)`` is called after each vehicle.  Returns ``{vehicle: VehicleLaw}``.
+    """
+    if not isinstance(formation, Formation):
+        raise ValueError("formation must be a Formation")
+    zones = dict(forbidden_zones or {})
+    for vehicle in zones:
+        if vehicle not in formation.vehicles:
+            raise ValueError(f"forbidden_zones: unknown vehicle {vehicle!r}")
+    A, B = design.model()
+    Q, R = np.diag(design.Q), np.diag(design.R)
+    P = solve_discrete_are(A, B, Q, R)
+    laws, computed = {}, {}
+    for vehicle in formation.order:
+        edge = formation.edge(vehicle)
+        margin = np.r_[edge.margin, np.inf]
+        D, d = _forbidden(zones[vehicle], vehicle, formation) if vehicle in zones else (None, None)
+        qp = condensed_qp(A, B, Q, R, design.N, P=P, u_min=-design.bound * np.ones(2),
+                          u_max=design.bound * np.ones(2), x_min=-margin, x_max=margin, D=D, d=d)
+        key = (qp.G.tobytes(), qp.W.tobytes(), qp.E.tobytes(), edge.margin)
+        if key in computed:
+            first = computed[key]
+            laws[vehicle] = VehicleLaw(vehicle, edge, qp, laws[first].law, P, design.bound,
+                                       shared_with=first)
+        else:
+            box = np.r_[edge.margin, design.heading_range]
+            law = solve_explicit(qp, -box, box)
+            computed[key] = vehicle
+            laws[vehicle] = VehicleLaw(vehicle, edge, qp, law, P, design.bound)
+        if progress is not None:
+            progress(vehicle, laws[vehicle])
+    return laws
+
+
+# ---------------------------------------------------------------------------------------------
+# Trajectory layer (Section 7.5.1)
+# ---------------------------------------------------------------------------------------------
+
+
+@dataclass(frozen=True)
+class CircularObstacle:
+    """A static disc to keep clear of: ``centre`` (m, world frame) and ``radius`` (m)."""
+
+    centre: tuple
+    radius: float
+
+    def __post_init__(self):
+        centre = np.asarray(self.centre, dtype=float)
+        if centre.shape != (2,) or not np.all(np.isfinite(centre)):
+            raise ValueError(f"centre must be two finite numbers; got {self.centre!r}")
+        if not (np.isfinite(self.radius) and self.radius > 0):
+            raise ValueError(f"radius must be positive; got {self.radius}")
+        object.__setattr__(self, "centre", tuple(float(v) for v in centre))
+
+    def distance(self, points) -> np.ndarray:
+        """Distance from the points ``(..., 2)`` to the disc's boundary (negative inside)."""
+        p = np.asarray(points, dtype=float)[..., :2]
+        return np.linalg.norm(p - np.asarray(self.centre), axis=-1) - self.radius
+
+
+@dataclass(frozen=True)
+class TrajectoryLayerDesign:
+    """Design parameters of the trajectory layer: the thesis' Chapter 6/7 MPC.
+
+    ``delta`` (s) and ``Tp`` (s; (7.20) ``T = pi`` rounded up to the grid) as in Chapter 6,
+    ``share`` of the wheel limit (70 %), heading tolerance of S (7.21), RK4 ``substeps`` per
+    interval inside the optimiser, and ``obstacle_clearance`` - the distance every vehicle's
+    box keeps from an obstacle's boundary (m; default 0.2, see :func:`formation_slots`).
+    ``control_weight`` adds ``rho (u1^2 + u2^2)`` to L (7.18).  The thesis has ``rho = 0``;
+    this book's default ``rho = 0.5`` smooths the reference's arrival (with ``rho = 0`` the
+    wheel speeds chatter between the limits near the goal, the reference turns on the spot
+    and the followers leave their boxes (7.25); Chapter 7 of the book shows both).
+    """
+
+    delta: float = 0.1
+    Tp: float = DEFAULT_TP
+    share: float = 0.7
+    wheel_limit: float = 1.0
+    heading_tolerance: float = 0.1
+    substeps: int = 2
+    obstacle_clearance: float | None = None
+    control_weight: float = 0.5
+
+    def __post_init__(self):
+        if not 0 < self.share < 1:
+            raise ValueError(f"share must lie in (0, 1); got {self.share}")
+        if not self.wheel_limit > 0:
+            raise ValueError(f"wheel_limit must be positive; got {self.wheel_limit}")
+        if not (np.isfinite(self.control_weight) and self.control_weight >= 0):
+            raise ValueError(f"control_weight must be non-negative; got {self.control_weight}")
+        if self.obstacle_clearance is not None and not self.obstacle_clearance >= 0:
+            raise ValueError(f"obstacle_clearance must be non-negative; got "
+                             f"{self.obstacle_clearance}")
+
+    @property
+    def bound(self) -> float:
+        """Largest wheel speed ``|u_k|`` the trajectory layer may command."""
+        return self.share * self.wheel_limit
+
+
+def _running_cost(q, u, ops, control_weight: float = 0.0):
+    """L (7.18) = x^2 + y^2 + theta^2, plus ``control_weight (u1^2 + u2^2)``."""
+    return q[0] ** 2 + q[1] ** 2 + q[2] ** 2 + control_weight * (u[0] ** 2 + u[1] ** 2)
+
+
+def _terminal_cost(q, ops):
+    """W (7.19) = (r^3 + |theta|^3) / 3 + r theta^2, smoothed at r = 0 for the optimiser."""
+    return terminal_cost(q, ops, 1e-10)
+
+
+class TrajectoryLayer:
+    """The trajectory controller of Section 7.5.1 for the reference vehicle, built once.
+
+    Problem (7.17) with L (7.18), W (7.19), ``Tp`` (7.20) and S (7.21), for the wheel-speed
+    robot (7.6)-(7.8) with ``|u_k| <= share * wheel_limit``, stated in the goal's frame (the
+    MPC stabilises the origin, so the pose is moved there).  The tail law beyond the control
+    horizon and the fallback is k_aux (6.5) converted to wheel speeds.
+
+    ``obstacles`` become state constraints at every predicted sampling instant: each *slot*
+    ``(c, clearance)`` - a point ``c`` in the reference vehicle's frame, e.g. a vehicle's
+    desired position - must keep ``|p + R(theta) c - centre| >= radius + clearance``.  The
+    constraints depend on the reference pose only, so the problem keeps its size; by default
+    the only slot is the reference vehicle itself with zero clearance.
+    """
+
+    def __init__(self, goal, design: TrajectoryLayerDesign = TrajectoryLayerDesign(),
+                 obstacles: Sequence[CircularObstacle] = (), slots=((0.0, 0.0, 0.0),)):
+        goal = np.asarray(goal, dtype=float)
+        if goal.shape != (3,) or not np.all(np.isfinite(goal)):
+            raise ValueError(f"goal must be a finite pose (x, y, theta); got {goal!r}")
+        if any(not isinstance(o, CircularObstacle) for o in obstacles):
+            raise ValueError("obstacles must be CircularObstacle objects")
+        slots = np.atleast_2d(np.asarray(slots, dtype=float))
+        if slots.shape[1] != 3 or not np.all(np.isfinite(slots)) or np.any(slots[:, 2] < 0):
+            raise ValueError("slots must be rows (c1, c2, clearance) with clearance >= 0")
+        self.goal, self.design, self.obstacles, self.slots = goal, design, tuple(obstacles), slots
+        bound = design.bound
+        kaux = KAuxParameters(w_max=min(1.0, 2 * bound - KAuxParameters().creep_speed))
+        to_wheels = np.linalg.inv(WHEEL_TO_SPEEDS)
+
+        def tail_casadi(q):
+            return ca.mtimes(ca.DM(to_wheels), k_aux_casadi(q, kaux))
+
+        def tail_numpy(q):
+            return to_wheels @ k_aux(q, kaux)
+
+        constraint = None
+        if self.obstacles:
+            centres = [self.to_goal_frame(np.r_[o.centre, 0.0])[:2] for o in self.obstacles]
+
+            def constraint(q):
+                rows = []
+                cos, sin = ca.cos(q[2]), ca.sin(q[2])
+                for centre, obstacle in zip(centres, self.obstacles, strict=True):
+                    for c1, c2, clearance in slots:
+                        px = q[0] + cos * c1 - sin * c2 - centre[0]
+                        py = q[1] + sin * c1 + cos * c2 - centre[1]
+                        rows.append((obstacle.radius + clearance) ** 2 - px**2 - py**2)
+                return ca.vertcat(*rows)
+
+        self.optimizer = SampledDataMPC(
+            delta=design.delta, Tp=design.Tp,
+            terminal_set=HeadingTerminalSet(tolerance=design.heading_tolerance),
+            u_min=(-bound, -bound), u_max=(bound, bound), model=wheel_speed_robot(),
+            substeps=design.substeps,
+            running_cost=lambda q, u, ops: _running_cost(q, u, ops, design.control_weight),
+            terminal_cost=_terminal_cost, tail=(tail_casadi, tail_numpy),
+            state_constraint=constraint)
+        self.delta = self.optimizer.delta
+
+    def to_goal_frame(self, q) -> np.ndarray:
+        """The pose ``q`` (world frame) in the goal's frame."""
+        return relative_pose(q, self.goal)
+
+    def solve(self, t: float, q, previous: Plan | None = None) -> Plan:
+        """Solve (7.17) from the reference vehicle's world pose ``q``; the plan's states are in
+        the goal frame, its controls are wheel speeds."""
+        return self.optimizer.solve(t, self.to_goal_frame(q), previous)
+
+    def fallback(self, q) -> np.ndarray:
+        """k_aux in wheel speeds at the world pose ``q``."""
+        return self.optimizer.fallback(self.to_goal_frame(q))
+
+
+# ---------------------------------------------------------------------------------------------
+# The integrated loop (Section 7.5.3)
+# ---------------------------------------------------------------------------------------------
+
+
+@dataclass(frozen=True)
+class VehicleRun:
+    """One vehicle's share of a :class:`FormationRun`.
+
+    ``q`` (K+1, 3) world poses at the formation layer's sampling instants; ``u_trajectory``,
+    ``u_formation`` and ``u`` (K, 2) the wheel speeds from each layer and their sum; ``error``
+    (K+1, 3) the formation error ``e = z - z_parent - (offset, 0)``; ``inside`` (K,) whether the
+    error lay in the explicit law's feasible set; ``online_difference`` (K,) the largest
+    difference between the looked-up correction and the online QP's (NaN where not checked or
+    where the QP is infeasible); ``lookup_times`` (K,) wall time of each lookup (s).
+    """
+
+    name: str
+    q: np.ndarray
+    u_trajectory: np.ndarray
+    u_formation: np.ndarray
+    u: np.ndarray
+    error: np.ndarray
+    inside: np.ndarray
+    online_difference: np.ndarray
+    lookup_times: np.ndarray
+
+
+@dataclass(frozen=True)
+class FormationRun:
+    """A closed-loop run of the two-layer scheme.
+
+    ``t`` (K+1,) instants (s); ``reference`` (K+1, 3) and ``u_reference`` (K, 2) the reference
+    vehicle; ``vehicles`` maps names to :class:`VehicleRun`; ``solve_times`` and
+    ``statuses`` the trajectory layer's solves (one per ``delta``); ``fallback`` where it
+    failed; ``laws`` the formation laws used; ``obstacles`` those avoided; ``arrival_time``
+    when the reference vehicle entered the goal's target set Sigma (inf if it did not).
+    """
+
+    t: np.ndarray
+    reference: np.ndarray
+    u_reference: np.ndarray
+    vehicles: dict
+    solve_times: np.ndarray
+    statuses: tuple
+    fallback: np.ndarray
+    laws: dict = field(repr=False)
+    formation: Formation = field(repr=False)
+    goal: np.ndarray = field(repr=False)
+    obstacles: tuple = ()
+    wheel_limit: float = 1.0
+    arrival_time: float = math.inf
+
+    def largest_wheel_speed(self) -> float:
+        """``max |u_k|`` over every vehicle, wheel and instant (the limit is ``wheel_limit``)."""
+        return max(float(np.max(np.abs(v.u))) for v in self.vehicles.values())
+
+    def box_margin(self, vehicle: str) -> float:
+        """Smallest slack of the distance box (7.25) along the run: ``min_t min_k (margin_k -
+        |e_k|)``; negative where the box was left."""
+        edge = self.formation.edge(vehicle)
+        return float(np.min(np.asarray(edge.margin) - np.abs(self.vehicles[vehicle].error[:, :2])))
+
+    def obstacle_distance(self) -> float:
+        """Smallest distance from any vehicle to any obstacle's boundary (m; inf if none)."""
+        if not self.obstacles:
+            return math.inf
+        return min(float(np.min(o.distance(v.q))) for o in self.obstacles
+                   for v in self.vehicles.values())
+
+    def goal_error(self) -> float:
+        """Distance of the reference vehicle's final position from the goal (m)."""
+        return float(np.linalg.norm(self.reference[-1, :2] - self.goal[:2]))
+
+
+def _formation_errors(formation: Formation, q_reference, poses: dict) -> dict:
+    relative = {formation.reference: np.zeros(3)}
+    for vehicle in formation.order:
+        relative[vehicle] = relative_pose(poses[vehicle], q_reference)
+    errors = {}
+    for vehicle in formation.order:
+        edge = formation.edge(vehicle)
+        e = relative[vehicle] - relative[edge.parent] - np.r_[edge.offset, 0.0]
+        e[2] = wrap_angle(e[2])
+        errors[vehicle] = e
+    return errors
+
+
+def _wheel_rhs(states, controls):
+    speed = controls[:, 0] + controls[:, 1]
+    return np.column_stack([speed * np.cos(states[:, 2]), speed * np.sin(states[:, 2]),
+                            controls[:, 0] - controls[:, 1]])
+
+
+def _initial_poses(formation: Formation, q0s) -> dict:
+    if isinstance(q0s, Mapping):
+        missing = set(formation.vehicles) - set(q0s)
+        extra = set(q0s) - set(formation.vehicles)
+        if missing or extra:
+            raise ValueError(f"q0s must give a pose for every vehicle; missing {sorted(missing)}, "
+                             f"unknown {sorted(extra)}")
+        poses = {v: np.asarray(q0s[v], dtype=float) for v in formation.vehicles}
+    else:
+        array = np.asarray(q0s, dtype=float)
+        if array.shape != (len(formation.vehicles), 3):
+            raise ValueError(f"q0s must have shape ({len(formation.vehicles)}, 3); "
+                             f"got {array.shape}")
+        poses = dict(zip(formation.vehicles, array, strict=True))
+    for vehicle, pose in poses.items():
+        if pose.shape != (3,) or not np.all(np.isfinite(pose)):
+            raise ValueError(f"q0s[{vehicle!r}] must be a finite pose (x, y, theta)")
+    return poses
+
+
+def formation_slots(formation: Formation, extra: float | None = None) -> np.ndarray:
+    """Slots ``(c1, c2, clearance)`` for :class:`TrajectoryLayer`: the reference vehicle and the
+    desired position of every vehicle, each with the clearance ``||margin|| + extra`` (the
+    diagonal of its box (7.25) plus ``extra``, default 0.2 m)."""
+    extra = 0.2 if extra is None else float(extra)
+    if not extra >= 0:
+        raise ValueError(f"extra must be non-negative; got {extra}")
+    rows = [(0.0, 0.0, extra)]
+    for vehicle in formation.vehicles:
+        c = formation.desired_position(vehicle)
+        rows.append((c[0], c[1], float(np.linalg.norm(formation.edge(vehicle).margin)) + extra))
+    return np.array(rows)
+
+
+def fitted_reference(formation: Formation, poses: dict) -> np.ndarray:
+    """A start for the reference vehicle that fits the initial placement: the circular mean of
+    the headings, and the mean of ``p_i - R(theta) c_i`` over the vehicles (``c_i`` desired
+    positions)."""
+    headings = np.array([poses[v][2] for v in formation.vehicles])
+    theta = math.atan2(np.mean(np.sin(headings)), np.mean(np.cos(headings)))
+    c, s = math.cos(theta), math.sin(theta)
+    rotation = np.array([[c, -s], [s, c]])
+    origins = [poses[v][:2] - rotation @ formation.desired_position(v) for v in formation.vehicles]
+    return np.r_[np.mean(origins, axis=0), theta]
+
+
+def simulate(formation: Formation, q0s, goal, t_final: float, *,
+             trajectory: TrajectoryLayerDesign = TrajectoryLayerDesign(),
+             formation_layer: FormationLayerDesign = FormationLayerDesign(),
+             obstacles: Sequence[CircularObstacle] = (), forbidden_zones: Mapping | None = None,
+             reference_start=None, laws: dict | None = None,
+             trajectory_layer: TrajectoryLayer | None = None, plant_substeps: int = 10,
+             check_online: bool = True, stop_at_goal: bool = True,
+             progress: Callable | None = None) -> FormationRun:
+    """Run the two-layer scheme of Section 7.5.3 from an initial placement to a goal.
+
+    Parameters
+    ----------
+    formation : Formation
+    q0s : mapping or (M, 3) array
+        Initial world poses ``(x, y, theta)`` of the vehicles (in ``formation.vehicles`` order
+        for an array).
+    goal : (3,) array
+        Final pose of the reference vehicle.
+    t_final : float
+        Length of the run (s), a multiple of ``trajectory.delta``.
+    trajectory, formation_layer : designs of the two layers
+        The shares must add up to at most one (the wheel limits are respected by construction).
+        ``trajectory.delta`` must be a multiple of ``formation_layer.h``.
+    obstacles : sequence of CircularObstacle
+        Kept clear of by the trajectory layer: state constraints on the desired place of every
+        vehicle (:func:`formation_slots`); what counts in the end is the vehicles' measured
+        distance to the obstacles, :meth:`FormationRun.obstacle_distance`..
+    forbidden_zones : mapping, optional
+        ``{vehicle: (D, d)}`` for (7.26), see :func:`formation_laws`.
+    reference_start : (3,) array, optional
+        Initial pose of the (fictitious) reference vehicle; default :func:`fitted_reference`.
+    laws, trajectory_layer : optional
+        Prebuilt formation laws (:func:`formation_laws`) and trajectory layer, to reuse.
+    plant_substeps : int
+        RK4 steps of the nonlinear vehicle model per formation-layer interval.
+    check_online : bool
+        Also solve every vehicle's QP online (DAQP) at every step and record the difference.
+    stop_at_goal : bool
+        Once the reference vehicle is in the target set Sigma of the goal (its pose within
+        0.05 m and 0.1 rad, to 1e-6), the trajectory layer stops it (zero wheel speeds) instead of
+        solving on; the time is ``FormationRun.arrival_time``.
+    progress : callable, optional
+        ``progress(k, steps)`` after each trajectory-layer interval.
+
+    Every vehicle, the reference included, is simulated with the nonlinear model (7.6)-(7.8).
+    Each vehicle applies ``u = u_trajectory + du``, where ``u_trajectory`` is the reference
+    vehicle's control and ``du`` its own formation correction.
+    """
+    if not isinstance(formation, Formation):
+        raise ValueError("formation must be a Formation")
+    poses = _initial_poses(formation, q0s)
+    goal = np.asarray(goal, dtype=float)
+    if goal.shape != (3,) or not np.all(np.isfinite(goal)):
+        raise ValueError(f"goal must be a finite pose (x, y, theta); got {goal!r}")
+    if trajectory.share + formation_layer.share > 1 + 1e-12:
+        raise ValueError(f"the layers' shares add up to {trajectory.share + formation_layer.share}"
+                         " > 1: the summed controls could exceed the wheel limits")
+    if not math.isclose(trajectory.wheel_limit, formation_layer.wheel_limit):
+        raise ValueError("trajectory and formation_layer must use the same wheel_limit")
+    ratio = trajectory.delta / formation_layer.h
+    per_step = round(ratio)
+    if per_step < 1 or abs(per_step - ratio) > 1e-9:
+        raise ValueError(f"trajectory.delta={trajectory.delta} must be a multiple of "
+                         f"formation_layer.h={formation_layer.h}")
+    steps = round(t_final / trajectory.delta)
+    if steps < 1 or abs(steps * trajectory.delta - t_final) > 1e-9 * max(1.0, t_final):
+        raise ValueError(f"t_final={t_final} must be a positive multiple of "
+                         f"delta={trajectory.delta}")
+    if int(plant_substeps) != plant_substeps or plant_substeps < 1:
+        raise ValueError(f"plant_substeps must be a positive integer; got {plant_substeps}")
+    if laws is None:
+        laws = formation_laws(formation, formation_layer, forbidden_zones)
+    elif set(laws) != set(formation.vehicles):
+        raise ValueError("laws must hold one VehicleLaw per vehicle of the formation")
+    if trajectory_layer is None:
+        trajectory_layer = TrajectoryLayer(goal, trajectory, obstacles,
+                                           formation_slots(formation, trajectory.obstacle_clearance))
+    reference = (fitted_reference(formation, poses) if reference_start is None
+                 else _poses(reference_start, "reference_start").astype(float))
+    if reference.shape != (3,):
+        raise ValueError("reference_start must be one pose (x, y, theta)")
+
+    names = (formation.reference,) + formation.order
+    state = np.array([reference] + [poses[v] for v in formation.order])
+    h = formation_layer.h
+    record_q = [state.copy()]
+    errors = {v: [] for v in formation.order}
+    u_traj, u_form, inside, online, lookups = ([], [], [], [], [])
+    solve_times, statuses, fallback = [], [], []
+    previous, since_success = None, 0
+    # Sigma of the goal, widened by IPOPT's tolerance: with a control weight the reference
+    # settles on Sigma's boundary (|p| = 0.05 + 1e-7).
+    sigma = TargetSet()
+    target = TargetSet(radius=sigma.radius + 1e-6, heading=sigma.heading + 1e-6)
+    arrival_time = math.inf
+    regions = {}  # the region each vehicle's lookup found last, tried first at the next step
+    for k in range(steps):
+        if stop_at_goal and (math.isfinite(arrival_time)
+                             or target.contains(trajectory_layer.to_goal_frame(state[0]))):
+            arrival_time = min(arrival_time, k * trajectory.delta)
+            plan = Plan(u=np.zeros((1, 2)), control_horizon=1, q=state[:1], cost=0.0,
+                        status="arrived", success=True, iterations=0, solve_time=0.0)
+        else:
+            plan = trajectory_layer.solve(k * trajectory.delta, state[0], previous)
+        solve_times.append(plan.solve_time)
+        statuses.append(plan.status)
+        if plan.status == "arrived":
+            u_reference = np.zeros(2)
+        elif plan.success:
+            previous, since_success = plan, 0
+            u_reference = np.asarray(plan.u[0], dtype=float)
+        else:
+            since_success += 1
+            if previous is not None and since_success < len(previous.u):
+                u_reference = np.asarray(previous.u[since_success], dtype=float)
+            else:
+                u_reference = trajectory_layer.fallback(state[0])
+        u_reference = np.clip(u_reference, -trajectory.bound, trajectory.bound)
+        fallback.append(not plan.success)
+        for _ in range(per_step):
+            current = dict(zip(names, state, strict=True))
+            e_now = _formation_errors(formation, state[0], current)
+            controls = np.empty((len(names), 2))
+            controls[0] = u_reference
+            row_form, row_inside, row_online, row_time = [], [], [], []
+            for index, vehicle in enumerate(formation.order, start=1):
+                e = e_now[vehicle]
+                errors[vehicle].append(e)
+                start = time.perf_counter()
+                du, ok, regions[vehicle] = laws[vehicle].lookup(e, hint=regions.get(vehicle))
+                row_time.append(time.perf_counter() - start)
+                difference = math.nan
+                if check_online:
+                    solution = solve_online(laws[vehicle].qp, e)
+                    if solution.success and ok:
+                        difference = float(np.max(np.abs(solution.U[:2] - du)))
+                controls[index] = u_reference + du
+                row_form.append(du)
+                row_inside.append(ok)
+                row_online.append(difference)
+            u_traj.append(u_reference)
+            u_form.append(row_form)
+            inside.append(row_inside)
+            online.append(row_online)
+            lookups.append(row_time)
+            for _ in range(int(plant_substeps)):
+                state = rk4_step(lambda x, c=controls: _wheel_rhs(x, c), state, h / plant_substeps)
+            record_q.append(state.copy())
+        if progress is not None:
+            progress(k + 1, steps)
+    final = dict(zip(names, state, strict=True))
+    for vehicle, e in _formation_errors(formation, state[0], final).items():
+        errors[vehicle].append(e)
+    record_q = np.array(record_q)
+    u_traj = np.array(u_traj)
+    u_form, inside = np.array(u_form), np.array(inside)
+    online, lookups = np.array(online), np.array(lookups)
+    vehicles = {}
+    for index, vehicle in enumerate(formation.order, start=1):
+        column = index - 1
+        vehicles[vehicle] = VehicleRun(
+            name=vehicle, q=record_q[:, index], u_trajectory=u_traj,
+            u_formation=u_form[:, column], u=u_traj + u_form[:, column],
+            error=np.array(errors[vehicle]), inside=inside[:, column],
+            online_difference=online[:, column], lookup_times=lookups[:, column])
+    return FormationRun(
+        t=h * np.arange(len(record_q)), reference=record_q[:, 0], u_reference=u_traj,
+        vehicles={v: vehicles[v] for v in formation.vehicles}, solve_times=np.array(solve_times),
+        statuses=tuple(statuses), fallback=np.array(fallback), laws=laws, formation=formation,
+        goal=goal, obstacles=tuple(obstacles), wheel_limit=trajectory.wheel_limit,
+        arrival_time=arrival_time)

@@ -236,6 +236,10 @@ class SampledDataMPC:
     tail : (callable, callable), optional
         The law on ``[t + Tc, t + Tp]`` as ``(casadi_form(q), numpy_form(q))``; default k_aux.
         It is also what :func:`run_mpc` falls back to past the last plan.
+    state_constraint : callable, optional
+        ``state_constraint(q)`` of a symbolic CasADi state, a scalar or vector expression that
+        must be ``<= 0``; imposed at every predicted sampling instant ``t + delta, ...,
+        t + Tp`` (the state constraint ``q in Q`` of (7.2), e.g. keeping clear of an obstacle).
     """
 
     def __init__(self, delta: float = 0.1, Tc: float | None = None, Tp: float = DEFAULT_TP,
@@ -244,7 +248,10 @@ class SampledDataMPC:
                  model: KinematicModel = unicycle, substeps: int = 2,
                  kaux_parameters: KAuxParameters = KAuxParameters(),
                  ipopt_options: dict | None = None, running_cost=None, terminal_cost=None,
-                 tail=None):
+                 tail=None, state_constraint=None):
+        if state_constraint is not None and not callable(state_constraint):
+            raise ValueError("state_constraint must be callable (a CasADi expression of q)")
+        self.state_constraint = state_constraint
         self.running_cost = running_cost or _default_running_cost
         self.terminal_cost = terminal_cost or _default_terminal_cost
         if tail is None:
@@ -293,6 +300,12 @@ class SampledDataMPC:
             g.append(X[:, i + 1] - self._step(X[:, i], u_i))
         lbg = [0.0] * ((n + 1) * (Np + 1))
         ubg = list(lbg)
+        if self.state_constraint is not None:
+            for i in range(1, Np + 1):
+                c = ca.vec(ca.SX(self.state_constraint(X[:n, i])))
+                g.append(c)
+                lbg.extend([-np.inf] * c.numel())
+                ubg.extend([0.0] * c.numel())
         if self.terminal_set is not None:
             g.append(self.terminal_set.constraint(X[:n, Np]))
             lbg.append(-np.inf)

@@ -1,0 +1,280 @@
+"""Chapter 7: formation tree, relative models, explicit formation laws and the two-layer loop."""
+
+import math
+
+import numpy as np
+import pytest
+from scipy.integrate import quad_vec
+from scipy.linalg import expm
+
+from thesislib import formation as fm
+from thesislib.explicit import solve_online
+from thesislib.models import unicycle_exact
+
+DESIGN = fm.FormationLayerDesign()
+
+
+@pytest.fixture(scope="module")
+def diamond():
+    return fm.Formation.diamond()
+
+
+@pytest.fixture(scope="module")
+def laws(diamond):
+    return fm.formation_laws(diamond, DESIGN)
+
+
+def placement(formation, heading=0.1, spread=0.25, seed=1):
+    """Desired slots rotated by ``heading``, perturbed by a seeded uniform offset."""
+    rng = np.random.default_rng(seed)
+    c, s = math.cos(heading), math.sin(heading)
+    rotation = np.array([[c, -s], [s, c]])
+    poses = {}
+    for vehicle in formation.vehicles:
+        p = rotation @ (formation.desired_position(vehicle) + rng.uniform(-spread, spread, 2))
+        poses[vehicle] = (p[0], p[1], heading + rng.uniform(-0.3, 0.3))
+    return poses
+
+
+# --- relative models ---------------------------------------------------------------------------
+
+
+@pytest.mark.parametrize("seed", range(4))
+def test_zero_order_hold_matches_expm_and_quadrature(seed):
+    rng = np.random.default_rng(seed)
+    A, B, h = rng.normal(size=(3, 3)), rng.normal(size=(3, 2)), 0.05 + rng.uniform()
+    Ad, Bd = fm.zero_order_hold(A, B, h)
+    np.testing.assert_allclose(Ad, expm(A * h), rtol=1e-12, atol=1e-12)
+    integral, _ = quad_vec(lambda s: expm(A * s) @ B, 0.0, h, epsabs=1e-13)
+    np.testing.assert_allclose(Bd, integral, rtol=1e-9, atol=1e-11)
+
+
+def test_zero_order_hold_of_7_13_is_not_the_printed_7_14():
+    vn, h = 1.0, 0.1
+    A, B = fm.linearized_relative_model(vn, 0.0)
+    Ad, Bd = fm.zero_order_hold(A, B, h)
+    # exact, for w_n = 0: the identity plus A h, and the h^2/2 coupling of v_w into z2
+    np.testing.assert_allclose(Ad, np.eye(3) + A * h, atol=1e-15)
+    np.testing.assert_allclose(Bd, [[h, 0], [0, vn * h**2 / 2], [0, h]], atol=1e-15)
+    printed = A * h  # (7.14) as printed: no identity
+    assert np.allclose(Ad - printed, np.eye(3))
+
+
+@pytest.mark.parametrize("vn, wn", [(1.0, 0.0), (0.7, 0.3), (1.4, -0.5), (-0.5, 0.2)])
+def test_linearized_model_is_the_jacobian_of_the_relative_dynamics(vn, wn):
+    A, B = fm.linearized_relative_model(vn, wn)
+    eps = 1e-6
+    zero, v0 = np.zeros(3), np.zeros(2)
+    J_z = np.column_stack([(fm.relative_dynamics(zero + eps * e, v0, vn, wn)
+                            - fm.relative_dynamics(zero - eps * e, v0, vn, wn)) / (2 * eps)
+                           for e in np.eye(3)])
+    J_v = np.column_stack([(fm.relative_dynamics(zero, v0 + eps * e, vn, wn)
+                            - fm.relative_dynamics(zero, v0 - eps * e, vn, wn)) / (2 * eps)
+                           for e in np.eye(2)])
+    np.testing.assert_allclose(J_z, A, atol=1e-8)
+    np.testing.assert_allclose(J_v, B, atol=1e-8)
+    np.testing.assert_allclose(fm.relative_dynamics(zero, v0, vn, wn), 0.0, atol=1e-15)
+
+
+def test_relative_dynamics_match_two_simulated_unicycles():
+    vn, wn, vl, vw = 1.0, 0.4, 0.2, -0.3
+    reference0 = np.array([0.3, -0.2, 0.5])
+    vehicle0 = np.array([-0.8, 0.9, 0.2])
+    t, dt = 1.3, 1e-5
+
+    def poses(time):
+        return (unicycle_exact(reference0, vn, wn, time)[0],
+                unicycle_exact(vehicle0, vn + vl, wn + vw, time)[0])
+
+    z = fm.relative_pose(*poses(t)[::-1])
+    rate = (fm.relative_pose(*poses(t + dt)[::-1]) - fm.relative_pose(*poses(t - dt)[::-1])) / (2 * dt)
+    np.testing.assert_allclose(rate, fm.relative_dynamics(z, (vl, vw), vn, wn), atol=1e-6)
+
+
+def test_relative_pose_conventions():
+    z = fm.relative_pose((1.0, 1.0, np.pi / 2 + 0.1), (1.0, 0.0, np.pi / 2))
+    np.testing.assert_allclose(z, [1.0, 0.0, 0.1], atol=1e-12)  # ahead of the reference
+    z = fm.relative_pose((0.0, 0.0, 0.0), (1.0, 0.0, np.pi / 2))
+    np.testing.assert_allclose(z, [0.0, 1.0, -np.pi / 2], atol=1e-12)  # to its left
+
+
+# --- the formation tree ------------------------------------------------------------------------
+
+
+def test_diamond_tree(diamond):
+    assert diamond.order == ("L", "A", "B", "C")
+    assert diamond.parent("C") == "A" and diamond.children("L") == ("A", "B")
+    assert diamond.children(fm.REFERENCE) == ("L",)
+    assert [diamond.depth(v) for v in diamond.order] == [1, 2, 2, 3]
+    np.testing.assert_allclose(diamond.desired_positions(), [[0, 0], [-1, 1], [-1, -1], [-2, 0]])
+
+
+@pytest.mark.parametrize("edges, message", [
+    ((fm.Edge("ref", "a"), fm.Edge("a", "b"), fm.Edge("b", "c"), fm.Edge("c", "b")), "two parents"),
+    ((fm.Edge("ref", "a"), fm.Edge("c", "b"), fm.Edge("b", "c")), "cycle"),
+    ((fm.Edge("ref", "a"), fm.Edge("a", "b"), fm.Edge("x", "c")), "unknown vehicle 'x'"),
+    ((fm.Edge("ref", "a"), fm.Edge("a", "b"), fm.Edge("a", "z")), "unknown vehicle 'z'"),
+    ((fm.Edge("ref", "a"), fm.Edge("a", "b")), "'c' has no parent"),
+])
+def test_tree_validation(edges, message):
+    with pytest.raises(ValueError, match=message):
+        fm.Formation(vehicles=("a", "b", "c"), edges=edges)
+
+
+def test_tree_bad_input():
+    with pytest.raises(ValueError, match="margin"):
+        fm.Edge("ref", "a", (0, 0), (0.5, -1))
+    with pytest.raises(ValueError, match="offset"):
+        fm.Edge("ref", "a", (0, np.nan))
+    with pytest.raises(ValueError, match="reference"):
+        fm.Formation(vehicles=("ref",), edges=())
+    with pytest.raises(ValueError, match="vehicle: unknown"):
+        fm.Formation.diamond().parent("Q")
+
+
+# --- formation laws ----------------------------------------------------------------------------
+
+
+def test_identical_problems_share_one_law(laws):
+    assert laws["L"].shared_with is None
+    assert {laws[v].shared_with for v in "ABC"} == {"L"}
+    assert laws["L"].law.region_count > 50
+
+
+def test_explicit_law_agrees_with_the_online_qp(laws):
+    law = laws["L"]
+    rng = np.random.default_rng(3)
+    for e in rng.uniform([-0.5, -0.5, -1.0], [0.5, 0.5, 1.0], size=(200, 3)):
+        online = solve_online(law.qp, e)
+        du, inside = law.control(e)
+        assert inside == online.success
+        if inside:
+            np.testing.assert_allclose(du, online.U[:2], atol=1e-8)
+            assert np.all(np.abs(du) <= DESIGN.bound + 1e-9)
+
+
+def test_law_outside_its_feasible_set_saturates_and_says_so(laws):
+    du, inside = laws["L"].control(np.array([0.9, -0.8, 0.0]))
+    assert not inside
+    assert np.all(np.abs(du) <= DESIGN.bound + 1e-12)
+
+
+def test_forbidden_zone_holds_along_the_predictions(diamond):
+    # the leader may not get more than 0.1 m ahead of the reference: z1 <= 0.1 (7.26)
+    zone = {"L": (np.array([[1.0, 0.0, 0.0]]), np.array([0.1]))}
+    design = fm.FormationLayerDesign(N=2)
+    law = fm.formation_laws(diamond, design, forbidden_zones=zone)["L"]
+    rng = np.random.default_rng(5)
+    checked = 0
+    for e in rng.uniform([-0.5, -0.5, -0.5], [0.1, 0.5, 0.5], size=(100, 3)):
+        k = law.law.locate(e)
+        if k < 0:
+            continue
+        U = law.law.evaluate(e)
+        predicted = (law.qp.Sx @ e + law.qp.Su @ U).reshape(-1, 3)
+        assert np.all(predicted[:, 0] <= 0.1 + 1e-7)
+        checked += 1
+    assert checked > 30
+    with pytest.raises(ValueError, match="forbidden_zones"):
+        fm.formation_laws(diamond, design, forbidden_zones={"Z": zone["L"]})
+
+
+def test_slice_agrees_with_the_full_law(laws):
+    law = laws["L"].law
+    cut = law.slice({2: 0.2})
+    rng = np.random.default_rng(4)
+    for point in rng.uniform(-0.5, 0.5, size=(100, 2)):
+        full = np.r_[point, 0.2]
+        assert (law.locate(full) >= 0) == (cut.locate(point) >= 0)
+        if cut.locate(point) >= 0:
+            np.testing.assert_allclose(cut.evaluate(point), law.evaluate(full), atol=1e-10)
+    with pytest.raises(ValueError, match="fixed"):
+        law.slice({5: 0.0})
+
+
+def test_design_bad_input():
+    with pytest.raises(ValueError, match="nominal_speed"):
+        fm.FormationLayerDesign(nominal_speed=0.0)
+    with pytest.raises(ValueError, match="share"):
+        fm.FormationLayerDesign(share=1.2)
+    with pytest.raises(ValueError, match="h must be positive"):
+        fm.zero_order_hold(np.eye(2), np.ones((2, 1)), 0.0)
+    with pytest.raises(ValueError, match="control_weight"):
+        fm.TrajectoryLayerDesign(control_weight=-1.0)
+    with pytest.raises(ValueError, match="radius"):
+        fm.CircularObstacle((0, 0), 0.0)
+
+
+# --- the two-layer loop ------------------------------------------------------------------------
+
+
+def test_vehicles_at_their_offsets_stay_while_the_reference_drives_straight(diamond, laws):
+    q0s = {v: (*diamond.desired_position(v), 0.0) for v in diamond.vehicles}
+    run = fm.simulate(diamond, q0s, goal=(40.0, 0.0, 0.0), t_final=4.0, laws=laws,
+                      reference_start=(0.0, 0.0, 0.0))
+    assert np.ptp(run.reference[:, 1]) < 1e-9 and run.reference[-1, 0] > 4.0  # straight ahead
+    for vehicle in diamond.vehicles:
+        np.testing.assert_allclose(run.vehicles[vehicle].error, 0.0, atol=1e-9)
+        np.testing.assert_allclose(run.vehicles[vehicle].u_formation, 0.0, atol=1e-9)
+
+
+@pytest.fixture(scope="module")
+def seeded_run(diamond, laws):
+    return fm.simulate(diamond, placement(diamond), goal=(16.0, 4.0, 0.245), t_final=20.0,
+                       laws=laws)
+
+
+def test_summed_controls_within_limits_on_a_seeded_run(seeded_run):
+    assert seeded_run.largest_wheel_speed() <= 1.0 + 1e-12
+    for vehicle in seeded_run.vehicles.values():
+        np.testing.assert_allclose(vehicle.u, vehicle.u_trajectory + vehicle.u_formation)
+        assert np.max(np.abs(vehicle.u_trajectory)) <= 0.7 + 1e-9
+        assert np.max(np.abs(vehicle.u_formation)) <= 0.3 + 1e-9
+
+
+def test_seeded_run_keeps_the_boxes_and_reaches_the_goal(seeded_run):
+    assert seeded_run.goal_error() < 0.06
+    for name, vehicle in seeded_run.vehicles.items():
+        assert vehicle.inside.all()
+        assert seeded_run.box_margin(name) > 0.0
+        assert np.nanmax(vehicle.online_difference) < 1e-8
+        cruise = (seeded_run.t > 5.0) & (seeded_run.t < 8.0)
+        assert np.max(np.abs(vehicle.error[cruise, :2])) < 0.02  # formation reached
+
+
+def test_obstacle_constraints_keep_every_vehicle_clear(diamond, laws):
+    obstacle = fm.CircularObstacle((8.0, 0.7), 0.5)
+    run = fm.simulate(diamond, placement(diamond), goal=(16.0, 4.0, 0.245), t_final=14.0,
+                      laws=laws, obstacles=[obstacle])
+    assert run.obstacle_distance() > 0.0
+    layer = fm.TrajectoryLayer((16.0, 4.0, 0.245), obstacles=[obstacle],
+                               slots=fm.formation_slots(diamond))
+    plan = layer.solve(0.0, run.reference[60])
+    assert plan.success
+    goal_frame_centre = layer.to_goal_frame(np.r_[obstacle.centre, 0.0])[:2]
+    for c1, c2, clearance in layer.slots:
+        theta = plan.q[1:, 2]
+        slot = plan.q[1:, :2] + np.column_stack([np.cos(theta) * c1 - np.sin(theta) * c2,
+                                                 np.sin(theta) * c1 + np.cos(theta) * c2])
+        distance = np.linalg.norm(slot - goal_frame_centre, axis=1)
+        assert np.all(distance >= obstacle.radius + clearance - 1e-6)
+
+
+def test_simulate_bad_input(diamond, laws):
+    q0s = placement(diamond)
+    with pytest.raises(ValueError, match="q0s"):
+        fm.simulate(diamond, np.zeros((3, 3)), (5, 0, 0), 1.0, laws=laws)
+    with pytest.raises(ValueError, match="q0s"):
+        fm.simulate(diamond, {"L": (0, 0, 0)}, (5, 0, 0), 1.0, laws=laws)
+    with pytest.raises(ValueError, match="goal"):
+        fm.simulate(diamond, q0s, (5, 0), 1.0, laws=laws)
+    with pytest.raises(ValueError, match="t_final"):
+        fm.simulate(diamond, q0s, (5, 0, 0), 1.05, laws=laws)
+    with pytest.raises(ValueError, match="shares"):
+        fm.simulate(diamond, q0s, (5, 0, 0), 1.0, laws=laws,
+                    trajectory=fm.TrajectoryLayerDesign(share=0.8))
+    with pytest.raises(ValueError, match="formation must be"):
+        fm.simulate("diamond", q0s, (5, 0, 0), 1.0)
+    with pytest.raises(ValueError, match="multiple of"):
+        fm.simulate(diamond, q0s, (5, 0, 0), 1.0, laws=laws,
+                    formation_layer=fm.FormationLayerDesign(h=0.03))
