@@ -278,3 +278,22 @@ def test_simulate_bad_input(diamond, laws):
     with pytest.raises(ValueError, match="multiple of"):
         fm.simulate(diamond, q0s, (5, 0, 0), 1.0, laws=laws,
                     formation_layer=fm.FormationLayerDesign(h=0.03))
+
+
+def test_v_shape_is_two_chains_on_the_v_formation_offsets():
+    V = fm.Formation.v_shape(5, spacing=1.0)
+    np.testing.assert_allclose(V.desired_positions(), fm.v_formation_offsets(5, 1.0))
+    assert V.parent("left2") == "left1" and V.parent("right1") == "L"
+    assert max(V.depth(v) for v in V.vehicles) == 3
+    with pytest.raises(ValueError, match="margin"):
+        fm.Formation.v_shape(3, margin=0.0)
+
+
+def test_v_shape_run_keeps_its_boxes(laws):
+    V = fm.Formation.v_shape(5)
+    run = fm.simulate(V, placement(V, seed=2), goal=(16.0, 4.0, 0.245), t_final=20.0)
+    assert len(run.vehicles) == 5 and run.goal_error() < 0.06
+    assert run.largest_wheel_speed() <= 1.0 + 1e-12
+    for name, vehicle in run.vehicles.items():
+        np.testing.assert_allclose(vehicle.t, run.t)
+        assert run.box_margin(name) > 0.0

@@ -214,6 +214,24 @@ class Formation:
             Edge(REFERENCE, "L", (0.0, 0.0), m), Edge("L", "A", (-s, s), m),
             Edge("L", "B", (-s, -s), m), Edge("A", "C", (-s, -s), m)))
 
+    @classmethod
+    def v_shape(cls, n_vehicles: int = 5, spacing: float = 1.0, half_angle: float = np.pi / 6,
+                margin: float = 0.5) -> Formation:
+        """A V of ``n_vehicles``: the leader ``L`` on the reference and the followers on two arms
+        (positions of :func:`v_formation_offsets`), each arm a chain in which every follower's
+        parent is the vehicle ahead of it on the same arm."""
+        if not margin > 0:
+            raise ValueError(f"margin must be positive; got {margin}")
+        positions = v_formation_offsets(n_vehicles, spacing, half_angle)
+        names = ["L"] + [f"{'left' if k % 2 else 'right'}{(k + 1) // 2}"
+                         for k in range(1, len(positions))]
+        edges = [Edge(REFERENCE, "L", (0.0, 0.0), (margin, margin))]
+        for k in range(1, len(positions)):
+            parent = 0 if k <= 2 else k - 2
+            offset = positions[k] - positions[parent]
+            edges.append(Edge(names[parent], names[k], tuple(offset), (margin, margin)))
+        return cls(vehicles=tuple(names), edges=tuple(edges))
+
 
 def v_formation_offsets(n_vehicles: int, spacing: float = 1.0,
                         half_angle: float = np.pi / 6) -> np.ndarray:
@@ -622,7 +640,8 @@ class TrajectoryLayer:
 class VehicleRun:
     """One vehicle's share of a :class:`FormationRun`.
 
-    ``q`` (K+1, 3) world poses at the formation layer's sampling instants; ``u_trajectory``,
+    ``t`` (K+1,) the formation layer's sampling instants (s); ``q`` (K+1, 3) world poses at
+    them; ``u_trajectory``,
     ``u_formation`` and ``u`` (K, 2) the wheel speeds from each layer and their sum; ``error``
     (K+1, 3) the formation error ``e = z - z_parent - (offset, 0)``; ``inside`` (K,) whether the
     error lay in the explicit law's feasible set; ``online_difference`` (K,) the largest
@@ -631,6 +650,7 @@ class VehicleRun:
     """
 
     name: str
+    t: np.ndarray
     q: np.ndarray
     u_trajectory: np.ndarray
     u_formation: np.ndarray
@@ -914,7 +934,7 @@ def simulate(formation: Formation, q0s, goal, t_final: float, *,
     for index, vehicle in enumerate(formation.order, start=1):
         column = index - 1
         vehicles[vehicle] = VehicleRun(
-            name=vehicle, q=record_q[:, index], u_trajectory=u_traj,
+            name=vehicle, t=h * np.arange(len(record_q)), q=record_q[:, index], u_trajectory=u_traj,
             u_formation=u_form[:, column], u=u_traj + u_form[:, column],
             error=np.array(errors[vehicle]), inside=inside[:, column],
             online_difference=online[:, column], lookup_times=lookups[:, column])
