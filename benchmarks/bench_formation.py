@@ -7,7 +7,6 @@
 3. Offline: the time PPOPT takes for the explicit law, for horizons N = 2, 3, 4.
 """
 
-import math
 import time
 
 import numpy as np
@@ -17,14 +16,8 @@ from thesislib.explicit import solve_online
 
 diamond = fm.Formation.diamond()
 laws = fm.formation_laws(diamond)
-rng = np.random.default_rng(1)
-q0s = {}
-for vehicle in diamond.vehicles:
-    c, s = math.cos(0.1), math.sin(0.1)
-    p = np.array([[c, -s], [s, c]]) @ (diamond.desired_position(vehicle) + rng.uniform(-0.25, 0.25, 2))
-    q0s[vehicle] = (p[0], p[1], 0.1 + rng.uniform(-0.3, 0.3))
-run = fm.simulate(diamond, q0s, goal=(16.0, 4.0, 0.245), t_final=20.0, laws=laws,
-                  check_online=False)
+run = fm.simulate(diamond, fm.scattered_placement(diamond, seed=1), goal=(16.0, 4.0, 0.245),
+                  t_final=20.0, laws=laws, check_online=False)
 
 law = laws["L"]
 errors = np.vstack([v.error[:-1] for v in run.vehicles.values()])

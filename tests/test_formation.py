@@ -1,7 +1,5 @@
 """Chapter 7: formation tree, relative models, explicit formation laws and the two-layer loop."""
 
-import math
-
 import numpy as np
 import pytest
 from scipy.integrate import quad_vec
@@ -24,16 +22,7 @@ def laws(diamond):
     return fm.formation_laws(diamond, DESIGN)
 
 
-def placement(formation, heading=0.1, spread=0.25, seed=1):
-    """Desired slots rotated by ``heading``, perturbed by a seeded uniform offset."""
-    rng = np.random.default_rng(seed)
-    c, s = math.cos(heading), math.sin(heading)
-    rotation = np.array([[c, -s], [s, c]])
-    poses = {}
-    for vehicle in formation.vehicles:
-        p = rotation @ (formation.desired_position(vehicle) + rng.uniform(-spread, spread, 2))
-        poses[vehicle] = (p[0], p[1], heading + rng.uniform(-0.3, 0.3))
-    return poses
+placement = fm.scattered_placement
 
 
 # --- relative models ---------------------------------------------------------------------------
@@ -297,3 +286,12 @@ def test_v_shape_run_keeps_its_boxes(laws):
     for name, vehicle in run.vehicles.items():
         np.testing.assert_allclose(vehicle.t, run.t)
         assert run.box_margin(name) > 0.0
+
+
+def test_scattered_placement_is_seeded_and_checked(diamond):
+    first, again = fm.scattered_placement(diamond, seed=4), fm.scattered_placement(diamond, seed=4)
+    assert first == again and set(first) == set(diamond.vehicles)
+    with pytest.raises(ValueError, match="spread"):
+        fm.scattered_placement(diamond, spread=-1.0)
+    with pytest.raises(ValueError, match="formation"):
+        fm.scattered_placement("diamond")

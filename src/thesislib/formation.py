@@ -36,7 +36,7 @@ from .explicit import CondensedQP, PiecewiseAffineLaw, condensed_qp, solve_expli
 from .feedback import KAuxParameters, TargetSet, k_aux, k_aux_casadi
 from .geometry import wrap_angle
 from .models import rk4_step, wheel_speed_robot
-from .mpc import DEFAULT_TP, HeadingTerminalSet, Plan, SampledDataMPC
+from .mpc import DEFAULT_TP, HeadingTerminalSet, Plan, PlanFollower, SampledDataMPC
 from .ocp import terminal_cost
 
 __all__ = [
@@ -57,6 +57,7 @@ __all__ = [
     "TrajectoryLayer",
     "VehicleRun",
     "FormationRun",
+    "scattered_placement",
     "formation_slots",
     "fitted_reference",
     "simulate",
@@ -747,6 +748,27 @@ def _initial_poses(formation: Formation, q0s) -> dict:
     return poses
 
 
+def scattered_placement(formation: Formation, heading: float = 0.1, spread: float = 0.25,
+                        heading_spread: float = 0.3, seed: int = 1) -> dict:
+    """A seeded initial placement: every vehicle at its desired position rotated by
+    ``heading`` about the origin, moved by a uniform offset in ``[-spread, spread]^2`` (in the
+    formation's frame) and turned by a uniform heading error in ``[-heading_spread,
+    heading_spread]``.  Returns ``{vehicle: (x, y, theta)}`` for :func:`simulate`."""
+    if not isinstance(formation, Formation):
+        raise ValueError("formation must be a Formation")
+    if not (spread >= 0 and heading_spread >= 0):
+        raise ValueError("spread and heading_spread must be non-negative")
+    rng = np.random.default_rng(seed)
+    c, s = math.cos(heading), math.sin(heading)
+    rotation = np.array([[c, -s], [s, c]])
+    poses = {}
+    for vehicle in formation.vehicles:
+        p = rotation @ (formation.desired_position(vehicle) + rng.uniform(-spread, spread, 2))
+        poses[vehicle] = (float(p[0]), float(p[1]),
+                          float(heading + rng.uniform(-heading_spread, heading_spread)))
+    return poses
+
+
 def formation_slots(formation: Formation, extra: float | None = None) -> np.ndarray:
     """Slots ``(c1, c2, clearance)`` for :class:`TrajectoryLayer`: the reference vehicle and the
     desired position of every vehicle, each with the clearance ``||margin|| + extra`` (the
@@ -862,7 +884,7 @@ def simulate(formation: Formation, q0s, goal, t_final: float, *,
     errors = {v: [] for v in formation.order}
     u_traj, u_form, inside, online, lookups = ([], [], [], [], [])
     solve_times, statuses, fallback = [], [], []
-    previous, since_success = None, 0
+    follower = PlanFollower(trajectory_layer.fallback)  # the failure rule of run_mpc
     # Sigma of the goal, widened by IPOPT's tolerance: with a control weight the reference
     # settles on Sigma's boundary (|p| = 0.05 + 1e-7).
     sigma = TargetSet()
@@ -876,20 +898,10 @@ def simulate(formation: Formation, q0s, goal, t_final: float, *,
             plan = Plan(u=np.zeros((1, 2)), control_horizon=1, q=state[:1], cost=0.0,
                         status="arrived", success=True, iterations=0, solve_time=0.0)
         else:
-            plan = trajectory_layer.solve(k * trajectory.delta, state[0], previous)
+            plan = trajectory_layer.solve(k * trajectory.delta, state[0], follower.previous)
         solve_times.append(plan.solve_time)
         statuses.append(plan.status)
-        if plan.status == "arrived":
-            u_reference = np.zeros(2)
-        elif plan.success:
-            previous, since_success = plan, 0
-            u_reference = np.asarray(plan.u[0], dtype=float)
-        else:
-            since_success += 1
-            if previous is not None and since_success < len(previous.u):
-                u_reference = np.asarray(previous.u[since_success], dtype=float)
-            else:
-                u_reference = trajectory_layer.fallback(state[0])
+        u_reference = np.zeros(2) if plan.status == "arrived" else follower.control(plan, state[0])
         u_reference = np.clip(u_reference, -trajectory.bound, trajectory.bound)
         fallback.append(not plan.success)
         for _ in range(per_step):

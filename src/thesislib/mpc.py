@@ -48,6 +48,7 @@ __all__ = [
     "DEFAULT_TP",
     "HeadingTerminalSet",
     "Plan",
+    "PlanFollower",
     "MPCResult",
     "SampledDataMPC",
     "BangBangMPC",
@@ -514,6 +515,31 @@ def _arc(x, y, theta, v, w, tau):
 # ---------------------------------------------------------------------------------------------
 
 
+class PlanFollower:
+    """What a sampled-data loop applies given each solve's plan (the rule of :func:`run_mpc`).
+
+    A successful plan's first control is applied and the plan is remembered; after a failure
+    the loop applies what remains of the last accepted plan (its free controls, then its tail
+    law), and past that plan's horizon ``fallback_law(q)`` at the measured state.
+    ``previous`` is the last accepted plan, for warm starts.
+    """
+
+    def __init__(self, fallback_law):
+        self.fallback_law = fallback_law
+        self.previous: Plan | None = None
+        self.since_success = 0
+
+    def control(self, plan: Plan, q) -> np.ndarray:
+        """The control to apply on the coming sampling interval."""
+        if plan.success:
+            self.previous, self.since_success = plan, 0
+            return np.asarray(plan.u[0], dtype=float)
+        self.since_success += 1
+        if self.previous is not None and self.since_success < len(self.previous.u):
+            return np.asarray(self.previous.u[self.since_success], dtype=float)
+        return np.asarray(self.fallback_law(q), dtype=float)
+
+
 def run_mpc(optimizer, q0, t_final: float, plant: KinematicModel | None = None,
             plant_substeps: int = 20, kaux_parameters: KAuxParameters = KAuxParameters(),
             disturbance=None, progress=None, stop=None) -> MPCResult:
@@ -554,29 +580,21 @@ def run_mpc(optimizer, q0, t_final: float, plant: KinematicModel | None = None,
     applied, times, statuses, fallback, iterations, costs, predictions = ([] for _ in range(7))
     fine_t, fine_q = [0.0], [q.copy()]
     closed_loop_cost, interval_costs = 0.0, []
-    previous, since_success = None, 0
+    follower = PlanFollower(fallback_law)
     h = delta / plant_substeps
     plant_interval = _plant_interval(plant, cost_of, h, int(plant_substeps))
     for i in range(steps):
         t_i = i * delta
-        plan = optimizer.solve(t_i, q, previous)
+        plan = optimizer.solve(t_i, q, follower.previous)
         times.append(plan.solve_time)
         statuses.append(plan.status)
         iterations.append(plan.iterations)
+        u = follower.control(plan, q)
+        fallback.append(not plan.success)
         if plan.success:
-            previous, since_success = plan, 0
-            u = np.asarray(plan.u[0], dtype=float)
-            fallback.append(False)
             costs.append(plan.cost)
             predictions.append(plan.q)
         else:
-            since_success += 1
-            if previous is not None and since_success < len(previous.u):
-                # The rest of the last accepted plan: its free controls, then its tail law.
-                u = np.asarray(previous.u[since_success], dtype=float)
-            else:  # past the last plan's horizon: the tail law (k_aux) at the measured state
-                u = np.asarray(fallback_law(q), dtype=float)
-            fallback.append(True)
             costs.append(np.nan)
         applied.append(u)
         path, interval_cost = plant_interval(q, u)
