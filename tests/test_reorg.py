@@ -37,14 +37,20 @@ points = st.tuples(st.floats(-50, 50), st.floats(-50, 50))
 
 
 @settings(max_examples=60, deadline=None)
+def dense_closest(first, second, intervals):
+    """``(horizon, sampled minimum distance)`` over ``intervals`` equal steps up to one second
+    after the later arrival."""
+    horizon = max(first.duration, second.duration) + 1.0
+    t = np.linspace(0, horizon, intervals + 1)
+    return horizon, np.min(np.linalg.norm(first.position(t) - second.position(t), axis=1))
+
+
 @given(points, points, points, points, st.floats(0.3, 3), st.floats(0.3, 3))
 def test_closest_approach_agrees_with_dense_sampling(a1, b1, a2, b2, v1, v2):
     m1 = reorg.Motion.straight(a1, b1, v1)
     m2 = reorg.Motion.straight(a2, b2, v2)
     exact, when = reorg.closest_approach(m1, m2)
-    horizon = max(m1.duration, m2.duration) + 1.0
-    t = np.linspace(0, horizon, 20001)
-    sampled = np.min(np.linalg.norm(m1.position(t) - m2.position(t), axis=1))
+    horizon, sampled = dense_closest(m1, m2, 20000)
     assert exact <= sampled + 1e-9
     assert sampled - exact <= (v1 + v2) * horizon / 20000 + 1e-9
     assert math.isclose(np.linalg.norm(m1.position([when])[0] - m2.position([when])[0]), exact,
@@ -138,9 +144,7 @@ def test_closest_approach_with_arcs_agrees_with_dense_sampling(a, b, speed):
     around = reorg.Motion(pieces, 1.0)
     other = reorg.Motion.straight(a, b, speed)
     exact, _ = reorg.closest_approach(around, other)
-    horizon = max(around.duration, other.duration) + 1.0
-    t = np.linspace(0, horizon, 40001)
-    sampled = np.min(np.linalg.norm(around.position(t) - other.position(t), axis=1))
+    horizon, sampled = dense_closest(around, other, 40000)
     assert exact <= sampled + 1e-7
     assert sampled - exact <= (1.0 + speed) * horizon / 40000 + 1e-7
 

@@ -38,7 +38,7 @@ from .feedback import (
 )
 from .geometry import wrap_angle
 from .models import KinematicModel, rk4_step, unicycle
-from .ocp import running_cost, terminal_cost
+from .ocp import running_cost, terminal_cost, timed_solve
 
 #: The thesis' horizon T = pi / w_max = pi (5.4)/(6.7) rounded *up* to the sampling grid of
 #: delta = 0.1 s, so that a half turn at w_max = 1 still fits in the horizon.
@@ -368,11 +368,8 @@ class SampledDataMPC:
         if q.shape != (self.model.n,) or not np.all(np.isfinite(q)):
             raise ValueError(f"q must be a finite state of shape ({self.model.n},); got {q!r}")
         w0 = self._initial_guess(q, previous)
-        start = time.perf_counter()
-        solution = self._solver(x0=w0, p=q, lbx=self._lbx, ubx=self._ubx, lbg=self._lbg,
-                                ubg=self._ubg)
-        solve_time = time.perf_counter() - start
-        stats = self._solver.stats()
+        solution, stats, solve_time = timed_solve(self._solver, w0, q, self._lbx, self._ubx,
+                                                  self._lbg, self._ubg)
         w = np.asarray(solution["x"]).ravel()
         states = w[: self._n_x].reshape(self.Np + 1, self.model.n + 1)
         free = w[self._n_x:].reshape(self.Nc, self.model.m)

@@ -392,11 +392,8 @@ class DirectMethod:
             raise ValueError(f"initial_parameters must have {self._n_parameters()} entries")
         w0 = self._decision_vector(q0, parameters0)
         guess_cost = self.objective(q0, parameters0)
-        start = time.perf_counter()
-        solution = self._solver(x0=w0, p=q0, lbx=self._lbx, ubx=self._ubx, lbg=self._lbg,
-                                ubg=self._ubg)
-        solve_time = time.perf_counter() - start
-        stats = self._solver.stats()
+        solution, stats, solve_time = timed_solve(self._solver, w0, q0, self._lbx, self._ubx,
+                                                  self._lbg, self._ubg)
         w = np.asarray(solution["x"]).ravel()
         X, U = (np.asarray(a) for a in self._trajectory(w, q0))
         parameters = w[-self._n_parameters():]
@@ -432,6 +429,13 @@ def continuous_cost(q0, t, controls, substeps: int = 50, model: KinematicModel =
             x = rk4_step(rhs, np.r_[q, 0.0], h)
             q, total = x[:-1], total + x[-1]
     return float(total + terminal_cost(q))
+
+
+def timed_solve(solver, x0, p, lbx, ubx, lbg, ubg):
+    """Call a CasADi ``nlpsol`` once: ``(solution, stats, wall time in s)``."""
+    start = time.perf_counter()
+    solution = solver(x0=x0, p=p, lbx=lbx, ubx=ubx, lbg=lbg, ubg=ubg)
+    return solution, solver.stats(), time.perf_counter() - start
 
 
 def _initial_state(q0, n: int) -> np.ndarray:
