@@ -265,6 +265,8 @@ def test_simulate_bad_input(diamond, laws):
     with pytest.raises(ValueError, match="formation must be"):
         fm.simulate("diamond", q0s, (5, 0, 0), 1.0)
     with pytest.raises(ValueError, match="multiple of"):
+        fm.simulate(diamond, q0s, (5, 0, 0), 1.0, formation_layer=fm.FormationLayerDesign(h=0.03))
+    with pytest.raises(ValueError, match="contradicts the prebuilt laws"):
         fm.simulate(diamond, q0s, (5, 0, 0), 1.0, laws=laws,
                     formation_layer=fm.FormationLayerDesign(h=0.03))
 

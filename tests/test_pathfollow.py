@@ -1,11 +1,9 @@
-"""Path following (Section 6.3) and point stabilisation (Section 6.2) entry points."""
-
-import math
+"""Path following (Section 6.3)."""
 
 import numpy as np
 import pytest
 
-from thesislib import feedback, geometry, mpc, pathfollow, stability
+from thesislib import geometry, pathfollow
 
 
 def test_reference_inputs_of_a_circle():
@@ -49,26 +47,6 @@ def test_path_following_error_stays_bounded_under_noise():
     assert np.all(np.abs(result.u) <= 1.0 + 1e-12)
 
 
-def test_stabilize_enters_sigma_and_stays():
-    run = mpc.stabilize([0.0, 1.0, math.pi / 2], t_final=20.0)
-    sigma = feedback.TargetSet()
-    entry = run.first_entry(sigma)
-    assert entry < 8.0
-    assert all(sigma.contains(q) for q in run.q[run.t >= entry])
-    S = mpc.HeadingTerminalSet()
-    assert max(S.violation(p[-1]) for p in run.predictions) < 1e-6
-
-
-def test_sc5a_fails_for_the_printed_design_and_holds_for_the_corrected_one():
-    thesis = stability.sample_terminal_set(2_000, heading_tolerance=0.1, seed=3)
-    assert max(stability.sc5a_margin(q) for q in thesis) > 0
-    corrected = stability.sample_terminal_set(2_000, heading_tolerance=0.01, seed=3)
-    assert max(stability.sc5a_margin(q, terminal_weight=13.0) for q in corrected) <= 0.0
-    # facing the origin, grad W . f = -0.1 L exactly (creeping at v = 0.1)
-    q = np.array([1.0, 0.5, feedback.heading_to_origin(1.0, 0.5)])
-    assert stability.sc5a_margin(q) == pytest.approx(0.9 * (1.25 + q[2] ** 2))
-
-
 @pytest.mark.parametrize(("call", "argument"), [
     (lambda: pathfollow.follow(pathfollow.figure_eight(), [0.0, 0.0], 1.0), "q0"),
     (lambda: pathfollow.follow(pathfollow.figure_eight(), [0.0, np.nan, 0.0], 1.0), "q0"),
@@ -76,10 +54,6 @@ def test_sc5a_fails_for_the_printed_design_and_holds_for_the_corrected_one():
     (lambda: pathfollow.Path("not callable", (0.0, 1.0)), "path"),
     (lambda: pathfollow.Path(lambda t: np.vstack([t, t, t]), (0.0, 1.0)), "shape"),
     (lambda: pathfollow.PathFollowingMPC(pathfollow.figure_eight(), delta=0.0), "delta"),
-    (lambda: mpc.stabilize([0.0, 1.0], 1.0), "q0"),
-    (lambda: mpc.stabilize([0.0, 1.0, np.inf], 1.0), "q0"),
-    (lambda: mpc.stabilize([0.0, 1.0, 0.0], 1.0, delta=-0.1), "delta"),
-    (lambda: mpc.stabilize([0.0, 1.0, 0.0], 1.0, Tc=4.0, Tp=3.2), "Tc"),
 ])
 def test_bad_input_names_the_argument(call, argument):
     with pytest.raises(ValueError, match=argument):

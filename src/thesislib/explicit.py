@@ -26,6 +26,7 @@ from dataclasses import dataclass, field
 import daqp
 import numpy as np
 
+from ._validate import positive_integer, real_array, short
 from .lqr import check_lq
 
 __all__ = [
@@ -79,11 +80,8 @@ def condensed_qp(A, B, Q, R, N: int, P=None, u_min=None, u_max=None, x_min=None,
     """
     A, B, Q, R = check_lq(A, B, Q, R)
     n, m = B.shape
-    if int(N) != N or N < 1:
-        raise ValueError(f"N must be an integer >= 1; got {N}")
-    N = int(N)
-    P = Q if P is None else np.atleast_2d(np.asarray(P, dtype=float))
-    check_lq(A, B, P)
+    N = positive_integer(N, "N")
+    P = Q if P is None else check_lq(A, B, P, q_name="P")[2]
     powers = [np.eye(n)]
     for _ in range(N):
         powers.append(A @ powers[-1])
@@ -108,13 +106,20 @@ def condensed_qp(A, B, Q, R, N: int, P=None, u_min=None, u_max=None, x_min=None,
         rows_E.append(E_rows[keep])
 
     zeros_u = np.zeros((N * m, n))
+    for low, high, size, name in ((u_min, u_max, m, "u"), (x_min, x_max, n, "x")):
+        if low is not None and high is not None and np.any(
+                _vector(low, size, f"{name}_min") > _vector(high, size, f"{name}_max")):
+            raise ValueError(f"{name}_min must not exceed {name}_max")
+    for bound, size, name in ((u_min, m, "u_min"), (x_min, n, "x_min")):
+        if bound is not None and np.any(_vector(bound, size, name) == np.inf):
+            raise ValueError(f"{name} must not be +inf (no value would satisfy it)")
+    for bound, size, name in ((u_max, m, "u_max"), (x_max, n, "x_max")):
+        if bound is not None and np.any(_vector(bound, size, name) == -np.inf):
+            raise ValueError(f"{name} must not be -inf (no value would satisfy it)")
     if u_max is not None:
         add(np.eye(N * m), np.tile(_vector(u_max, m, "u_max"), N), zeros_u)
     if u_min is not None:
         add(-np.eye(N * m), -np.tile(_vector(u_min, m, "u_min"), N), zeros_u)
-    if u_min is not None and u_max is not None and np.any(
-            _vector(u_min, m, "u_min") > _vector(u_max, m, "u_max")):
-        raise ValueError("u_min must not exceed u_max")
     if x_max is not None:
         add(Su, np.tile(_vector(x_max, n, "x_max"), N), -Sx)
     if x_min is not None:
@@ -122,10 +127,12 @@ def condensed_qp(A, B, Q, R, N: int, P=None, u_min=None, u_max=None, x_min=None,
     if (D is None) != (d is None):
         raise ValueError("D and d must be given together")
     if D is not None:
-        D = np.atleast_2d(np.asarray(D, dtype=float))
-        d = np.asarray(d, dtype=float).ravel()
+        D = np.atleast_2d(real_array(D, "D"))
+        d = real_array(d, "d", finite=False).ravel()
         if D.shape[1] != n or D.shape[0] != d.size:
             raise ValueError(f"D must have {n} columns and one row per entry of d")
+        if np.any(d == -np.inf):
+            raise ValueError("d must not be -inf (the constraint D q <= d could never hold)")
         DN = np.kron(np.eye(N), D)
         add(DN @ Su, np.tile(d, N), -DN @ Sx)
     if rows_G:
@@ -137,10 +144,10 @@ def condensed_qp(A, B, Q, R, N: int, P=None, u_min=None, u_max=None, x_min=None,
 
 
 def _vector(value, size, name):
-    array = np.asarray(value, dtype=float).ravel()
+    array = real_array(value, name, finite=False).ravel()
     if array.size == 1:
         array = np.full(size, float(array[0]))
-    if array.shape != (size,) or np.any(np.isnan(array)):
+    if array.shape != (size,):
         raise ValueError(f"{name} must have {size} entries (or one)")
     return array
 
@@ -158,9 +165,9 @@ class OnlineSolution:
 
 def solve_online(qp: CondensedQP, q0) -> OnlineSolution:
     """Solve (3.43) for one initial state with DAQP; ``success`` is False if infeasible."""
-    q0 = np.asarray(q0, dtype=float)
-    if q0.shape != (qp.n,) or not np.all(np.isfinite(q0)):
-        raise ValueError(f"q0 must be a finite state of shape ({qp.n},)")
+    if not isinstance(qp, CondensedQP):
+        raise ValueError(f"qp must be a CondensedQP (from condensed_qp); got {short(qp)}")
+    q0 = real_array(q0, "q0", shape=(qp.n,))
     f = qp.F.T @ q0
     upper = qp.W + qp.E @ q0
     lower = np.full_like(upper, -1e30)
@@ -205,7 +212,8 @@ class PiecewiseAffineLaw:
         return int(self.gains.shape[0])
 
     def region(self, k: int):
-        """``(E_k, f_k)`` of region ``k``."""
+        """``(E_k, f_k)`` of region ``k`` (``0 <= k < region_count``)."""
+        k = self._index(k, "k")
         stop = self.starts[k + 1] if k + 1 < len(self.starts) else len(self.bounds)
         return self.inequalities[self.starts[k]:stop], self.bounds[self.starts[k]:stop]
 
@@ -247,8 +255,9 @@ class PiecewiseAffineLaw:
         ``hint`` is a region to try first (in a closed loop, the previous step's region): if
         it contains ``q`` no other region is looked at.
         """
-        q = np.asarray(q, dtype=float)
-        if hint is not None and 0 <= hint < len(self.starts):
+        q = real_array(q, "q", shape=(self.inequalities.shape[1],))
+        if hint is not None:
+            hint = self._index(hint, "hint")
             E, f = self.region(hint)
             if np.all(E @ q <= f + self.tolerance):
                 return int(hint)
@@ -256,6 +265,13 @@ class PiecewiseAffineLaw:
         inside = np.maximum.reduceat(violation, self.starts) <= self.tolerance
         k = int(np.argmax(inside))
         return k if inside[k] else -1
+
+    def _index(self, k, name: str) -> int:
+        if isinstance(k, bool | np.bool_) or not isinstance(k, int | np.integer):
+            raise ValueError(f"{name} must be a region index (an integer); got {short(k)}")
+        if not 0 <= k < self.region_count:
+            raise ValueError(f"{name} must lie in 0..{self.region_count - 1}; got {k}")
+        return int(k)
 
     def evaluate(self, q) -> np.ndarray:
         """The optimal sequence ``U*(q)``.
@@ -332,32 +348,59 @@ def solve_explicit(qp: CondensedQP, parameter_min, parameter_max,
     """Solve (3.43) as a multiparametric QP over the box ``parameter_min <= q0 <= parameter_max``.
 
     Uses PPOPT (``algorithm`` is one of its mpQP algorithms: "graph", "combinatorial",
-    "geometric"); the time it takes is stored in ``offline_time``.
+    "geometric"); the time it takes is stored in ``offline_time``.  The regions are returned in
+    a deterministic order (sorted by their sets of active constraints).  A problem without
+    constraints has one region, the box, holding the unconstrained optimiser
+    ``U* = -H^{-1} F' q0`` (the LQR law).
+
+    Raises
+    ------
+    ValueError
+        For a bad box or algorithm, and when the constraints leave no feasible parameter in the
+        box (an infeasible box, forbidden zone or bound), said as "infeasible".
     """
     from ppopt.mp_solvers.solve_mpqp import mpqp_algorithm, solve_mpqp
     from ppopt.mpqp_program import MPQP_Program
     from ppopt.solver import Solver
 
-    lo = _vector(parameter_min, qp.n, "parameter_min")
-    hi = _vector(parameter_max, qp.n, "parameter_max")
-    if np.any(lo >= hi) or not (np.all(np.isfinite(lo)) and np.all(np.isfinite(hi))):
-        raise ValueError("parameter_min must be finite and below parameter_max in every entry")
+    if not isinstance(qp, CondensedQP):
+        raise ValueError(f"qp must be a CondensedQP (from condensed_qp); got {short(qp)}")
+    lo = real_array(parameter_min, "parameter_min").ravel()
+    hi = real_array(parameter_max, "parameter_max").ravel()
+    lo = np.full(qp.n, lo[0]) if lo.size == 1 else lo
+    hi = np.full(qp.n, hi[0]) if hi.size == 1 else hi
+    if lo.shape != (qp.n,) or hi.shape != (qp.n,):
+        raise ValueError(f"parameter_min and parameter_max must have {qp.n} entries (or one)")
+    if np.any(lo >= hi):
+        raise ValueError("parameter_min must be below parameter_max in every entry")
     try:
         chosen = mpqp_algorithm[algorithm]
-    except KeyError:
+    except (KeyError, TypeError):
         raise ValueError(f"algorithm must be a PPOPT mpQP algorithm name; got {algorithm!r}") from None
     A_t = np.vstack([np.eye(qp.n), -np.eye(qp.n)])
-    b_t = np.r_[hi, -lo].reshape(-1, 1)
+    b_t = np.r_[hi, -lo]
     start = time.perf_counter()
+    if qp.G.shape[0] == 0:
+        gain = -np.linalg.solve(qp.H, qp.F.T)
+        return PiecewiseAffineLaw(
+            gains=gain[None], offsets=np.zeros((1, qp.H.shape[0])), inequalities=A_t, bounds=b_t,
+            starts=np.array([0]), m=qp.m, offline_time=time.perf_counter() - start,
+            parameter_box=(lo, hi))
+    if not _feasible_somewhere(qp, A_t, b_t):
+        raise ValueError("the constrained problem is infeasible for every parameter in the box "
+                         "[parameter_min, parameter_max]: check the bounds, the box (7.25) and the "
+                         "forbidden zones (D, d)")
     with contextlib.redirect_stdout(io.StringIO()):  # PPOPT prints progress and licence notes
         program = MPQP_Program(qp.G, qp.W.reshape(-1, 1), np.zeros((qp.H.shape[0], 1)), qp.F.T,
-                               qp.H, A_t, b_t, qp.E,
+                               qp.H, A_t, b_t.reshape(-1, 1), qp.E,
                                solver=Solver({"lp": "glpk", "qp": "daqp"}))
         solution = solve_mpqp(program, chosen)
     offline_time = time.perf_counter() - start
-    regions = solution.critical_regions
+    regions = sorted(solution.critical_regions,
+                     key=lambda cr: (len(cr.active_set), tuple(int(i) for i in cr.active_set)))
     if not regions:
-        raise RuntimeError("PPOPT returned no critical region: the problem is infeasible on the box")
+        raise ValueError("the constrained problem is infeasible on the parameter box (PPOPT "
+                         "returned no critical region)")
     gains = np.array([cr.A for cr in regions])
     offsets = np.array([np.ravel(cr.b) for cr in regions])
     blocks = [np.asarray(cr.E) for cr in regions]
@@ -366,6 +409,18 @@ def solve_explicit(qp: CondensedQP, parameter_min, parameter_max,
         gains=gains, offsets=offsets, inequalities=np.vstack(blocks),
         bounds=np.concatenate([np.ravel(cr.f) for cr in regions]), starts=starts, m=qp.m,
         offline_time=offline_time, parameter_box=(lo, hi))
+
+
+def _feasible_somewhere(qp: CondensedQP, A_t, b_t) -> bool:
+    """Whether some parameter of the box and some U satisfy G U <= W + E q0 (one LP)."""
+    from scipy.optimize import linprog
+
+    nU = qp.H.shape[0]
+    A_ub = np.vstack([np.hstack([qp.G, -qp.E]), np.hstack([np.zeros((A_t.shape[0], nU)), A_t])])
+    b_ub = np.r_[qp.W, b_t]
+    lp = linprog(np.zeros(nU + qp.n), A_ub=A_ub, b_ub=b_ub, bounds=[(None, None)] * (nU + qp.n),
+                 method="highs")
+    return bool(lp.status == 0)
 
 
 def agreement(law: PiecewiseAffineLaw, qp: CondensedQP, states) -> dict:

@@ -89,7 +89,7 @@ def k_aux_scalar(x: float, y: float, theta: float,
                  parameters: KAuxParameters = KAuxParameters()) -> tuple[float, float]:
     """k_aux on plain floats, for tight simulation loops; see :func:`k_aux`."""
     p = parameters
-    if math.hypot(x, y) < p.target_radius:
+    if math.hypot(x, y) <= p.target_radius:
         v, error = 0.0, _wrap(theta)
     else:
         v, error = p.creep_speed, _wrap(theta - _phi(x, y))
@@ -99,9 +99,12 @@ def k_aux_scalar(x: float, y: float, theta: float,
 def k_aux(q, parameters: KAuxParameters = KAuxParameters()) -> np.ndarray:
     """Auxiliary feedback k_aux (5.2)/(6.5) at one configuration; returns ``(v, w)``.
 
-    Far from the origin (``||(x, y)|| >= target_radius``) the robot turns towards the origin,
-    ``w = -gain * wrap(theta - phi(x, y))``, while moving at ``creep_speed``; inside the ball it
-    stops and turns to heading zero, ``w = -gain * wrap(theta)``.  The heading errors are
+    Away from the origin (``||(x, y)|| > target_radius``) the robot turns towards the origin,
+    ``w = -gain * wrap(theta - phi(x, y))``, while moving at ``creep_speed``; in the closed ball
+    it stops and turns to heading zero, ``w = -gain * wrap(theta)``.  (6.5) prints the test as
+    ``||(x, y)|| < 0.05`` and the analysis of Section 6.2.2 as ``<= 0.05``; the book takes the
+    closed ball, which differs only on the circle itself and makes a terminal set that holds
+    the ball invariant under k_aux (:mod:`thesislib.stability`).  The heading errors are
     wrapped to ``(-pi, pi]`` and ``w`` is saturated to ``[-w_max, w_max]``.  This follows the
     distance test of (5.2): Algorithm (5.10) prints it the other way round.
     """
@@ -122,7 +125,7 @@ def k_aux_casadi(q, parameters: KAuxParameters = KAuxParameters()):
     p = parameters
     x, y, theta = q[0], q[1], q[2]
     r2 = x**2 + y**2
-    inside = r2 < p.target_radius**2
+    inside = r2 <= p.target_radius**2
     far_error = _wrap_casadi(theta - ca.atan2(-y, -x))
     error = ca.if_else(inside, _wrap_casadi(theta), far_error)
     w = ca.fmin(ca.fmax(-p.gain * error, -p.w_max), p.w_max)

@@ -32,6 +32,13 @@ import casadi as ca
 import numpy as np
 from scipy.linalg import expm, solve_discrete_are
 
+from ._validate import (
+    callable_or_none,
+    positive_integer,
+    positive_number,
+    real_array,
+    steps_of,
+)
 from .explicit import CondensedQP, PiecewiseAffineLaw, condensed_qp, solve_explicit, solve_online
 from .feedback import KAuxParameters, TargetSet, k_aux, k_aux_casadi
 from .geometry import wrap_angle
@@ -124,6 +131,11 @@ class Formation:
     reference: str = REFERENCE
 
     def __post_init__(self):
+        if isinstance(self.vehicles, str) or not all(isinstance(v, str) and v for v in self.vehicles):
+            raise ValueError(f"vehicles must be a sequence of non-empty names, e.g. ('A', 'B'); "
+                             f"got {self.vehicles!r}")
+        if isinstance(self.edges, Edge) or isinstance(self.edges, str):
+            raise ValueError(f"edges must be a sequence of Edge objects; got {self.edges!r}")
         vehicles = tuple(self.vehicles)
         edges = tuple(self.edges)
         object.__setattr__(self, "vehicles", vehicles)
@@ -386,7 +398,9 @@ class VehicleLaw:
     """The explicit formation law (7.27) of one vehicle and the QP it solves.
 
     ``law`` maps the error ``e`` to the optimal correction sequence; ``qp`` is the condensed
-    form of (7.22)-(7.26) (for the online check); ``P`` the discrete ARE solution.
+    form of (7.22)-(7.26) (for the online check); ``P`` the discrete ARE solution.  ``design``
+    and ``zone`` (the forbidden zone ``(D, d)`` or None) record what the law was computed
+    for, so that :func:`simulate` can refuse a law that contradicts its other arguments.
     """
 
     vehicle: str
@@ -396,6 +410,8 @@ class VehicleLaw:
     P: np.ndarray = field(repr=False)
     bound: float
     shared_with: str | None = None
+    design: FormationLayerDesign | None = field(default=None, repr=False)
+    zone: tuple | None = field(default=None, repr=False)
 
     def lookup(self, error, hint: int | None = None) -> tuple[np.ndarray, bool, int]:
         """``(du, inside, region)``: the first correction ``(du1, du2)`` for the error ``e``.
@@ -423,8 +439,11 @@ class VehicleLaw:
 
 
 def _forbidden(zone, vehicle, formation):
-    D, d = (np.atleast_2d(np.asarray(zone[0], dtype=float)), np.ravel(np.asarray(zone[1],
-                                                                                 dtype=float)))
+    name = f"forbidden_zones[{vehicle!r}]"
+    if not (isinstance(zone, Sequence) and len(zone) == 2):
+        raise ValueError(f"{name} must be a pair (D, d); got {zone!r}")
+    D = np.atleast_2d(real_array(zone[0], f"{name} D"))
+    d = np.ravel(real_array(zone[1], f"{name} d"))
     if D.ndim != 2 or D.shape[1] != 3 or d.shape != (D.shape[0],):
         raise ValueError(f"forbidden_zones[{vehicle!r}] must be (D, d) with D of shape (r, 3) "
                          "and d of shape (r,)")
@@ -453,6 +472,11 @@ def formation_laws(formation: Formation, design: FormationLayerDesign = Formatio
     """
     if not isinstance(formation, Formation):
         raise ValueError("formation must be a Formation")
+    if not isinstance(design, FormationLayerDesign):
+        raise ValueError(f"design must be a FormationLayerDesign; got {design!r}")
+    callable_or_none(progress, "progress")
+    if forbidden_zones is not None and not isinstance(forbidden_zones, Mapping):
+        raise ValueError("forbidden_zones must map vehicle names to (D, d) pairs")
     zones = dict(forbidden_zones or {})
     for vehicle in zones:
         if vehicle not in formation.vehicles:
@@ -461,22 +485,32 @@ def formation_laws(formation: Formation, design: FormationLayerDesign = Formatio
     Q, R = np.diag(design.Q), np.diag(design.R)
     P = solve_discrete_are(A, B, Q, R)
     laws, computed = {}, {}
+    checked = {}
     for vehicle in formation.order:
         edge = formation.edge(vehicle)
         margin = np.r_[edge.margin, np.inf]
+        if vehicle in zones:
+            _forbidden(zones[vehicle], vehicle, formation)  # validates the zone
+            checked[vehicle] = (np.atleast_2d(np.asarray(zones[vehicle][0], dtype=float)),
+                                np.ravel(np.asarray(zones[vehicle][1], dtype=float)))
         D, d = _forbidden(zones[vehicle], vehicle, formation) if vehicle in zones else (None, None)
         qp = condensed_qp(A, B, Q, R, design.N, P=P, u_min=-design.bound * np.ones(2),
                           u_max=design.bound * np.ones(2), x_min=-margin, x_max=margin, D=D, d=d)
         key = (qp.G.tobytes(), qp.W.tobytes(), qp.E.tobytes(), edge.margin)
+        zone = checked.get(vehicle)
         if key in computed:
             first = computed[key]
             laws[vehicle] = VehicleLaw(vehicle, edge, qp, laws[first].law, P, design.bound,
-                                       shared_with=first)
+                                       shared_with=first, design=design, zone=zone)
         else:
             box = np.r_[edge.margin, design.heading_range]
-            law = solve_explicit(qp, -box, box)
+            try:
+                law = solve_explicit(qp, -box, box)
+            except ValueError as error:
+                raise ValueError(f"the formation law of vehicle {vehicle!r}: {error}") from None
             computed[key] = vehicle
-            laws[vehicle] = VehicleLaw(vehicle, edge, qp, law, P, design.bound)
+            laws[vehicle] = VehicleLaw(vehicle, edge, qp, law, P, design.bound, design=design,
+                                       zone=zone)
         if progress is not None:
             progress(vehicle, laws[vehicle])
     return laws
@@ -495,11 +529,8 @@ class CircularObstacle:
     radius: float
 
     def __post_init__(self):
-        centre = np.asarray(self.centre, dtype=float)
-        if centre.shape != (2,) or not np.all(np.isfinite(centre)):
-            raise ValueError(f"centre must be two finite numbers; got {self.centre!r}")
-        if not (np.isfinite(self.radius) and self.radius > 0):
-            raise ValueError(f"radius must be positive; got {self.radius}")
+        centre = real_array(self.centre, "centre", shape=(2,))
+        object.__setattr__(self, "radius", positive_number(self.radius, "radius"))
         object.__setattr__(self, "centre", tuple(float(v) for v in centre))
 
     def distance(self, points) -> np.ndarray:
@@ -575,9 +606,9 @@ class TrajectoryLayer:
 
     def __init__(self, goal, design: TrajectoryLayerDesign = TrajectoryLayerDesign(),
                  obstacles: Sequence[CircularObstacle] = (), slots=((0.0, 0.0, 0.0),)):
-        goal = np.asarray(goal, dtype=float)
-        if goal.shape != (3,) or not np.all(np.isfinite(goal)):
-            raise ValueError(f"goal must be a finite pose (x, y, theta); got {goal!r}")
+        goal = real_array(goal, "goal", shape=(3,))
+        if not isinstance(design, TrajectoryLayerDesign):
+            raise ValueError(f"design must be a TrajectoryLayerDesign; got {design!r}")
         if any(not isinstance(o, CircularObstacle) for o in obstacles):
             raise ValueError("obstacles must be CircularObstacle objects")
         slots = np.atleast_2d(np.asarray(slots, dtype=float))
@@ -795,9 +826,81 @@ def fitted_reference(formation: Formation, poses: dict) -> np.ndarray:
     return np.r_[np.mean(origins, axis=0), theta]
 
 
+def _check_laws(laws, formation: Formation, design, zones) -> dict:
+    if not isinstance(laws, Mapping) or set(laws) != set(formation.vehicles):
+        raise ValueError("laws must hold one VehicleLaw per vehicle of the formation")
+    designs = set()
+    for vehicle, law in laws.items():
+        if not isinstance(law, VehicleLaw):
+            raise ValueError(f"laws[{vehicle!r}] must be a VehicleLaw (from formation_laws)")
+        if law.vehicle != vehicle or law.edge != formation.edge(vehicle):
+            raise ValueError(f"laws[{vehicle!r}] was computed for another formation (edge "
+                             f"{law.edge}, here {formation.edge(vehicle)}); compute the laws for "
+                             "this formation")
+        if law.design is None:
+            raise ValueError(f"laws[{vehicle!r}] does not record its design; compute it with "
+                             "formation_laws")
+        designs.add(law.design)
+    if len(designs) != 1:
+        raise ValueError("laws must all come from one FormationLayerDesign")
+    built = designs.pop()
+    if design is not None and design != built:
+        raise ValueError(f"formation_layer={design} contradicts the prebuilt laws, computed with "
+                         f"{built}: pass one or the other")
+    if zones is not None:
+        given = dict(zones)
+        for vehicle, law in laws.items():
+            mine = given.get(vehicle)
+            if (mine is None) != (law.zone is None) or (mine is not None and not (
+                    np.array_equal(np.atleast_2d(np.asarray(mine[0], dtype=float)), law.zone[0])
+                    and np.array_equal(np.ravel(np.asarray(mine[1], dtype=float)), law.zone[1]))):
+                raise ValueError(f"forbidden_zones[{vehicle!r}] contradicts the prebuilt law of "
+                                 f"{vehicle!r}: compute the laws with these zones")
+    return dict(laws)
+
+
+def _check_trajectory_layer(layer, goal, design, obstacles, formation) -> TrajectoryLayerDesign:
+    if not isinstance(layer, TrajectoryLayer):
+        raise ValueError(f"trajectory_layer must be a TrajectoryLayer; got {layer!r}")
+    if not np.allclose(layer.goal, goal, rtol=0.0, atol=1e-12):
+        raise ValueError(f"trajectory_layer was built for the goal {tuple(layer.goal.tolist())} "
+                         f"but goal={tuple(goal.tolist())}: build the layer for this goal")
+    if design is not None and design != layer.design:
+        raise ValueError(f"trajectory={design} contradicts the prebuilt trajectory_layer, built "
+                         f"with {layer.design}: pass one or the other")
+    if tuple(obstacles) != tuple(layer.obstacles):
+        raise ValueError("obstacles contradict the prebuilt trajectory_layer (it was built for "
+                         f"{list(layer.obstacles)}): build the layer with these obstacles")
+    if obstacles:
+        slots = formation_slots(formation, layer.design.obstacle_clearance)
+        if layer.slots.shape != slots.shape or not np.allclose(layer.slots, slots):
+            raise ValueError("the prebuilt trajectory_layer keeps other slots clear of the "
+                             "obstacles than this formation needs (formation_slots)")
+    return layer.design
+
+
+def _check_obstacles_clear(obstacles, formation, poses, goal, design) -> None:
+    """Refuse obstacles that already cover a vehicle's start or the formation's goal slots."""
+    if not obstacles:
+        return
+    for o in obstacles:
+        for vehicle, pose in poses.items():
+            if o.distance(pose[:2]) <= 0:
+                raise ValueError(f"obstacles: {o} covers the start of vehicle {vehicle!r}; move "
+                                 "the obstacle or the vehicle")
+        c, s_ = math.cos(goal[2]), math.sin(goal[2])
+        rotation = np.array([[c, -s_], [s_, c]])
+        for slot in formation_slots(formation, design.obstacle_clearance):
+            place = goal[:2] + rotation @ slot[:2]
+            if o.distance(place) < slot[2]:
+                raise ValueError(f"obstacles: {o} covers the goal of the formation (a vehicle's "
+                                 "place at the goal, with its clearance); move the obstacle or "
+                                 "the goal")
+
+
 def simulate(formation: Formation, q0s, goal, t_final: float, *,
-             trajectory: TrajectoryLayerDesign = TrajectoryLayerDesign(),
-             formation_layer: FormationLayerDesign = FormationLayerDesign(),
+             trajectory: TrajectoryLayerDesign | None = None,
+             formation_layer: FormationLayerDesign | None = None,
              obstacles: Sequence[CircularObstacle] = (), forbidden_zones: Mapping | None = None,
              reference_start=None, laws: dict | None = None,
              trajectory_layer: TrajectoryLayer | None = None, plant_substeps: int = 10,
@@ -815,9 +918,10 @@ def simulate(formation: Formation, q0s, goal, t_final: float, *,
         Final pose of the reference vehicle.
     t_final : float
         Length of the run (s), a multiple of ``trajectory.delta``.
-    trajectory, formation_layer : designs of the two layers
+    trajectory, formation_layer : designs of the two layers, optional
         The shares must add up to at most one (the wheel limits are respected by construction).
-        ``trajectory.delta`` must be a multiple of ``formation_layer.h``.
+        ``trajectory.delta`` must be a multiple of ``formation_layer.h``.  Default: the
+        designs of the prebuilt ``trajectory_layer`` and ``laws``, or the book's defaults.
     obstacles : sequence of CircularObstacle
         Kept clear of by the trajectory layer: state constraints on the desired place of every
         vehicle (:func:`formation_slots`); what counts in the end is the vehicles' measured
@@ -827,7 +931,11 @@ def simulate(formation: Formation, q0s, goal, t_final: float, *,
     reference_start : (3,) array, optional
         Initial pose of the (fictitious) reference vehicle; default :func:`fitted_reference`.
     laws, trajectory_layer : optional
-        Prebuilt formation laws (:func:`formation_laws`) and trajectory layer, to reuse.
+        Prebuilt formation laws (:func:`formation_laws`) and trajectory layer, to reuse.  They
+        are checked against the arguments beside them: laws computed for another formation,
+        another design or other forbidden zones, and a trajectory layer built for another goal,
+        design or set of obstacles, are refused with a ``ValueError`` (build them again, or
+        leave the contradicting argument out).
     plant_substeps : int
         RK4 steps of the nonlinear vehicle model per formation-layer interval.
     check_online : bool
@@ -846,29 +954,37 @@ def simulate(formation: Formation, q0s, goal, t_final: float, *,
     if not isinstance(formation, Formation):
         raise ValueError("formation must be a Formation")
     poses = _initial_poses(formation, q0s)
-    goal = np.asarray(goal, dtype=float)
-    if goal.shape != (3,) or not np.all(np.isfinite(goal)):
-        raise ValueError(f"goal must be a finite pose (x, y, theta); got {goal!r}")
+    goal = real_array(goal, "goal", shape=(3,))
+    obstacles = tuple(obstacles)
+    if any(not isinstance(o, CircularObstacle) for o in obstacles):
+        raise ValueError("obstacles must be CircularObstacle objects")
+    if forbidden_zones is not None and not isinstance(forbidden_zones, Mapping):
+        raise ValueError("forbidden_zones must map vehicle names to (D, d) pairs")
+    callable_or_none(progress, "progress")
+    # Prebuilt objects are checked against the arguments beside them: a contradiction is refused.
+    if laws is not None:
+        laws = _check_laws(laws, formation, formation_layer, forbidden_zones)
+        formation_layer = next(iter(laws.values())).design
+    formation_layer = FormationLayerDesign() if formation_layer is None else formation_layer
+    if trajectory_layer is not None:
+        trajectory = _check_trajectory_layer(trajectory_layer, goal, trajectory, obstacles,
+                                             formation)
+    trajectory = TrajectoryLayerDesign() if trajectory is None else trajectory
+    if not isinstance(trajectory, TrajectoryLayerDesign):
+        raise ValueError(f"trajectory must be a TrajectoryLayerDesign; got {trajectory!r}")
+    if not isinstance(formation_layer, FormationLayerDesign):
+        raise ValueError(f"formation_layer must be a FormationLayerDesign; got {formation_layer!r}")
     if trajectory.share + formation_layer.share > 1 + 1e-12:
         raise ValueError(f"the layers' shares add up to {trajectory.share + formation_layer.share}"
                          " > 1: the summed controls could exceed the wheel limits")
     if not math.isclose(trajectory.wheel_limit, formation_layer.wheel_limit):
         raise ValueError("trajectory and formation_layer must use the same wheel_limit")
-    ratio = trajectory.delta / formation_layer.h
-    per_step = round(ratio)
-    if per_step < 1 or abs(per_step - ratio) > 1e-9:
-        raise ValueError(f"trajectory.delta={trajectory.delta} must be a multiple of "
-                         f"formation_layer.h={formation_layer.h}")
-    steps = round(t_final / trajectory.delta)
-    if steps < 1 or abs(steps * trajectory.delta - t_final) > 1e-9 * max(1.0, t_final):
-        raise ValueError(f"t_final={t_final} must be a positive multiple of "
-                         f"delta={trajectory.delta}")
-    if int(plant_substeps) != plant_substeps or plant_substeps < 1:
-        raise ValueError(f"plant_substeps must be a positive integer; got {plant_substeps}")
+    per_step = steps_of(trajectory.delta, formation_layer.h, "trajectory.delta", "formation_layer.h")
+    steps = steps_of(t_final, trajectory.delta, "t_final", "trajectory.delta")
+    plant_substeps = positive_integer(plant_substeps, "plant_substeps")
+    _check_obstacles_clear(obstacles, formation, poses, goal, trajectory)
     if laws is None:
         laws = formation_laws(formation, formation_layer, forbidden_zones)
-    elif set(laws) != set(formation.vehicles):
-        raise ValueError("laws must hold one VehicleLaw per vehicle of the formation")
     if trajectory_layer is None:
         trajectory_layer = TrajectoryLayer(goal, trajectory, obstacles,
                                            formation_slots(formation, trajectory.obstacle_clearance))

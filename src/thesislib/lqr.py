@@ -24,6 +24,8 @@ import numpy as np
 from scipy.integrate import solve_ivp
 from scipy.linalg import expm, solve_discrete_are
 
+from ._validate import positive_number, real_array
+
 __all__ = [
     "check_lq",
     "riccati_ode",
@@ -37,14 +39,15 @@ __all__ = [
 ]
 
 
-def check_lq(A, B, Q=None, R=None):
+def check_lq(A, B, Q=None, R=None, q_name: str = "Q", r_name: str = "R"):
     """Validate and convert the data of an LQ problem; raises ``ValueError`` naming the culprit.
 
     ``A`` must be square, ``B`` must have as many rows as ``A``, ``Q`` symmetric positive
-    semidefinite and ``R`` symmetric positive definite.
+    semidefinite and ``R`` symmetric positive definite; ``q_name`` and ``r_name`` are the
+    names the messages use for them (a terminal weight checked as ``Q`` is called ``P``).
     """
-    A = np.atleast_2d(np.asarray(A, dtype=float))
-    B = np.asarray(B, dtype=float)
+    A = np.atleast_2d(real_array(A, "A", finite=False))
+    B = real_array(B, "B", finite=False)
     if B.ndim == 1:
         B = B[:, None]
     if A.ndim != 2 or A.shape[0] != A.shape[1]:
@@ -56,18 +59,23 @@ def check_lq(A, B, Q=None, R=None):
             raise ValueError(f"{name} must be finite")
     out = [A, B]
     if Q is not None:
-        Q = np.atleast_2d(np.asarray(Q, dtype=float))
-        _symmetric(Q, "Q", A.shape[0])
-        if np.min(np.linalg.eigvalsh(Q)) < -1e-10 * max(1.0, np.abs(Q).max()):
-            raise ValueError("Q must be positive semidefinite")
+        Q = np.atleast_2d(real_array(Q, q_name, finite=False))
+        _symmetric(Q, q_name, A.shape[0])
+        _semidefinite(Q, q_name)
         out.append(Q)
     if R is not None:
-        R = np.atleast_2d(np.asarray(R, dtype=float))
-        _symmetric(R, "R", B.shape[1])
+        R = np.atleast_2d(real_array(R, r_name, finite=False))
+        _symmetric(R, r_name, B.shape[1])
         if np.min(np.linalg.eigvalsh(R)) <= 0:
-            raise ValueError("R must be positive definite")
+            raise ValueError(f"{r_name} must be positive definite")
         out.append(R)
     return tuple(out)
+
+
+def _semidefinite(X, name):
+    if np.min(np.linalg.eigvalsh(X)) < -1e-10 * max(1.0, np.abs(X).max()):
+        raise ValueError(f"{name} must be positive semidefinite (smallest eigenvalue "
+                         f"{np.min(np.linalg.eigvalsh(X)):.3g})")
 
 
 def _symmetric(X, name, size):
@@ -90,10 +98,12 @@ def riccati_ode(A, B, Q, R, M, T: float, t_eval=None, rtol: float = 1e-10, atol:
     P : (K, n, n) array, ``P[k] = P(t[k])``
     """
     A, B, Q, R = check_lq(A, B, Q, R)
-    M = np.atleast_2d(np.asarray(M, dtype=float))
+    M = np.atleast_2d(real_array(M, "M", finite=False))
     _symmetric(M, "M", A.shape[0])
-    if not (np.isfinite(T) and T > 0):
-        raise ValueError(f"T must be positive; got {T}")
+    # A terminal weight that is not positive semidefinite can make P(t) escape to infinity in
+    # finite time, and the integrator would then grind on: refuse it.
+    _semidefinite(M, "M")
+    T = positive_number(T, "T")
     n = A.shape[0]
     R_inv_Bt = np.linalg.solve(R, B.T)
 
@@ -102,7 +112,12 @@ def riccati_ode(A, B, Q, R, M, T: float, t_eval=None, rtol: float = 1e-10, atol:
         dP = P @ A + A.T @ P - P @ B @ R_inv_Bt @ P + Q
         return dP.ravel()
 
-    t_eval = np.linspace(0.0, T, 201) if t_eval is None else np.asarray(t_eval, dtype=float)
+    if t_eval is None:
+        t_eval = np.linspace(0.0, T, 201)
+    else:
+        t_eval = real_array(t_eval, "t_eval", ndim=1)
+        if np.any(t_eval < 0) or np.any(t_eval > T):
+            raise ValueError(f"t_eval must lie in [0, T] = [0, {T}]")
     s_eval = np.sort(T - t_eval)
     solution = solve_ivp(backwards, (0.0, T), M.ravel(), t_eval=s_eval, rtol=rtol, atol=atol,
                          method="LSODA")
@@ -181,8 +196,7 @@ def sampled_data_matrices(A, B, Q, R, h: float) -> SampledDataLQ:
     ``[[Qk, Mk], [Mk', Rk]]``.
     """
     A, B, Q, R = check_lq(A, B, Q, R)
-    if not (np.isfinite(h) and h > 0):
-        raise ValueError(f"h must be positive; got {h}")
+    h = positive_number(h, "h")
     n, m = B.shape
     Fa = np.zeros((n + m, n + m))
     Fa[:n, :n], Fa[:n, n:] = A, B

@@ -22,6 +22,8 @@ import casadi as ca
 import numpy as np
 import sympy as sp
 
+from ._validate import positive_integer, positive_number, real_array, steps_of
+
 __all__ = [
     "KinematicModel",
     "unicycle",
@@ -55,6 +57,10 @@ class KinematicModel:
         Fixed model parameters passed to ``rhs`` as keyword arguments.
     equation : str
         The thesis equation the model implements, e.g. ``"(2.17)"``.
+    angles : tuple of int
+        Indices of the states that are angles (headings), which :meth:`wrap` maps to
+        ``(-pi, pi]``: a heading of ``theta + 2 pi`` is the same configuration, and a loop
+        that measures it must not see a cost of ``(theta + 2 pi)^2``.
     """
 
     name: str
@@ -63,6 +69,19 @@ class KinematicModel:
     rhs: RightHandSide = field(repr=False)
     parameters: tuple[tuple[str, float], ...] = ()
     equation: str = ""
+    angles: tuple[int, ...] = ()
+
+    def __post_init__(self):
+        if any(not (isinstance(i, int) and 0 <= i < len(self.state_names)) for i in self.angles):
+            raise ValueError(f"angles must be indices of states; got {self.angles!r}")
+
+    def wrap(self, q) -> np.ndarray:
+        """A copy of the state ``q`` (shape ``(n,)`` or ``(K, n)``) with its angles wrapped to
+        ``(-pi, pi]``."""
+        q = np.array(q, dtype=float)
+        for i in self.angles:
+            q[..., i] = np.pi - np.mod(np.pi - q[..., i], 2.0 * np.pi)
+        return q
 
     @property
     def n(self) -> int:
@@ -154,7 +173,7 @@ def _casadi_function(model: KinematicModel) -> ca.Function:
 
 
 def _as_finite(value, name: str, rows: int) -> np.ndarray:
-    array = np.asarray(value, dtype=float)
+    array = real_array(value, name, finite=False)
     if array.ndim not in (1, 2) or array.shape[0] != rows:
         raise ValueError(f"{name} must have shape ({rows},) or ({rows}, K); got {array.shape}")
     if not np.all(np.isfinite(array)):
@@ -206,6 +225,7 @@ unicycle = KinematicModel(
     control_names=("v", "w"),
     rhs=_unicycle_rhs,
     equation="(2.17)",
+    angles=(2,),
 )
 
 #: Car with curvature input (2.19): q = (x, y, theta), u = (v, c), turning radius 1/|c|.
@@ -215,6 +235,7 @@ car_curvature = KinematicModel(
     control_names=("v", "c"),
     rhs=_car_curvature_rhs,
     equation="(2.19)",
+    angles=(2,),
 )
 
 
@@ -235,8 +256,7 @@ def car_like(wheelbase: float = 1.0) -> KinematicModel:
     ``theta' = v tan(phi) / L``; the thesis takes ``L = 1``.  The model is singular at
     ``phi = +-pi/2``.
     """
-    if not np.isfinite(wheelbase) or wheelbase <= 0:
-        raise ValueError(f"wheelbase must be a positive number; got {wheelbase}")
+    wheelbase = positive_number(wheelbase, "wheelbase")
     return KinematicModel(
         name="car-like robot",
         state_names=("x", "y", "theta", "phi"),
@@ -244,6 +264,7 @@ def car_like(wheelbase: float = 1.0) -> KinematicModel:
         rhs=_car_like_rhs,
         parameters=(("wheelbase", float(wheelbase)),),
         equation="(2.21)",
+        angles=(2,),
     )
 
 
@@ -253,9 +274,8 @@ def wheel_speed_robot(speed_gain: float = 1.0, turn_gain: float = 1.0) -> Kinema
     ``x' = a (u1 + u2) cos(theta)``, ``y' = a (u1 + u2) sin(theta)``, ``theta' = b (u1 - u2)``.
     The defaults ``a = b = 1`` are (7.6)-(7.8); Section 2.2.1 has ``a = 1/2`` and ``b = 1/L``.
     """
-    for name, value in (("speed_gain", speed_gain), ("turn_gain", turn_gain)):
-        if not np.isfinite(value) or value <= 0:
-            raise ValueError(f"{name} must be a positive number; got {value}")
+    speed_gain = positive_number(speed_gain, "speed_gain")
+    turn_gain = positive_number(turn_gain, "turn_gain")
     return KinematicModel(
         name="wheel-speed robot",
         state_names=("x", "y", "theta"),
@@ -263,6 +283,7 @@ def wheel_speed_robot(speed_gain: float = 1.0, turn_gain: float = 1.0) -> Kinema
         rhs=_wheel_speed_rhs,
         parameters=(("speed_gain", float(speed_gain)), ("turn_gain", float(turn_gain))),
         equation="(7.6)-(7.8)",
+        angles=(2,),
     )
 
 
@@ -307,15 +328,9 @@ def simulate(model: KinematicModel, q0, controls, dt: float, substeps: int = 10)
     q0 = _as_finite(q0, "q0", model.n)
     if q0.ndim != 1:
         raise ValueError(f"q0 must have shape ({model.n},); got {q0.shape}")
-    controls = np.asarray(controls, dtype=float)
-    if controls.ndim != 2 or controls.shape[1] != model.m:
-        raise ValueError(f"controls must have shape (N, {model.m}); got {controls.shape}")
-    if not np.all(np.isfinite(controls)):
-        raise ValueError("controls must be finite")
-    if not np.isfinite(dt) or dt <= 0:
-        raise ValueError(f"dt must be positive; got {dt}")
-    if int(substeps) != substeps or substeps < 1:
-        raise ValueError(f"substeps must be a positive integer; got {substeps}")
+    controls = real_array(controls, "controls", shape=(None, model.m))
+    dt = positive_number(dt, "dt")
+    substeps = positive_integer(substeps, "substeps")
     h = dt / substeps
     q = np.empty((controls.shape[0] + 1, model.n))
     q[0] = q0
@@ -335,6 +350,7 @@ def unicycle_exact(q0, v: float, w: float, t) -> np.ndarray:
     circular arc of radius ``v / w``, or a straight segment when ``w = 0``.
     """
     x0, y0, th0 = _as_finite(q0, "q0", 3)
+    v, w = real_array([v, w], "v and w", shape=(2,))
     t = np.atleast_1d(np.asarray(t, dtype=float))
     theta = th0 + w * t
     if abs(w) < 1e-12:
@@ -373,8 +389,8 @@ def simulate_feedback(model: KinematicModel, q0, feedback, t_final: float, dt: f
     q0 = _as_finite(q0, "q0", model.n)
     if not callable(feedback):
         raise ValueError("feedback must be callable: feedback(t, q) -> u")
-    steps = _whole_multiple(t_final, dt, "t_final", "dt")
-    hold = None if delta is None else _whole_multiple(delta, dt, "delta", "dt")
+    steps = steps_of(t_final, dt, "t_final", "dt")
+    hold = None if delta is None else steps_of(delta, dt, "delta", "dt")
 
     def control(t, state):
         u = np.asarray(feedback(t, state), dtype=float).reshape(-1)
@@ -403,13 +419,3 @@ def simulate_feedback(model: KinematicModel, q0, feedback, t_final: float, dt: f
         q[k + 1] = state
     return dt * np.arange(steps + 1), q, u_log
 
-
-def _whole_multiple(value: float, unit: float, name: str, unit_name: str) -> int:
-    if not np.isfinite(unit) or unit <= 0:
-        raise ValueError(f"{unit_name} must be positive; got {unit}")
-    if not np.isfinite(value) or value <= 0:
-        raise ValueError(f"{name} must be positive; got {value}")
-    count = round(value / unit)
-    if count < 1 or abs(count * unit - value) > 1e-9 * max(1.0, abs(value)):
-        raise ValueError(f"{name}={value} must be a whole multiple of {unit_name}={unit}")
-    return int(count)

@@ -21,6 +21,7 @@ Optimisers share one method, ``solve(t, q, previous) -> Plan``:
 from __future__ import annotations
 
 import math
+import numbers
 import time
 from dataclasses import dataclass, field
 
@@ -28,6 +29,13 @@ import casadi as ca
 import numpy as np
 from scipy.optimize import minimize
 
+from ._validate import (
+    callable_or_none,
+    positive_integer,
+    positive_number,
+    real_array,
+    steps_of,
+)
 from .feedback import (
     BangBangFeedback,
     KAuxParameters,
@@ -47,6 +55,8 @@ DEFAULT_TP = 3.2
 __all__ = [
     "DEFAULT_TP",
     "HeadingTerminalSet",
+    "StabilizingDesign",
+    "THESIS_DESIGN",
     "Plan",
     "PlanFollower",
     "MPCResult",
@@ -61,19 +71,12 @@ __all__ = [
 
 def horizon_steps(delta: float, Tc: float, Tp: float) -> tuple[int, int]:
     """``(Nc, Np)`` with ``Tc = Nc delta`` and ``Tp = Np delta``; checks ``delta <= Tc <= Tp``."""
-    if not (np.isfinite(delta) and delta > 0):
-        raise ValueError(f"delta must be positive; got {delta}")
-    if not (np.isfinite(Tc) and np.isfinite(Tp)):
-        raise ValueError("Tc and Tp must be finite")
+    delta = positive_number(delta, "delta")
+    Tc, Tp = positive_number(Tc, "Tc"), positive_number(Tp, "Tp")
     if Tc > Tp + 1e-12:
         raise ValueError(f"Tc={Tc} must not exceed Tp={Tp}")
-    counts = []
-    for name, horizon in (("Tp", Tp), ("Tc", Tc)):
-        count = round(horizon / delta)
-        if count < 1 or abs(count * delta - horizon) > 1e-9 * max(1.0, horizon):
-            raise ValueError(f"{name}={horizon} must be a positive multiple of delta={delta}")
-        counts.append(int(count))
-    return counts[1], counts[0]
+    Np = steps_of(Tp, delta, "Tp", "delta")
+    return steps_of(Tc, delta, "Tc", "delta"), Np
 
 
 @dataclass(frozen=True)
@@ -84,17 +87,24 @@ class HeadingTerminalSet:
     at the origin, or if ``q`` lies in the target set Sigma, or if ``(x, y) = (0, 0)``.  The
     printed (6.6) lost the heading condition; (7.21) writes it with bounds
     ``phi_m(x, y) <= theta <= phi_M(x, y)``, here ``phi -+ tolerance``.
+
+    ``ball_radius`` > 0 adds every state with ``||(x, y)|| <= ball_radius`` whatever its
+    heading: the ball where k_aux turns on the spot, which the thesis' S leaves out (so that
+    k_aux leaves S there at once; see :mod:`thesislib.stability`).
     """
 
     tolerance: float = 0.1
     target: TargetSet = TargetSet()
+    ball_radius: float = 0.0
 
     def __post_init__(self):
         if not 0 < self.tolerance < np.pi:
             raise ValueError(f"tolerance must lie in (0, pi); got {self.tolerance}")
+        if not (np.isfinite(self.ball_radius) and self.ball_radius >= 0):
+            raise ValueError(f"ball_radius must be a non-negative number; got {self.ball_radius}")
 
     def violation(self, q) -> float:
-        """Zero inside S, positive outside: ``min(heading violation, Sigma violation)``."""
+        """Zero inside S, positive outside: the least violation of its parts."""
         x, y, theta = (float(v) for v in q)
         r = math.hypot(x, y)
         if r == 0.0:
@@ -102,7 +112,10 @@ class HeadingTerminalSet:
         # cos(theta - phi) * r = -(x cos(theta) + y sin(theta))
         heading = math.cos(self.tolerance) * r + (x * math.cos(theta) + y * math.sin(theta))
         sigma = max(r - self.target.radius, abs(wrap_angle(theta)) - self.target.heading)
-        return max(0.0, min(heading, sigma))
+        least = min(heading, sigma)
+        if self.ball_radius > 0:
+            least = min(least, r - self.ball_radius)
+        return max(0.0, least)
 
     def contains(self, q) -> bool:
         """Whether ``q`` lies in S."""
@@ -120,7 +133,71 @@ class HeadingTerminalSet:
         heading = ca.fmax(along, math.cos(self.tolerance) ** 2 * (x**2 + y**2) - along**2)
         wrapped = ca.atan2(ca.sin(theta), ca.cos(theta))
         sigma = ca.fmax(x**2 + y**2 - self.target.radius**2, wrapped**2 - self.target.heading**2)
-        return ca.fmin(heading, sigma)
+        least = ca.fmin(heading, sigma)
+        if self.ball_radius > 0:
+            least = ca.fmin(least, x**2 + y**2 - self.ball_radius**2)
+        return least
+
+
+@dataclass(frozen=True)
+class StabilizingDesign:
+    """The design parameters of the point-stabilising MPC (Section 6.2) that the stability
+    conditions SC1-SC5 are about.
+
+    Parameters
+    ----------
+    terminal_weight : float
+        The terminal cost is ``terminal_weight * W`` with W of (6.9).
+    heading_tolerance : float
+        Half-width (rad) of the heading condition of S (6.6)/(7.21).
+    ball_in_terminal_set : bool
+        Whether S also holds the whole ball ``||(x, y)|| <= kaux.target_radius``, where k_aux
+        turns on the spot (see :class:`HeadingTerminalSet`).
+    corner : float
+        Rounding ``eta`` of the ``r theta^2`` term of W (:func:`thesislib.ocp.terminal_cost`);
+        0 is (6.9) as printed.
+    kaux : KAuxParameters
+        The auxiliary law (6.5), tail and fallback of the MPC.
+    target : TargetSet
+        Sigma.
+
+    The defaults are the thesis' design (with the heading tolerance the book chose, since the
+    printed (6.6) lost it).
+    """
+
+    terminal_weight: float = 1.0
+    heading_tolerance: float = 0.1
+    ball_in_terminal_set: bool = False
+    corner: float = 0.0
+    kaux: KAuxParameters = KAuxParameters()
+    target: TargetSet = TargetSet()
+
+    def __post_init__(self):
+        if not (np.isfinite(self.terminal_weight) and self.terminal_weight >= 0):
+            raise ValueError(f"terminal_weight must be non-negative; got {self.terminal_weight}")
+        if not 0 < self.heading_tolerance < np.pi:
+            raise ValueError(f"heading_tolerance must lie in (0, pi); got {self.heading_tolerance}")
+        if not (np.isfinite(self.corner) and self.corner >= 0):
+            raise ValueError(f"corner must be non-negative; got {self.corner}")
+        if not isinstance(self.kaux, KAuxParameters):
+            raise ValueError("kaux must be a KAuxParameters")
+        if not isinstance(self.target, TargetSet):
+            raise ValueError("target must be a TargetSet")
+
+    @property
+    def terminal_set(self) -> HeadingTerminalSet:
+        """S of this design."""
+        ball = self.kaux.target_radius if self.ball_in_terminal_set else 0.0
+        return HeadingTerminalSet(tolerance=self.heading_tolerance, target=self.target,
+                                  ball_radius=ball)
+
+    def terminal_cost(self, q, ops=np, smoothing: float = 0.0):
+        """``terminal_weight * W(q)`` (with this design's corner)."""
+        return self.terminal_weight * terminal_cost(q, ops, smoothing, self.corner)
+
+
+#: The thesis' design of Section 6.2 (heading tolerance 0.1 rad, the book's choice).
+THESIS_DESIGN = StabilizingDesign()
 
 
 @dataclass(frozen=True)
@@ -167,7 +244,10 @@ class MPCResult:
     predicted_costs : (K,) array
         Optimal cost of each open-loop problem (NaN where it failed).
     predictions : tuple of arrays
-        Predicted states of each accepted plan, ``(Np + 1, n)``.
+        Predicted states of each accepted plan, ``(Np + 1, n)``; the first row is the state
+        the plan was computed from.
+    predicted_controls : tuple of arrays
+        The controls of each accepted plan, ``(Np, m)`` (free controls, then the tail law).
     closed_loop_cost : float
         ``int_0^{t_final} L(q(t)) dt`` along the simulated plant.
     fine_t, fine_q : arrays
@@ -185,6 +265,7 @@ class MPCResult:
     iterations: np.ndarray
     predicted_costs: np.ndarray
     predictions: tuple = field(repr=False)
+    predicted_controls: tuple = field(default=(), repr=False)
     closed_loop_cost: float = 0.0
     fine_t: np.ndarray = field(default=None, repr=False)
     fine_q: np.ndarray = field(default=None, repr=False)
@@ -261,11 +342,12 @@ class SampledDataMPC:
         self.tail_casadi, self.fallback = tail
         Tc = Tp if Tc is None else Tc
         self.Nc, self.Np = horizon_steps(delta, Tc, Tp)
-        if int(substeps) != substeps or substeps < 1:
-            raise ValueError(f"substeps must be a positive integer; got {substeps}")
-        self.delta, self.model, self.substeps = float(delta), model, int(substeps)
-        self.u_min = np.asarray(u_min, dtype=float)
-        self.u_max = np.asarray(u_max, dtype=float)
+        substeps = positive_integer(substeps, "substeps")
+        if not isinstance(model, KinematicModel):
+            raise ValueError(f"model must be a KinematicModel; got {model!r}")
+        self.delta, self.model, self.substeps = float(delta), model, substeps
+        self.u_min = real_array(u_min, "u_min", finite=False)
+        self.u_max = real_array(u_max, "u_max", finite=False)
         if self.u_min.shape != (model.m,) or self.u_max.shape != (model.m,):
             raise ValueError(f"u_min and u_max must have {model.m} entries each")
         if np.any(self.u_min > self.u_max):
@@ -363,10 +445,8 @@ class SampledDataMPC:
         return np.r_[states.ravel(), controls.ravel()]
 
     def solve(self, t: float, q, previous: Plan | None = None) -> Plan:
-        """Solve (4.2) from the measured state ``q`` at time ``t``."""
-        q = np.asarray(q, dtype=float)
-        if q.shape != (self.model.n,) or not np.all(np.isfinite(q)):
-            raise ValueError(f"q must be a finite state of shape ({self.model.n},); got {q!r}")
+        """Solve (4.2) from the measured state ``q`` at time ``t`` (angles wrapped)."""
+        q = self.model.wrap(real_array(q, "q", shape=(self.model.n,)))
         w0 = self._initial_guess(q, previous)
         solution, stats, solve_time = timed_solve(self._solver, w0, q, self._lbx, self._ubx,
                                                   self._lbg, self._ubg)
@@ -420,8 +500,7 @@ class BangBangMPC:
             raise ValueError(f"tail must be 'k_aux' or 'bang_bang'; got {tail!r}")
         self.tail = tail
         self.Nc, self.Np = horizon_steps(delta, Tc, Tp)
-        if int(max_evaluations) != max_evaluations or max_evaluations < 1:
-            raise ValueError(f"max_evaluations must be a positive integer; got {max_evaluations}")
+        max_evaluations = positive_integer(max_evaluations, "max_evaluations")
         if quadrature_points not in (3, 5):
             raise ValueError("quadrature_points must be 3 or 5 (Simpson's rule)")
         self.feedback, self.delta, self.terminal_set = feedback, float(delta), terminal_set
@@ -459,10 +538,8 @@ class BangBangMPC:
         return cost + self.penalty * self.terminal_set.violation(states[-1])
 
     def solve(self, t: float, q, previous: Plan | None = None) -> Plan:
-        """Choose Lambda_1..Lambda_Nc from the measured state ``q``."""
-        q = np.asarray(q, dtype=float)
-        if q.shape != (3,) or not np.all(np.isfinite(q)):
-            raise ValueError(f"q must be a finite configuration (x, y, theta); got {q!r}")
+        """Choose Lambda_1..Lambda_Nc from the measured state ``q`` (heading wrapped)."""
+        q = unicycle.wrap(real_array(q, "q", shape=(3,)))
         if previous is not None and previous.warm is not None:
             start_point = np.vstack([previous.warm[1:], previous.warm[-1:]])
         else:
@@ -561,20 +638,23 @@ def run_mpc(optimizer, q0, t_final: float, plant: KinematicModel | None = None,
         ``stop(q) -> bool`` checked at each sampling instant after the first; the run ends
         early (shorter arrays) when it returns True.
     """
-    delta = float(optimizer.delta)
+    if not (hasattr(optimizer, "delta") and callable(getattr(optimizer, "solve", None))):
+        raise ValueError(f"optimizer must have a delta and a solve(t, q, previous) method; "
+                         f"got {optimizer!r}")
+    delta = positive_number(optimizer.delta, "optimizer.delta")
     plant = plant or getattr(optimizer, "model", unicycle)
+    if not isinstance(plant, KinematicModel):
+        raise ValueError(f"plant must be a KinematicModel; got {plant!r}")
     cost_of = getattr(optimizer, "running_cost", _default_running_cost)
     fallback_law = getattr(optimizer, "fallback", lambda state: k_aux(state, kaux_parameters))
-    q = np.asarray(q0, dtype=float)
-    if q.shape != (plant.n,) or not np.all(np.isfinite(q)):
-        raise ValueError(f"q0 must be a finite state of shape ({plant.n},); got {q0!r}")
-    steps = round(t_final / delta)
-    if steps < 1 or abs(steps * delta - t_final) > 1e-9 * max(1.0, t_final):
-        raise ValueError(f"t_final={t_final} must be a positive multiple of delta={delta}")
-    if int(plant_substeps) != plant_substeps or plant_substeps < 1:
-        raise ValueError(f"plant_substeps must be a positive integer; got {plant_substeps}")
+    q = plant.wrap(real_array(q0, "q0", shape=(plant.n,)))
+    steps = steps_of(t_final, delta, "t_final", "delta")
+    plant_substeps = positive_integer(plant_substeps, "plant_substeps")
+    for name, value in (("disturbance", disturbance), ("progress", progress), ("stop", stop)):
+        callable_or_none(value, name)
     states = [q.copy()]
     applied, times, statuses, fallback, iterations, costs, predictions = ([] for _ in range(7))
+    plan_controls = []
     fine_t, fine_q = [0.0], [q.copy()]
     closed_loop_cost, interval_costs = 0.0, []
     follower = PlanFollower(fallback_law)
@@ -591,6 +671,7 @@ def run_mpc(optimizer, q0, t_final: float, plant: KinematicModel | None = None,
         if plan.success:
             costs.append(plan.cost)
             predictions.append(plan.q)
+            plan_controls.append(np.asarray(plan.u))
         else:
             costs.append(np.nan)
         applied.append(u)
@@ -603,7 +684,13 @@ def run_mpc(optimizer, q0, t_final: float, plant: KinematicModel | None = None,
         interval_costs.append(interval_cost)
         closed_loop_cost += interval_cost
         if disturbance is not None:
-            q = q + np.asarray(disturbance(i, q, u), dtype=float)
+            offset = disturbance(i, q, u)
+            try:
+                offset = real_array(offset, "disturbance(i, q, u)", shape=(plant.n,))
+            except ValueError as error:
+                raise ValueError(f"{error} (returned at step {i})") from None
+            q = q + offset
+        q = plant.wrap(q)
         states.append(q.copy())
         if progress is not None:
             progress(i + 1, steps)
@@ -613,51 +700,113 @@ def run_mpc(optimizer, q0, t_final: float, plant: KinematicModel | None = None,
         t=delta * np.arange(len(states)), q=np.array(states), u=np.array(applied),
         solve_times=np.array(times), statuses=tuple(statuses), fallback=np.array(fallback),
         iterations=np.array(iterations), predicted_costs=np.array(costs),
-        predictions=tuple(predictions), closed_loop_cost=closed_loop_cost,
+        predictions=tuple(predictions), predicted_controls=tuple(plan_controls),
+        closed_loop_cost=closed_loop_cost,
         fine_t=np.array(fine_t), fine_q=np.array(fine_q), interval_costs=np.array(interval_costs),
     )
 
 
-def stabilize(q0, t_final: float = 20.0, delta: float = 0.1, Tp: float = DEFAULT_TP,
-              Tc: float | None = None, heading_tolerance: float = 0.1,
-              terminal_weight: float = 1.0, u_bound: float = 1.0, substeps: int = 2,
-              plant_substeps: int = 20, optimizer: SampledDataMPC | None = None,
-              stop=None) -> MPCResult:
+def stabilize(q0, t_final: float = 20.0, delta: float | None = None, Tp: float | None = None,
+              Tc: float | None = None, u_bound: float | None = None, substeps: int | None = None,
+              design: StabilizingDesign | None = None, plant_substeps: int = 20,
+              optimizer: SampledDataMPC | None = None, stop=None, progress=None) -> MPCResult:
     """Point stabilisation of the unicycle by MPC, Section 6.2.
 
-    The defaults are the thesis' design parameters: Sigma = {||(x, y)|| <= 0.05,
-    |theta| <= 0.1}; S of (6.6) in the form (7.21) with ``heading_tolerance``; ``T = pi``
-    rounded up to the sampling grid (3.2 s); ``delta = 0.1`` s; L (6.8); W (6.9) times
-    ``terminal_weight``; k_aux (6.5); ``|v|, |w| <= u_bound``.  Pass a prebuilt ``optimizer``
-    (from :func:`stabilizer`) to run many initial states without rebuilding it.
+    Parameters
+    ----------
+    q0 : array_like, shape (3,)
+        Initial configuration ``(x, y, theta)``; the heading is wrapped to ``(-pi, pi]``.
+    t_final : float
+        Length of the run (s), a multiple of ``delta``.
+    delta, Tp, Tc, u_bound, substeps, design
+        The options of :func:`stabilizer` (defaults: the thesis' design parameters).  Give
+        them *or* a prebuilt ``optimizer``: beside an ``optimizer`` an option is accepted only
+        if it equals what the optimiser was built with, and otherwise refused.
+    plant_substeps : int
+        RK4 steps per sampling interval of the plant simulation.
+    optimizer : SampledDataMPC, optional
+        Built once by :func:`stabilizer`, to run many initial states without rebuilding it.
+    stop, progress : callable, optional
+        As for :func:`run_mpc`.
 
-    Returns the :class:`MPCResult` of :func:`run_mpc`.
+    Returns
+    -------
+    MPCResult
+        The closed loop of :func:`run_mpc`.
+
+    Raises
+    ------
+    ValueError
+        For a bad ``q0`` or option, or an option that contradicts the prebuilt ``optimizer``.
     """
-    q0 = np.asarray(q0, dtype=float)
-    if q0.shape != (3,) or not np.all(np.isfinite(q0)):
-        raise ValueError(f"q0 must be a finite configuration (x, y, theta); got {q0!r}")
+    q0 = unicycle.wrap(real_array(q0, "q0", shape=(3,)))
+    given = {name: value for name, value in (("delta", delta), ("Tp", Tp), ("Tc", Tc),
+                                             ("u_bound", u_bound), ("substeps", substeps),
+                                             ("design", design)) if value is not None}
     if optimizer is None:
-        optimizer = stabilizer(delta, Tp, Tc, heading_tolerance, terminal_weight, u_bound,
-                               substeps)
-    return run_mpc(optimizer, q0, t_final, plant_substeps=plant_substeps, stop=stop)
+        optimizer = stabilizer(**given)
+    else:
+        _check_prebuilt(optimizer, given)
+    return run_mpc(optimizer, q0, t_final, plant_substeps=plant_substeps, stop=stop,
+                   progress=progress)
 
 
 def stabilizer(delta: float = 0.1, Tp: float = DEFAULT_TP, Tc: float | None = None,
-               heading_tolerance: float = 0.1, terminal_weight: float = 1.0,
-               u_bound: float = 1.0, substeps: int = 2) -> SampledDataMPC:
-    """The optimiser of :func:`stabilize`, built once."""
-    if not (np.isfinite(terminal_weight) and terminal_weight >= 0):
-        raise ValueError(f"terminal_weight must be non-negative; got {terminal_weight}")
-    if not (np.isfinite(u_bound) and u_bound > 0):
-        raise ValueError(f"u_bound must be positive; got {u_bound}")
+               u_bound: float = 1.0, substeps: int = 2,
+               design: StabilizingDesign = THESIS_DESIGN) -> SampledDataMPC:
+    """The optimiser of :func:`stabilize`, built once.
+
+    Parameters
+    ----------
+    delta, Tp, Tc : float
+        Sampling time and horizons (s), see :class:`SampledDataMPC`.
+    u_bound : float
+        ``|v|, |w| <= u_bound``.
+    substeps : int
+        RK4 steps per interval inside the optimiser.
+    design : StabilizingDesign
+        Terminal cost, terminal set and k_aux (tail and fallback).
+
+    Returns
+    -------
+    SampledDataMPC
+        With ``build_options`` recording the arguments, so that :func:`stabilize` can check
+        options given beside it.
+    """
+    if not (isinstance(u_bound, numbers.Real) and np.isfinite(u_bound) and u_bound > 0):
+        raise ValueError(f"u_bound must be a positive number; got {u_bound!r}")
+    if not isinstance(design, StabilizingDesign):
+        raise ValueError(f"design must be a StabilizingDesign; got {design!r}")
 
     def weighted_terminal_cost(q, ops):
-        return terminal_weight * terminal_cost(q, ops, 1e-10)
+        return design.terminal_cost(q, ops, 1e-10)
 
-    return SampledDataMPC(
-        delta=delta, Tc=Tc, Tp=Tp, terminal_set=HeadingTerminalSet(tolerance=heading_tolerance),
+    optimizer = SampledDataMPC(
+        delta=delta, Tc=Tc, Tp=Tp, terminal_set=design.terminal_set,
         u_min=(-u_bound, -u_bound), u_max=(u_bound, u_bound), substeps=substeps,
-        terminal_cost=weighted_terminal_cost, use_terminal_cost=terminal_weight > 0)
+        terminal_cost=weighted_terminal_cost, use_terminal_cost=design.terminal_weight > 0,
+        kaux_parameters=design.kaux)
+    optimizer.build_options = {"delta": float(delta), "Tp": float(Tp),
+                               "Tc": float(Tp if Tc is None else Tc), "u_bound": float(u_bound),
+                               "substeps": int(substeps), "design": design}
+    return optimizer
+
+
+def _check_prebuilt(optimizer, given: dict) -> None:
+    """Refuse options that contradict a prebuilt optimiser (or that it cannot be checked for)."""
+    if not given:
+        return
+    built = getattr(optimizer, "build_options", None)
+    if built is None:
+        raise ValueError(f"options {sorted(given)} were given beside a prebuilt optimizer that "
+                         "does not record its options; pass them to the optimiser's constructor "
+                         "instead")
+    for name, value in given.items():
+        same = value == built[name] if name == "design" else math.isclose(
+            float(value), float(built[name]), rel_tol=1e-12, abs_tol=1e-12)
+        if not same:
+            raise ValueError(f"{name}={value!r} contradicts the prebuilt optimizer, built with "
+                             f"{name}={built[name]!r}; pass one or the other")
 
 
 def _plant_interval(model: KinematicModel, cost_of, h: float, substeps: int) -> ca.Function:

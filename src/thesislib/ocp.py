@@ -27,12 +27,14 @@ entry point.
 from __future__ import annotations
 
 import functools
+import math
 import time
 from dataclasses import dataclass, field
 
 import casadi as ca
 import numpy as np
 
+from ._validate import nonnegative_integer, positive_integer, positive_number, real_array
 from .feedback import KAuxParameters, k_aux
 from .models import KinematicModel, rk4_step, unicycle
 
@@ -65,15 +67,25 @@ def running_cost(q, u=None, ops=np):
     return q[0] ** 2 + q[1] ** 2 + q[2] ** 2
 
 
-def terminal_cost(q, ops=np, smoothing: float = 0.0):
+def terminal_cost(q, ops=np, smoothing: float = 0.0, corner: float = 0.0):
     """Terminal cost W(q) = (r^3 + |theta|^3) / 3 + r theta^2, r = ||(x, y)|| (5.6)/(6.9).
 
     ``smoothing`` > 0 replaces ``r`` by ``sqrt(x^2 + y^2 + smoothing)``, which keeps the
     Hessian bounded at ``r = 0`` inside a gradient-based optimiser.
+
+    ``corner`` = eta > 0 replaces the factor ``r`` of ``r theta^2`` by
+    ``rho(r) = sqrt(r^2 + eta^2) - eta``, which equals ``r - eta + O(eta^2 / r)`` away from the
+    origin and ``r^2 / (2 eta)`` near it.  As printed, ``r theta^2`` has the gradient
+    ``theta^2 (x, y) / r`` in the position, with no limit at ``r = 0`` when ``theta != 0``:
+    W is not differentiable there (condition SC3 fails, see :mod:`thesislib.stability`);
+    with ``eta > 0`` it is continuously differentiable everywhere.
     """
+    if not (np.isfinite(corner) and corner >= 0):
+        raise ValueError(f"corner must be a non-negative number; got {corner}")
     absolute = ca.fabs if ops is ca else np.abs
     r = ops.sqrt(q[0] ** 2 + q[1] ** 2 + smoothing)
-    return (r**3 + absolute(q[2]) ** 3) / 3 + r * q[2] ** 2
+    rho = r if corner == 0 else ops.sqrt(r**2 + corner**2) - corner
+    return (r**3 + absolute(q[2]) ** 3) / 3 + rho * q[2] ** 2
 
 
 @dataclass(frozen=True)
@@ -188,14 +200,13 @@ class DirectMethod:
                 f"formulation must be 'simultaneous' or 'single_shooting'; got {formulation!r}")
         if integrator not in ("euler", "rk4"):
             raise ValueError(f"integrator must be 'euler' or 'rk4'; got {integrator!r}")
-        if not (np.isfinite(T) and T > 0):
-            raise ValueError(f"T must be a positive horizon; got {T}")
-        if int(N) != N or N < 1:
-            raise ValueError(f"N must be an integer >= 1; got {N}")
-        if int(degree) != degree or degree < 0:
-            raise ValueError(f"degree must be a non-negative integer; got {degree}")
-        self.u_min = np.asarray(u_min, dtype=float)
-        self.u_max = np.asarray(u_max, dtype=float)
+        T = positive_number(T, "T")
+        N = positive_integer(N, "N")
+        degree = nonnegative_integer(degree, "degree")
+        if not isinstance(model, KinematicModel):
+            raise ValueError(f"model must be a KinematicModel; got {model!r}")
+        self.u_min = real_array(u_min, "u_min", finite=False)
+        self.u_max = real_array(u_max, "u_max", finite=False)
         if self.u_min.shape != (model.m,) or self.u_max.shape != (model.m,):
             raise ValueError(f"u_min and u_max must have {model.m} entries each")
         if np.any(self.u_min > self.u_max):
@@ -384,10 +395,15 @@ class DirectMethod:
         return float(states[-1, -1] + terminal_cost(states[-1, :3], np, self.smoothing))
 
     def solve(self, q0, initial_parameters=None) -> OCPResult:
-        """Solve from ``q0``; the default initial guess is the k_aux guess of the thesis."""
-        q0 = _initial_state(q0, self.model.n)
+        """Solve from ``q0`` (angles wrapped to ``(-pi, pi]``); the default initial guess is the
+        k_aux guess of the thesis.
+
+        ``cost`` is NaN when the solver did not return a finite point (``success`` is then
+        False).
+        """
+        q0 = _initial_state(q0, self.model.n, self.model)
         parameters0 = (self.guess_parameters(q0) if initial_parameters is None
-                       else np.asarray(initial_parameters, dtype=float).ravel())
+                       else real_array(initial_parameters, "initial_parameters").ravel())
         if parameters0.shape != (self._n_parameters(),):
             raise ValueError(f"initial_parameters must have {self._n_parameters()} entries")
         w0 = self._decision_vector(q0, parameters0)
@@ -400,11 +416,12 @@ class DirectMethod:
         controls = U.T
         replayed = self.replay(q0, controls)
         defect = float(np.max(np.abs(replayed - X.T)))
+        finite = bool(np.all(np.isfinite(w)) and np.isfinite(float(solution["f"])))
         return OCPResult(
             parameterization=self.parameterization, formulation=self.formulation,
             integrator=self.integrator, t=self.t.copy(), q=X.T[:, : self.model.n],
-            u=controls, cost=float(solution["f"]), guess_cost=guess_cost,
-            status=str(stats["return_status"]), success=bool(stats["success"]),
+            u=controls, cost=float(solution["f"]) if finite else math.nan, guess_cost=guess_cost,
+            status=str(stats["return_status"]), success=bool(stats["success"]) and finite,
             iterations=int(stats["iter_count"]), solve_time=solve_time, defect=defect,
             parameters=parameters,
         )
@@ -438,13 +455,9 @@ def timed_solve(solver, x0, p, lbx, ubx, lbg, ubg):
     return solution, solver.stats(), time.perf_counter() - start
 
 
-def _initial_state(q0, n: int) -> np.ndarray:
-    q0 = np.asarray(q0, dtype=float)
-    if q0.shape != (n,):
-        raise ValueError(f"q0 must have shape ({n},); got {q0.shape}")
-    if not np.all(np.isfinite(q0)):
-        raise ValueError(f"q0 must be finite; got {q0}")
-    return q0
+def _initial_state(q0, n: int, model: KinematicModel | None = None) -> np.ndarray:
+    q0 = real_array(q0, "q0", shape=(n,))
+    return q0 if model is None else model.wrap(q0)
 
 
 @functools.lru_cache(maxsize=32)
@@ -460,11 +473,12 @@ def solve_direct(parameterization: str, q0=TEST_PROBLEM_Q0, T: float = 20.0, N: 
     The transcription is built once per distinct set of options and cached, so repeated calls
     only solve.
     """
-    q0 = _initial_state(q0, unicycle.n)
+    q0 = _initial_state(q0, unicycle.n, unicycle)
     if parameterization not in PARAMETERIZATIONS:
         raise ValueError(
             f"parameterization must be one of {PARAMETERIZATIONS}; got {parameterization!r}")
-    method = _cached_method(parameterization, float(T), int(N) if int(N) == N else N,
-                            integrator, formulation, degree, tuple(np.ravel(u_min).tolist()),
-                            tuple(np.ravel(u_max).tolist()))
+    method = _cached_method(parameterization, positive_number(T, "T"), positive_integer(N, "N"),
+                            integrator, formulation, nonnegative_integer(degree, "degree"),
+                            tuple(real_array(u_min, "u_min", finite=False).ravel().tolist()),
+                            tuple(real_array(u_max, "u_max", finite=False).ravel().tolist()))
     return method.solve(q0, initial_parameters)

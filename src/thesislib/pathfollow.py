@@ -30,6 +30,15 @@ import numpy as np
 from scipy.linalg import expm
 from scipy.optimize import minimize_scalar
 
+from ._validate import (
+    callable_or_none,
+    nonnegative_number,
+    positive_integer,
+    positive_number,
+    real_array,
+    short,
+    steps_of,
+)
 from .geometry import closest_point, wrap_angle
 from .models import rk4_step
 from .tracking import tracking_error
@@ -60,12 +69,21 @@ class Path:
     def __post_init__(self):
         if not callable(self.function):
             raise ValueError("path must be callable: path(tau) -> array of shape (2, K)")
-        lo, hi = self.tau_range
+        callable_or_none(self.derivative, "derivative")
+        callable_or_none(self.second_derivative, "second_derivative")
+        lo, hi = real_array(self.tau_range, "tau_range", shape=(2,))
         if not (np.isfinite(lo) and np.isfinite(hi) and lo < hi):
             raise ValueError(f"tau_range must be finite and increasing; got {self.tau_range}")
         probe = np.asarray(self.function(np.linspace(lo, hi, 3)), dtype=float)
         if probe.shape != (2, 3) or not np.all(np.isfinite(probe)):
             raise ValueError(f"path(tau) must return a finite array of shape (2, K); got {probe.shape}")
+        for name, method in (("derivative", self.derivative),
+                             ("second_derivative", self.second_derivative)):
+            if method is not None:
+                probe = np.asarray(method(np.linspace(lo, hi, 3)), dtype=float)
+                if probe.shape != (2, 3) or not np.all(np.isfinite(probe)):
+                    raise ValueError(f"{name}(tau) must return a finite array of shape (2, K); "
+                                     f"got {probe.shape}")
 
     def point(self, tau) -> np.ndarray:
         """Path points ``(2, K)`` at the parameters ``tau``."""
@@ -88,9 +106,20 @@ class Path:
         return (self.point(tau + h) - 2 * self.point(tau) + self.point(tau - h)) / h**2
 
     def reference(self, tau, nu: float):
-        """Reference vehicle at ``tau`` moving at ``d tau / dt = nu``: ``(x, y, theta, v, w)``."""
+        """Reference vehicle at ``tau`` moving at ``d tau / dt = nu``: ``(x, y, theta, v, w)``.
+
+        Raises ``ValueError`` where the path is not regular (its derivative vanishes, so it has
+        no heading) or returns non-finite values.
+        """
         p, d, dd = self.point(tau), self.d1(tau), self.d2(tau)
+        for name, value in (("path(tau)", p), ("its derivative", d), ("its second derivative", dd)):
+            if not np.all(np.isfinite(value)):
+                raise ValueError(f"{name} is not finite at some tau in {short(tau)}")
         speed2 = np.sum(d**2, axis=0)
+        if np.any(speed2 <= 1e-24):
+            bad = np.atleast_1d(tau)[np.flatnonzero(speed2 <= 1e-24)[0]]
+            raise ValueError(f"path: its derivative vanishes at tau = {bad}, so the reference "
+                             "vehicle has no heading there (the path must be regular)")
         theta = np.arctan2(d[1], d[0])
         v = nu * np.sqrt(speed2)
         w = nu * (dd[1] * d[0] - dd[0] * d[1]) / speed2
@@ -189,20 +218,24 @@ class PathFollowingMPC:
                  search_window: float = 3.0):
         if not isinstance(path, Path):
             raise ValueError("path must be a thesislib.pathfollow.Path")
-        if not (np.isfinite(delta) and delta > 0):
-            raise ValueError(f"delta must be positive; got {delta}")
-        if int(horizon) != horizon or horizon < 1:
-            raise ValueError(f"horizon must be a positive integer; got {horizon}")
-        if not (nu > 0 and u_max > 0 and v_max > 0 and w_max > 0):
-            raise ValueError("nu, u_max, v_max and w_max must be positive")
-        if speed_bounds is not None and not (0 < speed_bounds[0] <= nu <= speed_bounds[1]):
-            raise ValueError("speed_bounds must contain nu and be positive")
-        self.path, self.delta, self.horizon = path, float(delta), int(horizon)
-        self.Q = np.diag([1.0, 1.0, 0.1]) if Q is None else np.asarray(Q, dtype=float)
-        self.R = np.diag([0.1, 0.1]) if R is None else np.asarray(R, dtype=float)
-        self.u_max, self.v_max, self.w_max, self.nu = u_max, v_max, w_max, float(nu)
-        self.speed_bounds, self.speed_weight = speed_bounds, float(speed_weight)
-        self.search_window = float(search_window)
+        delta = positive_number(delta, "delta")
+        horizon = positive_integer(horizon, "horizon")
+        nu = positive_number(nu, "nu")
+        u_max, v_max = positive_number(u_max, "u_max"), positive_number(v_max, "v_max")
+        w_max = positive_number(w_max, "w_max")
+        if speed_bounds is not None:
+            speed_bounds = tuple(real_array(speed_bounds, "speed_bounds", shape=(2,)).tolist())
+            if not 0 < speed_bounds[0] <= nu <= speed_bounds[1]:
+                raise ValueError(f"speed_bounds must be positive and contain nu={nu}; got "
+                                 f"{speed_bounds}")
+        speed_weight = nonnegative_number(speed_weight, "speed_weight")
+        search_window = positive_number(search_window, "search_window")
+        self.path, self.delta, self.horizon = path, delta, horizon
+        self.Q = np.diag([1.0, 1.0, 0.1]) if Q is None else real_array(Q, "Q", shape=(3, 3))
+        self.R = np.diag([0.1, 0.1]) if R is None else real_array(R, "R", shape=(2, 2))
+        self.u_max, self.v_max, self.w_max, self.nu = u_max, v_max, w_max, nu
+        self.speed_bounds, self.speed_weight = speed_bounds, speed_weight
+        self.search_window = search_window
         self._B = np.array([[1.0, 0.0], [0.0, 0.0], [0.0, 1.0]])
 
     def _discrete(self, v_r, w_r):
@@ -299,6 +332,28 @@ class PathFollowingMPC:
         return np.array([v, w]), tau0, nu, reference[0, :3], status, solve_time
 
 
+_CONTROLLER_OPTIONS = ("delta", "horizon", "Q", "R", "u_max", "v_max", "w_max", "nu", "speed_bounds",
+                       "speed_weight", "search_window")
+
+
+def _same_path(first: Path, second: Path) -> bool:
+    """Whether two paths agree on their parameter range and at 101 points of it."""
+    if not np.allclose(first.tau_range, second.tau_range):
+        return False
+    taus = np.linspace(*first.tau_range, 101)
+    return bool(np.allclose(first.point(taus), second.point(taus), rtol=0.0, atol=1e-12))
+
+
+def _same_option(built, value) -> bool:
+    if built is None or value is None:
+        return built is value
+    try:
+        return bool(np.allclose(np.asarray(built, dtype=float), np.asarray(value, dtype=float),
+                                rtol=1e-12, atol=1e-12))
+    except (TypeError, ValueError):
+        return False
+
+
 def follow(path: Path, q0, t_final: float, seed: int = 0, noise: NoiseModel | None | bool = True,
            controller: PathFollowingMPC | None = None, plant_substeps: int = 10,
            **options) -> PathFollowingResult:
@@ -316,20 +371,44 @@ def follow(path: Path, q0, t_final: float, seed: int = 0, noise: NoiseModel | No
         True uses :class:`NoiseModel` with ``seed``; None or False simulates the nominal plant.
     controller : PathFollowingMPC, optional
         A prebuilt controller; otherwise one is built from ``options`` (see
-        :class:`PathFollowingMPC`).
+        :class:`PathFollowingMPC`).  Beside a prebuilt controller, an option is accepted only
+        if it equals the controller's, and refused otherwise.
+    plant_substeps : int
+        RK4 steps of the plant per sampling interval.
+
+    Returns
+    -------
+    PathFollowingResult
+
+    Raises
+    ------
+    ValueError
+        For a bad argument, or an option that contradicts the prebuilt ``controller``.
     """
     if not isinstance(path, Path):
         if callable(path):
             raise ValueError("path must be a thesislib.pathfollow.Path (wrap the callable in Path)")
         raise ValueError("path must be a thesislib.pathfollow.Path")
-    q = np.asarray(q0, dtype=float)
-    if q.shape != (3,) or not np.all(np.isfinite(q)):
-        raise ValueError(f"q0 must be a finite configuration (x, y, theta); got {q0!r}")
-    controller = controller or PathFollowingMPC(path, **options)
+    q = real_array(q0, "q0", shape=(3,))
+    if controller is None:
+        controller = PathFollowingMPC(path, **options)
+    else:
+        if not isinstance(controller, PathFollowingMPC):
+            raise ValueError(f"controller must be a PathFollowingMPC; got {short(controller)}")
+        if controller.path is not path and not _same_path(controller.path, path):
+            raise ValueError("controller was built for another path; build it for this one")
+        for name, value in options.items():
+            built = getattr(controller, name, None)
+            if name not in _CONTROLLER_OPTIONS:
+                raise ValueError(f"{name!r} is not an option of PathFollowingMPC")
+            if not _same_option(built, value):
+                raise ValueError(f"{name}={value!r} contradicts the prebuilt controller, built "
+                                 f"with {name}={built!r}; pass one or the other")
     delta = controller.delta
-    steps = round(t_final / delta)
-    if steps < 1 or abs(steps * delta - t_final) > 1e-9 * max(1.0, t_final):
-        raise ValueError(f"t_final={t_final} must be a positive multiple of delta={delta}")
+    steps = steps_of(t_final, delta, "t_final", "delta")
+    plant_substeps = positive_integer(plant_substeps, "plant_substeps")
+    if not (noise is None or isinstance(noise, bool | NoiseModel)):
+        raise ValueError(f"noise must be a NoiseModel, True or None; got {short(noise)}")
     if noise is True:
         noise = NoiseModel(seed=seed)
     rng = np.random.default_rng(noise.seed if noise else seed)

@@ -29,6 +29,8 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from ._validate import positive_integer, positive_number, real_array, real_number, short
+
 __all__ = [
     "set_bits",
     "bits_to_set",
@@ -39,8 +41,11 @@ __all__ = [
     "Piece",
     "Motion",
     "closest_approach",
+    "motion_meets",
     "obstacle_path",
     "Reorganization",
+    "MAX_STATES",
+    "dp_state_estimate",
     "reorganize",
 ]
 
@@ -110,9 +115,9 @@ class Obstacle:
     y_max: float
 
     def __post_init__(self):
+        for name in ("x_min", "x_max", "y_min", "y_max"):
+            object.__setattr__(self, name, real_number(getattr(self, name), name))
         values = (self.x_min, self.x_max, self.y_min, self.y_max)
-        if not all(math.isfinite(v) for v in values):
-            raise ValueError("obstacle bounds must be finite")
         if self.x_min >= self.x_max or self.y_min >= self.y_max:
             raise ValueError(f"obstacle minimum must be below its maximum; got {values}")
 
@@ -126,6 +131,39 @@ class Obstacle:
         p = np.atleast_2d(points)
         return ((p[:, 0] >= self.x_min - margin) & (p[:, 0] <= self.x_max + margin)
                 & (p[:, 1] >= self.y_min - margin) & (p[:, 1] <= self.y_max + margin))
+
+    def meets(self, piece: Piece) -> bool:
+        """Whether a line or arc ``piece`` has a point in the closed rectangle, decided exactly.
+
+        A segment meets the rectangle when Liang-Barsky clipping leaves a non-empty part of it
+        (a touching segment counts).  An arc meets it when one of its ends lies in the
+        rectangle or when it crosses one of the four edges: the crossings of the circle with an
+        edge's line have a closed form, and each is kept if it lies on the edge and within the
+        arc's angular range.  No sampling is involved, so a thin wall cannot slip between
+        samples.
+        """
+        if piece.kind == "line":
+            return self.segment_intersection(piece.start, piece.end) is not None
+        if np.any(self.contains(np.array([piece.start, piece.end]))):
+            return True
+        cx, cy = (float(v) for v in piece.centre)
+        r = float(piece.radius)
+        for axis, value, low, high in ((0, self.x_min, self.y_min, self.y_max),
+                                       (0, self.x_max, self.y_min, self.y_max),
+                                       (1, self.y_min, self.x_min, self.x_max),
+                                       (1, self.y_max, self.x_min, self.x_max)):
+            offset = value - (cx if axis == 0 else cy)
+            if abs(offset) > r:
+                continue
+            half = math.sqrt(max(r * r - offset * offset, 0.0))
+            centre_other = cy if axis == 0 else cx
+            for other in (centre_other - half, centre_other + half):
+                if not low <= other <= high:
+                    continue
+                px, py = (value, other) if axis == 0 else (other, value)
+                if _on_arc(math.atan2(py - cy, px - cx), piece.angle0, piece.sweep):
+                    return True
+        return False
 
     def segment_intersection(self, a, b):
         """The part ``[t0, t1]`` (fractions of ``a -> b``) of the segment inside, or None
@@ -326,15 +364,24 @@ def obstacle_path(a, b, obstacle: Obstacle, push: float | None = None):
             sweep = _sweep_avoiding(angle_q, angle_b, angle_a1)
             pieces = (Piece("line", a, Q),
                       Piece("arc", Q, b, centre=C, radius=r, angle0=angle_q, sweep=sweep))
-            probe = Motion(pieces, 1.0)
-            samples = probe.position(np.linspace(0, probe.duration, 400))
-            if not np.any(obstacle.contains(samples)):
+            if not motion_meets(pieces, (obstacle,)):
                 beta = math.acos(min(1.0, np.linalg.norm((Q + b) / 2 - C) / r))
                 return pieces, {"straight": False, "P": P, "A1": A1, "Q0": Q0, "Q": Q, "C": C,
                                 "r": r, "push": lam, "alpha": angle_q, "beta": beta,
                                 "vertex_rank": rank, "hit": (a + hit[0] * (b - a),
                                                              a + hit[1] * (b - a))}
     raise ValueError("no vertex and push of Q up to 10 keep the path outside the obstacle")
+
+
+def _on_arc(angle: float, start: float, sweep: float, tolerance: float = 1e-12) -> bool:
+    """Whether the direction ``angle`` lies on the arc from ``start`` sweeping ``sweep``."""
+    turn = (angle - start) % (2 * math.pi) if sweep >= 0 else (start - angle) % (2 * math.pi)
+    return turn <= abs(sweep) + tolerance or turn >= 2 * math.pi - tolerance
+
+
+def motion_meets(pieces, obstacles) -> bool:
+    """Whether any of the ``pieces`` (a path) meets any of the ``obstacles``, exactly."""
+    return any(o.meets(p) for o in obstacles for p in pieces)
 
 
 def _circle_through(p1, p2, p3):
@@ -387,27 +434,46 @@ class Reorganization:
 
 
 def _check(starts, targets, speeds, separation, objective, obstacles):
-    A = np.asarray(starts, dtype=float)
-    F = np.asarray(targets, dtype=float)
-    if A.ndim != 2 or A.shape[1] != 2 or len(A) < 1:
-        raise ValueError(f"starts must be an array of 2-D points, shape (N, 2); got {A.shape}")
-    if F.ndim != 2 or F.shape[1] != 2:
-        raise ValueError(f"targets must be an array of 2-D points, shape (M, 2); got {F.shape}")
-    if not (np.all(np.isfinite(A)) and np.all(np.isfinite(F))):
-        raise ValueError("starts and targets must be finite (no NaN)")
+    # real_array copies: the result never shares memory with the caller's arrays
+    A = real_array(starts, "starts", shape=(None, 2))
+    F = real_array(targets, "targets", shape=(None, 2))
+    if len(A) < 1:
+        raise ValueError("starts must hold at least one vehicle")
     if len(F) < len(A):
         raise ValueError(f"targets must number at least as many as the vehicles ({len(A)})")
     if len({tuple(f) for f in F}) != len(F):
         raise ValueError("targets must be distinct points (a duplicate target was given)")
-    speeds = tuple(float(v) for v in np.atleast_1d(speeds))
-    if not speeds or any(not (v > 0 and math.isfinite(v)) for v in speeds):
+    speeds = tuple(real_array(speeds, "speeds", ndim=None).ravel().tolist())
+    if not speeds or any(v <= 0 for v in speeds):
         raise ValueError(f"speeds must be positive numbers; got {speeds}")
-    if separation is not None and not (separation > 0 and math.isfinite(separation)):
-        raise ValueError(f"separation must be positive (or None); got {separation}")
+    if separation is not None:
+        separation = positive_number(separation, "separation")
     if objective not in OBJECTIVES:
         raise ValueError(f"objective must be one of {OBJECTIVES}; got {objective!r}")
-    obstacles = tuple(o if isinstance(o, Obstacle) else Obstacle(*o) for o in obstacles)
-    return A, F, speeds, obstacles
+    return A, F, speeds, separation, _obstacles(obstacles)
+
+
+def _obstacles(obstacles) -> tuple:
+    """A tuple of Obstacle from Obstacle objects or (x_min, x_max, y_min, y_max) 4-tuples."""
+    if isinstance(obstacles, Obstacle):
+        obstacles = (obstacles,)
+    try:
+        items = tuple(obstacles)
+    except TypeError:
+        raise ValueError(f"obstacles must be a sequence of Obstacle (or 4-tuples); got "
+                         f"{short(obstacles)}") from None
+    result = []
+    for k, o in enumerate(items):
+        if isinstance(o, Obstacle):
+            result.append(o)
+            continue
+        try:
+            bounds = real_array(o, f"obstacles[{k}]", shape=(4,))
+        except ValueError:
+            raise ValueError(f"obstacles[{k}] must be an Obstacle or (x_min, x_max, y_min, "
+                             f"y_max); got {short(o)} (wrap a single rectangle in a list)") from None
+        result.append(Obstacle(*bounds.tolist()))
+    return tuple(result)
 
 
 class _Instance:
@@ -464,15 +530,33 @@ def _path_pieces(a, b, obstacles):
             except ValueError:
                 return None
             break
-    probe = Motion(pieces, 1.0)
-    samples = probe.position(np.linspace(0, probe.duration, 400))
-    if any(np.any(o.contains(samples)) for o in obstacles):
+    if motion_meets(pieces, obstacles):
         return None
     return pieces
 
 
+#: Default limit on the states (DP), candidates (exhaustive) or nodes (branch and bound) that
+#: :func:`reorganize` may visit: about a gigabyte of memory for the DP.
+MAX_STATES = 1_000_000
+
+
+def dp_state_estimate(n_vehicles: int, n_targets: int, n_speeds: int, separated: bool,
+                      objective: str = "max_time") -> int:
+    """Number of DP states ``(i, V, S)`` that :func:`reorganize` visits at most.
+
+    At stage ``i`` (vehicles ``0..i``) the set ``S`` of available targets has
+    ``M - (N - 1 - i)`` elements and ``V`` one speed per vehicle, so the stage has at most
+    ``C(M, |S|) k^(i + 1)`` states, with ``k`` the number of speeds the DP tries (one without a
+    separation, where the fastest speed is optimal).
+    """
+    N, M = positive_integer(n_vehicles, "n_vehicles"), positive_integer(n_targets, "n_targets")
+    k = positive_integer(n_speeds, "n_speeds") if separated else 1
+    return int(sum(math.comb(M, M - (N - 1 - i)) * k ** (i + 1) for i in range(N)))
+
+
 def reorganize(starts, targets, speeds=(1.0,), separation: float | None = None,
-               obstacles=(), objective: str = "max_time", method: str = "dp") -> Reorganization:
+               obstacles=(), objective: str = "max_time", method: str = "dp",
+               max_states: int = MAX_STATES) -> Reorganization:
     """Allocate vehicles to targets and choose their speeds (Section 8.2).
 
     Parameters
@@ -491,22 +575,49 @@ def reorganize(starts, targets, speeds=(1.0,), separation: float | None = None,
         The dynamic programme of Section 8.3 (Algorithms 1-4); enumeration of every injective
         assignment and speed tuple; or an exact depth-first branch and bound, started from the
         DP's solution and pruned by a relaxation bound (scales past enumeration).
+    max_states : int
+        A limit on the work: the DP is refused when :func:`dp_state_estimate` exceeds it, the
+        enumeration when its number of candidates does, and the branch and bound stops after
+        that many nodes (returning its best solution with status "feasible").
 
     Returns
     -------
     Reorganization
         ``status`` is "infeasible" (with ``time = inf``) when no collision-free solution is
         found (by an exact method: when none exists).
+
+    Raises
+    ------
+    ValueError
+        For bad input, and for a problem too large for the method within ``max_states`` (the
+        message gives the estimate and what to use instead).
     """
-    A, F, speeds, obstacles = _check(starts, targets, speeds, separation, objective, obstacles)
+    if method not in ("dp", "exhaustive", "branch_and_bound"):
+        raise ValueError(f"method must be 'dp', 'exhaustive' or 'branch_and_bound'; got {method!r}")
+    A, F, speeds, separation, obstacles = _check(starts, targets, speeds, separation, objective,
+                                                 obstacles)
+    max_states = positive_integer(max_states, "max_states")
+    N, M, K = len(A), len(F), len(speeds)
+    if method == "dp":
+        estimate = dp_state_estimate(N, M, K, separation is not None, objective)
+        if estimate > max_states:
+            raise ValueError(
+                f"the DP would visit up to {estimate:.3g} states for N = {N}, M = {M}, {K} speeds "
+                f"(max_states = {max_states}): too many. Without a separation the problem is an "
+                f"assignment problem; with one, use method='branch_and_bound' (exact, stops at "
+                f"max_states nodes) or raise max_states if the memory allows")
+    if method == "exhaustive":
+        candidates = math.perm(M, N) * K**N
+        if candidates > max_states:
+            raise ValueError(f"exhaustive search would enumerate {candidates:.3g} candidates "
+                             f"(max_states = {max_states}); use method='branch_and_bound' or "
+                             "method='dp'")
     instance = _Instance(A, F, speeds, separation, objective, obstacles)
     if method == "dp":
         return _dynamic_programme(instance)
     if method == "exhaustive":
         return _exhaustive(instance)
-    if method == "branch_and_bound":
-        return _branch_and_bound(instance)
-    raise ValueError(f"method must be 'dp', 'exhaustive' or 'branch_and_bound'; got {method!r}")
+    return _branch_and_bound(instance, max_states)
 
 
 def _dynamic_programme(inst: _Instance) -> Reorganization:
@@ -611,13 +722,18 @@ def _exhaustive(inst: _Instance) -> Reorganization:
                          "exhaustive")
 
 
-def _branch_and_bound(inst: _Instance) -> Reorganization:
+def _branch_and_bound(inst: _Instance, max_nodes: int = MAX_STATES) -> Reorganization:
     """Exact: depth-first over vehicles, each given a free target and a speed, children in
     increasing stage cost; a node is pruned when ``combine(cost so far, bound)`` cannot beat
     the incumbent, the bound being each remaining vehicle's cheapest free target at its best
-    speed (a relaxation).  The incumbent starts as the DP's collision-free solution."""
+    speed (a relaxation).  The incumbent starts as the DP's collision-free solution (when the
+    DP fits in ``max_nodes`` states).  After ``max_nodes`` nodes the search stops and returns
+    its incumbent with status "feasible" (not proven optimal)."""
     N, M, K = len(inst.A), len(inst.F), len(inst.speeds)
-    start = _dynamic_programme(inst)
+    if dp_state_estimate(N, M, K, inst.separation is not None) <= max_nodes:
+        start = _dynamic_programme(inst)
+    else:
+        start = Reorganization((), (), math.inf, (), 0, "infeasible", "dp")
     incumbent = start.time
     best = (list(start.assignment), [inst.speeds.index(v) for v in start.speeds]) \
         if start.feasible else None
@@ -633,9 +749,14 @@ def _branch_and_bound(inst: _Instance) -> Reorganization:
         per_vehicle = [min(cheapest[k, j] for j in free) for k in range(i, N)]
         return max(per_vehicle) if inst.objective == "max_time" else sum(per_vehicle)
 
+    class _NodeLimit(Exception):
+        pass
+
     def search(i, free, so_far):
         nonlocal incumbent, best, nodes
         nodes += 1
+        if nodes > max_nodes:
+            raise _NodeLimit
         if i == N:
             if so_far < incumbent:
                 incumbent, best = so_far, (list(assignment), list(speed_idx))
@@ -652,8 +773,16 @@ def _branch_and_bound(inst: _Instance) -> Reorganization:
             assignment[i], speed_idx[i] = j, v
             search(i + 1, free - {j}, total)
 
-    search(0, frozenset(range(M)), 0.0)
+    try:
+        search(0, frozenset(range(M)), 0.0)
+        complete = True
+    except _NodeLimit:
+        complete = False
     if best is None:
+        if not complete:
+            raise ValueError(f"branch and bound stopped after max_states = {max_nodes} nodes "
+                             "without a collision-free solution: raise max_states, or relax the "
+                             "separation")
         return Reorganization((), (), math.inf, (), nodes, "infeasible", "branch_and_bound")
-    return inst.solution(best[0], best[1], incumbent, nodes + start.states_visited, "optimal",
-                         "branch_and_bound")
+    return inst.solution(best[0], best[1], incumbent, nodes + start.states_visited,
+                         "optimal" if complete else "feasible", "branch_and_bound")

@@ -1,10 +1,443 @@
-"""Small helpers that turn computed results into tables for the book."""
+"""Results for the book: the claims ledger, glued values and Markdown tables.
+
+Every number the book states in its prose comes out of a notebook.  A notebook records each
+quantitative statement of the thesis that it checks as a :class:`Claim` through a
+:class:`Ledger`; recording a claim *checks* it (an :class:`Expectation` compared with the
+computed value, raising :class:`ClaimError` when it fails) and *glues* it (MyST-NB ``glue``)
+under its key, so that the prose pastes the value the notebook computed::
+
+    ledger = Ledger(chapter=6)
+    ledger.claim("mpc-entry", "the MPC enters Sigma from (0, 1, pi/2) and stays", entry,
+                 between(4.0, 7.0), thesis="about 6 s", fmt="{:.1f}")
+
+and the Markdown cell says ``... enters it after {glue:text}`mpc-entry` s``.  The claim and its
+check are one call, so they cannot drift apart.  Values that are measured but not claimed
+(solve times, wall times) go through :meth:`Ledger.value`: glued, not checked.  At the end of
+a chapter :meth:`Ledger.table` displays the ledger and glues it (as ``ledger-table``) for the
+reproduction report, with the counts per verdict (``ledger-counts`` and
+``claims-<verdict>``).
+"""
 
 from __future__ import annotations
 
+import html
+import math
+import numbers
 from collections.abc import Sequence
+from dataclasses import dataclass, field
+from enum import StrEnum
 
-__all__ = ["markdown_table"]
+import numpy as np
+
+__all__ = [
+    "Verdict",
+    "Expectation",
+    "close",
+    "between",
+    "at_most",
+    "at_least",
+    "below",
+    "above",
+    "equals",
+    "holds",
+    "ClaimError",
+    "Claim",
+    "Ledger",
+    "glue",
+    "markdown_table",
+    "HTMLTable",
+]
+
+
+class Verdict(StrEnum):
+    """How a claim of the thesis fares in this book."""
+
+    REPRODUCED = "reproduced"      #: the book computes what the thesis states
+    DIFFERS = "differs"            #: the book computes something else; the note says why
+    SLIP = "thesis slip"           #: the printed statement is wrong; the book shows the right one
+    BEYOND = "beyond the thesis"   #: a result the thesis does not state (an addition, a check)
+
+
+# ---------------------------------------------------------------------------------------------
+# Expectations: the comparison a claim makes
+# ---------------------------------------------------------------------------------------------
+
+
+@dataclass(frozen=True)
+class Expectation:
+    """A comparison of a computed value with what is expected of it.
+
+    Build one with :func:`close`, :func:`between`, :func:`at_most`, :func:`at_least`,
+    :func:`below`, :func:`above`, :func:`equals` or :func:`holds`.  ``holds(value)`` says
+    whether the value passes; ``text`` says, in words, what is checked.
+    """
+
+    kind: str
+    target: object = None
+    low: float | None = None
+    high: float | None = None
+    rel: float | None = None
+    abs: float | None = None
+
+    def holds(self, value) -> bool:
+        """Whether ``value`` meets the expectation (NaN never does)."""
+        if self.kind == "equals":
+            return _equal(value, self.target)
+        if self.kind == "holds":
+            return value is True or (isinstance(value, np.bool_) and bool(value))
+        x = _number(value)
+        if math.isnan(x):
+            return False
+        if self.kind == "close":
+            tolerance = max(self.abs or 0.0, (self.rel or 0.0) * abs(float(self.target)))
+            return abs(x - float(self.target)) <= tolerance
+        if self.kind == "between":
+            return self.low <= x <= self.high
+        if self.kind == "at_most":
+            return x <= self.high
+        if self.kind == "at_least":
+            return x >= self.low
+        if self.kind == "below":
+            return x < self.high
+        if self.kind == "above":
+            return x > self.low
+        raise ValueError(f"unknown expectation kind {self.kind!r}")
+
+    @property
+    def text(self) -> str:
+        """The comparison in words, for the ledger table."""
+        if self.kind == "equals":
+            return f"= {_show(self.target)}"
+        if self.kind == "holds":
+            return "holds"
+        if self.kind == "close":
+            parts = []
+            if self.rel:
+                parts.append(f"{100 * self.rel:g} %")
+            if self.abs:
+                parts.append(f"{self.abs:g}")
+            return f"{_show(self.target)} ± {' or '.join(parts)}"
+        if self.kind == "between":
+            return f"in [{_show(self.low)}, {_show(self.high)}]"
+        symbol = {"at_most": "≤", "at_least": "≥", "below": "<", "above": ">"}[self.kind]
+        bound = self.high if self.kind in ("at_most", "below") else self.low
+        return f"{symbol} {_show(bound)}"
+
+
+def _finite(value, name: str) -> float:
+    if isinstance(value, bool) or not isinstance(value, numbers.Real):
+        raise ValueError(f"{name} must be a real number; got {value!r}")
+    value = float(value)
+    if not math.isfinite(value):
+        raise ValueError(f"{name} must be finite; got {value}")
+    return value
+
+
+def close(target, rel: float | None = None, abs: float | None = None) -> Expectation:
+    """``|value - target| <= max(abs, rel |target|)``; at least one tolerance is required."""
+    target = _finite(target, "target")
+    if rel is None and abs is None:
+        raise ValueError("close needs a tolerance: give rel, abs or both")
+    for name, tol in (("rel", rel), ("abs", abs)):
+        if tol is not None and not (_finite(tol, name) >= 0):
+            raise ValueError(f"{name} must be non-negative; got {tol}")
+    return Expectation("close", target=target, rel=rel, abs=abs)
+
+
+def between(low, high) -> Expectation:
+    """``low <= value <= high``."""
+    low, high = _finite(low, "low"), _finite(high, "high")
+    if low > high:
+        raise ValueError(f"low must not exceed high; got [{low}, {high}]")
+    return Expectation("between", low=low, high=high)
+
+
+def at_most(bound) -> Expectation:
+    """``value <= bound``."""
+    return Expectation("at_most", high=_finite(bound, "bound"))
+
+
+def at_least(bound) -> Expectation:
+    """``value >= bound``."""
+    return Expectation("at_least", low=_finite(bound, "bound"))
+
+
+def below(bound) -> Expectation:
+    """``value < bound``."""
+    return Expectation("below", high=_finite(bound, "bound"))
+
+
+def above(bound) -> Expectation:
+    """``value > bound``."""
+    return Expectation("above", low=_finite(bound, "bound"))
+
+
+def equals(target) -> Expectation:
+    """``value == target`` exactly (integers, strings, tuples, booleans, SymPy objects)."""
+    return Expectation("equals", target=target)
+
+
+def holds() -> Expectation:
+    """The value is ``True`` (a property that the notebook computed as a boolean)."""
+    return Expectation("holds")
+
+
+def _number(value) -> float:
+    if isinstance(value, bool | np.bool_):
+        raise ValueError("a numerical expectation needs a number, not a boolean (use holds())")
+    try:
+        return float(value)
+    except (TypeError, ValueError):
+        raise ValueError(f"a numerical expectation needs a real number; got {value!r}") from None
+
+
+def _equal(value, target) -> bool:
+    if isinstance(target, float | np.floating) or isinstance(value, float | np.floating):
+        return float(value) == float(target)
+    try:
+        result = value == target
+    except Exception:  # noqa: BLE001 - an incomparable pair is simply unequal
+        return False
+    if isinstance(result, np.ndarray):
+        return bool(result.all())
+    return bool(result)
+
+
+def _show(value) -> str:
+    if isinstance(value, float | np.floating):
+        return f"{float(value):.6g}"
+    return str(value)
+
+
+# ---------------------------------------------------------------------------------------------
+# Claims and the ledger
+# ---------------------------------------------------------------------------------------------
+
+
+class ClaimError(AssertionError):
+    """A recorded claim failed its check: the computation no longer gives what the book says."""
+
+
+@dataclass(frozen=True)
+class Claim:
+    """One quantitative statement of the thesis (or of the book) and its check.
+
+    Attributes
+    ----------
+    chapter : int
+        The thesis chapter.
+    key : str
+        The glue key under which ``shown`` is pasted into the prose.
+    statement : str
+        What is claimed, in words (plain text; it goes into HTML tables).
+    thesis : str
+        The thesis' value or statement ("" where the thesis says nothing).
+    value : object
+        The book's computed value.
+    expectation : Expectation
+        The comparison that was checked.
+    verdict : Verdict
+    note : str
+        Why, where the verdict is not "reproduced".
+    shown : str
+        ``value`` as the prose shows it (formatted by ``fmt``).
+    """
+
+    chapter: int
+    key: str
+    statement: str
+    thesis: str
+    value: object = field(repr=False)
+    expectation: Expectation
+    verdict: Verdict
+    note: str
+    shown: str
+
+
+class Ledger:
+    """The claims of one chapter: recorded, checked and glued in one call each.
+
+    Parameters
+    ----------
+    chapter : int
+        The thesis chapter the notebook reproduces.
+    glue : bool or None
+        Glue every value for MyST-NB; ``None`` (default) glues when running inside an IPython
+        kernel, so that the library also works in plain scripts and tests.
+    """
+
+    def __init__(self, chapter: int, glue: bool | None = None):
+        if isinstance(chapter, bool) or not isinstance(chapter, int) or chapter < 1:
+            raise ValueError(f"chapter must be a positive integer; got {chapter!r}")
+        self.chapter = chapter
+        self._glue = _in_kernel() if glue is None else bool(glue)
+        self.claims: list[Claim] = []
+        self._keys: set[str] = set()
+
+    def claim(self, key: str, statement: str, value, expect: Expectation, *, thesis: str = "",
+              verdict: Verdict | str = Verdict.REPRODUCED, note: str = "",
+              fmt=None):
+        """Record, check and glue one claim.
+
+        Returns nothing, so that a claim at the end of a notebook cell adds no output to it
+        (a figure cell must display its figure only).
+
+        ``fmt`` formats the value for the prose and the table: a format string such as
+        ``"{:.2f}"`` or a callable returning a string (default: six significant digits).
+
+        Raises
+        ------
+        ClaimError
+            When ``value`` fails ``expect``: the message names the claim, the value and what
+            was expected.
+        ValueError
+            For a malformed claim: a duplicate or malformed key, an empty statement, an
+            unknown verdict, a verdict other than "reproduced" without a ``note``.
+        """
+        self._check_key(key)
+        if not isinstance(statement, str) or not statement.strip():
+            raise ValueError("statement must say what is claimed (a non-empty string)")
+        if not isinstance(expect, Expectation):
+            raise ValueError(f"expect must be an Expectation (close, between, ...); got {expect!r}")
+        try:
+            verdict = Verdict(verdict)
+        except ValueError:
+            raise ValueError(f"verdict must be one of {[v.value for v in Verdict]}; "
+                             f"got {verdict!r}") from None
+        if verdict in (Verdict.DIFFERS, Verdict.SLIP) and not note.strip():
+            raise ValueError(f"a claim with verdict {verdict.value!r} needs a note saying why")
+        value = _plain(value)
+        shown = _format(value, fmt)
+        if not expect.holds(value):
+            raise ClaimError(f"claim {key!r} of chapter {self.chapter} failed: {statement}: "
+                             f"computed {shown} ({value!r}), expected {expect.text}")
+        self._keys.add(key)
+        record = Claim(self.chapter, key, statement, thesis, value, expect, verdict, note, shown)
+        self.claims.append(record)
+        if self._glue:
+            glue(key, shown)
+
+    def value(self, key: str, value, fmt=None):
+        """Glue a measured value that is not a claim (a solve time, a wall time).
+
+        Such values change from run to run; the prose may show them, the ledger does not
+        check them.  Returns nothing (see :meth:`claim`).
+        """
+        self._check_key(key)
+        value = _plain(value)
+        self._keys.add(key)
+        if self._glue:
+            glue(key, _format(value, fmt))
+
+    def counts(self) -> dict:
+        """``{verdict: number of claims}`` for every verdict (zeros included)."""
+        counts = {v: 0 for v in Verdict}
+        for c in self.claims:
+            counts[c.verdict] += 1
+        return counts
+
+    def table(self) -> HTMLTable:
+        """The ledger as a table (displayable in a notebook; HTML and Markdown).
+
+        Also glues it as ``ledger-table``, the counts as ``ledger-counts`` and each count as
+        ``claims-<verdict>`` (spaces as dashes), for the reproduction report.
+        """
+        if not self.claims:
+            raise ValueError("the ledger holds no claim yet")
+        rows = [[c.key, c.statement, c.thesis or "—", c.shown, c.expectation.text,
+                 c.verdict.value + (f": {c.note}" if c.note else "")] for c in self.claims]
+        table = HTMLTable(["key", "claim", "thesis", "book", "check", "verdict"], rows,
+                          caption=f"Claims ledger of Chapter {self.chapter}: "
+                                  f"{len(self.claims)} claims, each checked when recorded.")
+        counts = self.counts()
+        summary = HTMLTable(["chapter"] + [v.value for v in Verdict] + ["total"],
+                            [[str(self.chapter)] + [str(counts[v]) for v in Verdict]
+                             + [str(len(self.claims))]])
+        if self._glue:
+            glue("ledger-table", table)
+            glue("ledger-counts", summary)
+            for verdict, count in counts.items():
+                glue("claims-" + verdict.value.replace(" ", "-"), str(count))
+            glue("claims-total", str(len(self.claims)))
+        return table
+
+    def _check_key(self, key) -> None:
+        if not isinstance(key, str) or not key or ":" in key or key.strip() != key:
+            raise ValueError(f"key must be a non-empty string without ':' or spaces at its ends; "
+                             f"got {key!r}")
+        if key in self._keys or key.startswith(("ledger-", "claims-")):
+            raise ValueError(f"key {key!r} is already used in this chapter (or reserved)")
+
+
+def _plain(value):
+    """NumPy scalars to Python ones (glued text must not read ``np.float64(...)``)."""
+    if isinstance(value, np.generic):
+        return value.item()
+    if isinstance(value, np.ndarray) and value.ndim == 0:
+        return value.item()
+    return value
+
+
+def _format(value, fmt) -> str:
+    if fmt is None:
+        return _show(value)
+    if callable(fmt):
+        return str(fmt(value))
+    try:
+        return fmt.format(value)
+    except (ValueError, TypeError) as error:
+        raise ValueError(f"fmt {fmt!r} cannot format {value!r}: {error}") from None
+
+
+def _in_kernel() -> bool:
+    try:
+        from IPython import get_ipython
+    except ImportError:  # pragma: no cover - IPython is a dependency of the book
+        return False
+    shell = get_ipython()
+    return shell is not None and type(shell).__name__ == "ZMQInteractiveShell"
+
+
+def glue(key: str, value) -> None:
+    """Glue ``value`` under ``key`` for MyST-NB without displaying it (no-op outside a kernel)."""
+    if not _in_kernel():
+        return
+    from myst_nb import glue as myst_glue
+
+    myst_glue(key, value, display=False)
+
+
+# ---------------------------------------------------------------------------------------------
+# Tables
+# ---------------------------------------------------------------------------------------------
+
+
+class HTMLTable:
+    """A table that renders as HTML in the book (also pasted across pages) and as Markdown.
+
+    Cells are plain text (escaped for HTML).
+    """
+
+    def __init__(self, headers: Sequence[str], rows: Sequence[Sequence], caption: str = ""):
+        self.headers = [str(h) for h in headers]
+        self.rows = [[str(cell) for cell in row] for row in rows]
+        if any(len(row) != len(self.headers) for row in self.rows):
+            raise ValueError("every row must have one entry per header")
+        self.caption = caption
+
+    def _repr_html_(self) -> str:
+        head = "".join(f"<th>{html.escape(h)}</th>" for h in self.headers)
+        body = "".join("<tr>" + "".join(f"<td>{html.escape(c)}</td>" for c in row) + "</tr>"
+                       for row in self.rows)
+        caption = f"<caption>{html.escape(self.caption)}</caption>" if self.caption else ""
+        return (f'<table class="table ledger">{caption}<thead><tr>{head}</tr></thead>'
+                f"<tbody>{body}</tbody></table>")
+
+    def _repr_markdown_(self) -> str:
+        return markdown_table(self.headers, self.rows)
+
+    def __repr__(self) -> str:
+        return self._repr_markdown_()
 
 
 def markdown_table(headers: Sequence[str], rows: Sequence[Sequence], formats=None) -> str:
@@ -20,7 +453,8 @@ def markdown_table(headers: Sequence[str], rows: Sequence[Sequence], formats=Non
     def cell(j, value):
         if j in formats and value is not None and not isinstance(value, str):
             return formats[j].format(value)
-        return "" if value is None else str(value)
+        text = "" if value is None else str(value)
+        return text.replace("|", "\\|").replace("\n", " ")
 
     lines = ["| " + " | ".join(headers) + " |", "|" + "---|" * len(headers)]
     lines += ["| " + " | ".join(cell(j, v) for j, v in enumerate(row)) + " |" for row in rows]

@@ -1,68 +1,373 @@
-"""The stability condition SC5a of Chapter 4 for the unicycle design of Section 6.2.
+"""The stability conditions SC1-SC5 of Chapter 4 for the unicycle designs of Section 6.2.
 
-SC5a asks that, inside the terminal set S, the auxiliary law decreases the terminal cost at
-least as fast as the running cost accumulates::
+A design (:class:`thesislib.mpc.StabilizingDesign`) fixes the terminal cost ``c W``, the
+terminal set S and the auxiliary law k_aux.  Theorem 18 of the thesis needs of them:
 
-    grad W(q) . f(q, k_aux(q)) + L(q) <= 0    for q in S (where grad W exists).
+SC1
+    S is closed and contains the origin.
+SC2
+    L is continuous, ``L(0) = 0``, bounded below by a positive definite radially unbounded
+    function, and the extended velocity set ``{(f(q, u), l) : l >= L(q, u), u in U}`` is convex.
+SC3
+    W is positive semidefinite and continuously differentiable.
+SC4
+    S can be reached within ``Tp`` from every state the closed loop visits.
+SC5a
+    In S (outside the target set Sigma, where the closed loop stops), k_aux decreases W at
+    least as fast as L accumulates: ``c grad W(q) . f(q, k_aux(q)) + L(q) <= 0``.
+SC5b
+    S is invariant under k_aux for a short time.
 
-:func:`sc5a_margin` evaluates the left-hand side; :func:`sample_terminal_set` draws states of
-S outside the target set Sigma, where the condition matters.
+This module checks each one numerically on states chosen where the conditions are tight
+(near ``r = 0``, on the boundary of S), and gives the analytic bound of SC5a,
+:func:`sc5a_weight_bound`.
+
+Notation: ``r = ||(x, y)||``, ``phi(x, y)`` the heading towards the origin, ``a = theta -
+phi`` (wrapped) the heading error, ``g`` the gain of k_aux (pi/4), ``v_c`` its creep speed
+(0.1) and ``r_b`` the radius of its turning ball (0.05).
 """
 
 from __future__ import annotations
 
+import math
+from dataclasses import dataclass
+
 import numpy as np
 
-from .feedback import KAuxParameters, TargetSet, heading_to_origin, k_aux
+from .feedback import heading_to_origin, k_aux_scalar
 from .geometry import wrap_angle
 from .models import unicycle
+from .mpc import StabilizingDesign
 from .ocp import running_cost
 
-__all__ = ["terminal_cost_gradient", "sc5a_margin", "sample_terminal_set"]
+__all__ = [
+    "GOLDEN_RATIO",
+    "terminal_cost_gradient",
+    "sc5a_margin",
+    "sc5a_weight_bound",
+    "sample_terminal_set",
+    "boundary_states",
+    "differentiability_defect",
+    "reach_time",
+    "invariance_violation",
+    "ConditionCheck",
+    "check_conditions",
+]
+
+#: ``max_t t (t + 2) / (1 + t^2)`` over ``t >= 0``, reached at ``t = GOLDEN_RATIO``: the largest
+#: value of ``|theta| (|theta| + 2 r) / (r^2 + theta^2)``, which bounds the turning term of
+#: SC5a against L (see :func:`sc5a_weight_bound`).
+GOLDEN_RATIO = (1.0 + math.sqrt(5.0)) / 2.0
 
 
-def terminal_cost_gradient(q) -> np.ndarray:
-    """grad W of (6.9): ``(x r + x theta^2 / r, y r + y theta^2 / r, theta |theta| + 2 r theta)``.
-
-    Defined for ``r = ||(x, y)|| > 0``.
-    """
-    x, y, theta = np.asarray(q, dtype=float)
-    r = np.hypot(x, y)
-    if r == 0:
-        raise ValueError("grad W is not defined at r = 0")
-    return np.array([x * r + x * theta**2 / r, y * r + y * theta**2 / r,
-                     theta * abs(theta) + 2 * r * theta])
+def _design(design) -> StabilizingDesign:
+    if not isinstance(design, StabilizingDesign):
+        raise ValueError(f"design must be a thesislib.mpc.StabilizingDesign; got {design!r}")
+    return design
 
 
-def sc5a_margin(q, terminal_weight: float = 1.0,
-                kaux_parameters: KAuxParameters = KAuxParameters()) -> float:
-    """``c grad W(q) . f(q, k_aux(q)) + L(q)`` with the terminal cost ``c W``; SC5a holds at
-    ``q`` when this is ``<= 0``."""
+def _state(q) -> np.ndarray:
     q = np.asarray(q, dtype=float)
-    u = k_aux(q, kaux_parameters)
-    return float(terminal_weight * terminal_cost_gradient(q) @ unicycle.f(q, u)
-                 + running_cost(q))
+    if q.shape != (3,) or not np.all(np.isfinite(q)):
+        raise ValueError(f"q must be a finite configuration (x, y, theta); got {q!r}")
+    return q
 
 
-def sample_terminal_set(count: int, heading_tolerance: float, radius_max: float = 3.0,
-                        target: TargetSet = TargetSet(), seed: int = 0) -> np.ndarray:
-    """Seeded states of S outside Sigma: positions uniform in the disc of radius
-    ``radius_max`` (without the origin), headings within ``heading_tolerance`` of phi(x, y).
+def terminal_cost_gradient(q, design: StabilizingDesign = StabilizingDesign()) -> np.ndarray:
+    """grad of ``c W`` of (6.9) with the design's corner eta (``c`` its terminal weight).
 
-    Returns an array ``(count, 3)``.
+    ``grad W = (x r + x theta^2 / s, y r + y theta^2 / s, theta |theta| + 2 rho theta)`` with
+    ``s = sqrt(r^2 + eta^2)`` and ``rho = s - eta``.  For ``eta = 0`` (W as printed) it is
+    not defined at ``r = 0`` and a ``ValueError`` says so.
     """
-    if int(count) != count or count < 1:
-        raise ValueError(f"count must be a positive integer; got {count}")
-    if not heading_tolerance >= 0:
-        raise ValueError(f"heading_tolerance must be non-negative; got {heading_tolerance}")
+    design = _design(design)
+    x, y, theta = _state(q)
+    r = math.hypot(x, y)
+    eta = design.corner
+    s = math.hypot(r, eta)
+    if s == 0.0:
+        raise ValueError("grad W is not defined at r = 0 for W as printed (corner = 0)")
+    rho = s - eta
+    gradient = np.array([x * r + x * theta**2 / s, y * r + y * theta**2 / s,
+                         theta * abs(theta) + 2.0 * rho * theta])
+    return design.terminal_weight * gradient
+
+
+def sc5a_margin(q, design: StabilizingDesign = StabilizingDesign()) -> float:
+    """``c grad W(q) . f(q, k_aux(q)) + L(q)``; SC5a holds at ``q`` when this is ``<= 0``."""
+    q = _state(q)
+    design = _design(design)
+    u = np.array(k_aux_scalar(*q, design.kaux))
+    return float(terminal_cost_gradient(q, design) @ unicycle.f(q, u) + running_cost(q))
+
+
+def sc5a_weight_bound(design: StabilizingDesign = StabilizingDesign()) -> dict:
+    """The smallest terminal weight ``c`` for which SC5a holds on S outside Sigma, analytically.
+
+    Returns ``{"outside": c_out, "inside": c_in, "bound": max(c_out, c_in)}``; ``inf`` where no
+    weight suffices.  Assumes the gain does not saturate on the heading condition
+    (``g tol <= w_max``); ``ValueError`` otherwise.
+
+    *Outside the turning ball* (``r >= r_b``) k_aux drives at ``v_c`` with ``w = -g a``, and
+    ``x cos(theta) + y sin(theta) = -r cos(a)``, so with ``s = sqrt(r^2 + eta^2)``::
+
+        grad W . f = -v_c cos(a) (r^2 + (r / s) theta^2) - g a theta (|theta| + 2 rho).
+
+    With ``|a| <= tol``, ``r / s >= k = r_b / sqrt(r_b^2 + eta^2)``, ``rho <= r`` and
+    ``|theta| (|theta| + 2 r) <= GOLDEN_RATIO (r^2 + theta^2)``, SC5a holds for
+    ``c >= 1 / (v_c k cos(tol) - g tol GOLDEN_RATIO)`` (tight for ``eta = 0``: the sup is
+    reached at ``a = -tol sign(theta)``, ``|theta| = GOLDEN_RATIO r``), and for no ``c`` when
+    that denominator is not positive.
+
+    *Inside the ball* (``r < r_b``, ``|theta| >`` Sigma's heading ``theta_S``) k_aux turns on
+    the spot, ``w = -g theta`` (saturated at ``w_max``), so ``grad W . f = -g |theta|
+    (theta^2 + 2 rho |theta|)``; as ``r -> 0`` SC5a needs ``c >= 1 / (g |theta|)``, worst at
+    ``|theta| -> theta_S``: ``c >= 1 / (g theta_S)`` (with the saturated turn, ``c`` a little
+    above 1 suffices).  This region matters whether S holds the whole ball or only the part
+    of it that faces the origin.
+    """
+    design = _design(design)
+    p, tol = design.kaux, design.heading_tolerance
+    if p.gain * tol > p.w_max:
+        raise ValueError("the analytic bound assumes g * tol <= w_max (no saturation on S)")
+    eta, r_b = design.corner, p.target_radius
+    k = r_b / math.hypot(r_b, eta)
+    denominator = p.creep_speed * k * math.cos(tol) - p.gain * tol * GOLDEN_RATIO
+    outside = 1.0 / denominator if denominator > 0 else math.inf
+    theta_s = design.target.heading
+    if p.gain * theta_s <= p.w_max:
+        inside = 1.0 / (p.gain * theta_s)
+    else:  # saturated turn at Sigma's edge: ratio (r^2 + theta^2) / (w_max (theta^2 + 2 rho theta))
+        inside = (1.0 + (r_b / theta_s) ** 2) / p.w_max
+    return {"outside": outside, "inside": inside, "bound": max(outside, inside)}
+
+
+def sample_terminal_set(count: int, design: StabilizingDesign = StabilizingDesign(),
+                        radius_max: float = 3.0, seed: int = 0) -> np.ndarray:
+    """Seeded states of S outside Sigma, dense where SC5a is tight.
+
+    Three seeded families, a third each:
+
+    * positions with the radius log-uniform in ``[1e-6, radius_max]`` (many near ``r = 0``);
+    * positions uniform in the disc of radius ``radius_max``;
+    * *Sigma's corner*: ``r`` log-uniform in ``[1e-6, r_b]`` and ``|theta|`` within 20 % above
+      Sigma's heading bound, where the turn on the spot decreases W most slowly against L
+      (the inside bound of :func:`sc5a_weight_bound`).
+
+    Headings obey the heading condition, half exactly on its boundary ``phi +- tol`` and half
+    inside; if the design's S holds the turning ball, states in the ball (other than the
+    corner family) get any heading.  States in Sigma are left out (SC5a is asked outside the
+    target set, where the closed loop has not stopped).  Returns ``(count, 3)``.
+    """
+    design = _design(design)
+    if isinstance(count, bool) or int(count) != count or count < 1:
+        raise ValueError(f"count must be a positive integer; got {count!r}")
+    if not (np.isfinite(radius_max) and radius_max > 0):
+        raise ValueError(f"radius_max must be a positive number; got {radius_max}")
     rng = np.random.default_rng(seed)
+    S, target, tol = design.terminal_set, design.target, design.heading_tolerance
+    r_b = design.kaux.target_radius
     states = []
     while len(states) < count:
-        r = radius_max * np.sqrt(rng.uniform(1e-8, 1.0))
-        angle = rng.uniform(-np.pi, np.pi)
-        x, y = r * np.cos(angle), r * np.sin(angle)
-        a = rng.uniform(-heading_tolerance, heading_tolerance) if heading_tolerance else 0.0
-        q = np.array([x, y, wrap_angle(heading_to_origin(x, y) + a)])
-        if not target.contains(q):
+        family = rng.integers(3)
+        a = rng.choice([-tol, tol]) if rng.uniform() < 0.5 else rng.uniform(-tol, tol)
+        if family == 2:
+            r = math.exp(rng.uniform(math.log(1e-6), math.log(r_b)))
+            theta = rng.choice([-1.0, 1.0]) * target.heading * rng.uniform(1.0, 1.2)
+            angle = theta - a + math.pi          # the position whose phi is theta - a
+            x, y = r * math.cos(angle), r * math.sin(angle)
+        else:
+            if family == 0:
+                r = math.exp(rng.uniform(math.log(1e-6), math.log(radius_max)))
+            else:
+                r = radius_max * math.sqrt(rng.uniform(1e-12, 1.0))
+            angle = rng.uniform(-math.pi, math.pi)
+            x, y = r * math.cos(angle), r * math.sin(angle)
+            if S.ball_radius > 0 and r <= S.ball_radius:
+                theta = rng.uniform(-math.pi, math.pi)
+            else:
+                theta = wrap_angle(heading_to_origin(x, y) + a)
+        q = np.array([x, y, wrap_angle(theta)])
+        if not target.contains(q) and S.contains(q):
             states.append(q)
     return np.array(states)
+
+
+def boundary_states(count: int, design: StabilizingDesign = StabilizingDesign(),
+                    radius_max: float = 1.0, seed: int = 0) -> np.ndarray:
+    """Seeded states on the boundary of S, where invariance (SC5b) is decided.
+
+    On the heading condition ``a = +-tol`` with ``r`` log-uniform in ``[1e-4, radius_max]``,
+    and, when S holds the turning ball, on its sphere ``r = r_b`` with any heading.  Returns
+    ``(count, 3)``, every state in S.
+    """
+    design = _design(design)
+    if isinstance(count, bool) or int(count) != count or count < 1:
+        raise ValueError(f"count must be a positive integer; got {count!r}")
+    rng = np.random.default_rng(seed)
+    S, tol = design.terminal_set, design.heading_tolerance
+    states = []
+    while len(states) < count:
+        angle = rng.uniform(-math.pi, math.pi)
+        if S.ball_radius > 0 and rng.uniform() < 0.25:
+            r, theta = S.ball_radius, rng.uniform(-math.pi, math.pi)
+            x, y = r * math.cos(angle), r * math.sin(angle)
+            while math.hypot(x, y) > r:      # on the sphere, not a rounding error outside it
+                x, y = math.nextafter(x, 0.0), math.nextafter(y, 0.0)
+        else:
+            r = math.exp(rng.uniform(math.log(1e-4), math.log(radius_max)))
+            x, y = r * math.cos(angle), r * math.sin(angle)
+            theta = wrap_angle(heading_to_origin(x, y) + rng.choice([-tol, tol]))
+        q = np.array([x, y, theta])
+        if S.violation(q) <= 1e-12:
+            states.append(q)
+    return np.array(states)
+
+
+def differentiability_defect(q, design: StabilizingDesign = StabilizingDesign(),
+                             step: float = 1e-6) -> float:
+    """``max_e |W(q + h e) + W(q - h e) - 2 W(q)| / h`` over the coordinate directions ``e``.
+
+    Tends to 0 as ``h -> 0`` where W is differentiable, and to the size of the kink where it
+    is not: at ``r = 0`` with W as printed it tends to ``2 c theta^2`` along ``x`` and ``y``
+    (W grows like ``c r theta^2`` in every direction of the plane).  SC3 asks for W to be
+    continuously differentiable, so a non-vanishing defect at a state of S breaks it.
+    """
+    design = _design(design)
+    q = _state(q)
+    if not (np.isfinite(step) and step > 0):
+        raise ValueError(f"step must be positive; got {step}")
+    centre = design.terminal_cost(q)
+    worst = 0.0
+    for e in np.eye(3):
+        second = design.terminal_cost(q + step * e) + design.terminal_cost(q - step * e) - 2 * centre
+        worst = max(worst, abs(float(second)) / step)
+    return worst
+
+
+def reach_time(q, design: StabilizingDesign = StabilizingDesign(), w_max: float = 1.0,
+               dt: float = 1e-3, t_max: float = 10.0) -> float:
+    """Time to enter S by turning on the spot at ``|w| = w_max`` towards ``phi(x, y)``,
+    simulated with steps ``dt``; ``inf`` if not within ``t_max``.
+
+    Any state reaches S this way within ``pi / w_max`` (SC4 with ``Tp >= pi / w_max``): a
+    witness that the terminal constraint can be met, found without the optimiser.
+    """
+    design = _design(design)
+    x, y, theta = _state(q)
+    S = design.terminal_set
+    direction = math.copysign(1.0, -wrap_angle(theta - heading_to_origin(x, y)))
+    t = 0.0
+    while t <= t_max + 1e-12:
+        if S.contains((x, y, theta)):
+            return t
+        theta += direction * w_max * dt
+        t += dt
+    return math.inf
+
+
+def invariance_violation(q, design: StabilizingDesign = StabilizingDesign(),
+                         duration: float = 0.5, hold: float = 0.01) -> float:
+    """Largest violation of S (m) along k_aux from ``q`` over ``duration`` (SC5b).
+
+    k_aux is held over intervals of ``hold`` seconds and the unicycle moves along its exact
+    arcs; the violation is :meth:`HeadingTerminalSet.violation` at the end of every interval
+    (zero while the state stays in S).
+    """
+    design = _design(design)
+    x, y, theta = _state(q)
+    if not (np.isfinite(duration) and duration > 0 and np.isfinite(hold) and hold > 0):
+        raise ValueError("duration and hold must be positive")
+    S = design.terminal_set
+    worst = S.violation((x, y, theta))
+    for _ in range(max(1, round(duration / hold))):
+        v, w = k_aux_scalar(x, y, theta, design.kaux)
+        if abs(w) < 1e-12:
+            x, y = x + v * hold * math.cos(theta), y + v * hold * math.sin(theta)
+        else:
+            th = theta + w * hold
+            x = x + v / w * (math.sin(th) - math.sin(theta))
+            y = y - v / w * (math.cos(th) - math.cos(theta))
+            theta = th
+        worst = max(worst, S.violation((x, y, theta)))
+    return worst
+
+
+@dataclass(frozen=True)
+class ConditionCheck:
+    """The outcome of :func:`check_conditions` for one design.
+
+    Each ``sc*`` attribute says whether the condition held on the states checked; the other
+    attributes are the figures behind the verdicts.
+    """
+
+    sc1: bool
+    sc2: bool
+    sc3: bool
+    sc4: bool
+    sc5a: bool
+    sc5b: bool
+    sc3_defect: float          #: largest differentiability defect (step 1e-8) at r = 0 in S
+    sc4_worst_time: float      #: longest time to reach S by turning on the spot (s)
+    sc5a_worst_margin: float   #: largest SC5a margin on the sample (<= 0 where it holds)
+    sc5a_bound: dict           #: :func:`sc5a_weight_bound`
+    sc5b_worst: float          #: largest violation of S along k_aux from the boundary (m)
+    sc5b_fraction: float       #: fraction of boundary states whose k_aux motion leaves S
+
+    @property
+    def all_hold(self) -> bool:
+        """Whether SC1-SC5 all hold."""
+        return all((self.sc1, self.sc2, self.sc3, self.sc4, self.sc5a, self.sc5b))
+
+
+def check_conditions(design: StabilizingDesign = StabilizingDesign(), Tp: float = 3.2,
+                     samples: int = 20_000, boundary: int = 2_000, seed: int = 1,
+                     u_bound: float = 1.0) -> ConditionCheck:
+    """Check SC1-SC5 for ``design`` numerically, on seeded states where they are tight.
+
+    * SC1: the origin and the boundary states (:func:`boundary_states`) lie in S (S is a union
+      of closed sets: the heading condition with ``r = 0`` added, Sigma, the ball).
+    * SC2: L is a positive definite quadratic form and the unicycle is affine in the bounded
+      box of controls: checked on the model's symbolic input fields (which raise if it is not
+      control-affine and driftless) and on L at the samples.
+    * SC3: :func:`differentiability_defect` at ``r = 0`` for headings in ``[0.05, pi]``, with
+      steps ``1e-6`` and ``1e-8``: held when the defect shrinks with the step (it stays at
+      ``2 c theta^2`` for W as printed, a kink).
+    * SC4: :func:`reach_time` from 500 seeded states of the whole plane, against ``Tp``.
+    * SC5a: the largest :func:`sc5a_margin` over :func:`sample_terminal_set` (``samples``
+      states; ``r = 0`` left out, where W's gradient is not defined as printed).
+    * SC5b: :func:`invariance_violation` from ``boundary`` states of the boundary of S; held
+      when no violation exceeds ``1e-9`` m.
+    """
+    design = _design(design)
+    S = design.terminal_set
+    rng = np.random.default_rng(seed)
+    edge = boundary_states(boundary, design, seed=seed)
+    sc1 = S.contains((0.0, 0.0, 0.0)) and all(S.violation(q) <= 1e-12 for q in edge)
+    # SC2: L = x^2 + y^2 + theta^2 >= L itself (positive definite, radially unbounded), and
+    # f(q, .) affine (input_fields raises otherwise) on the box |u| <= u_bound (convex).
+    unicycle.input_fields()
+    sample = sample_terminal_set(samples, design, seed=seed)
+    L_values = np.sum(sample**2, axis=1)
+    sc2 = bool(running_cost(np.zeros(3)) == 0 and np.all(L_values > 0) and u_bound > 0)
+    # A kink keeps the defect at its size as the step shrinks; a C1 function's defect shrinks
+    # with the step (like W'' h).
+    headings = np.linspace(0.05, math.pi, 40)
+    coarse = [differentiability_defect((0.0, 0.0, h), design, step=1e-6) for h in headings]
+    fine = [differentiability_defect((0.0, 0.0, h), design, step=1e-8) for h in headings]
+    sc3_defect = float(max(fine))
+    sc3 = all(f <= 0.1 * c + 1e-6 for f, c in zip(fine, coarse, strict=True))
+    plane = np.column_stack([rng.uniform(-3, 3, 500), rng.uniform(-3, 3, 500),
+                             rng.uniform(-math.pi, math.pi, 500)])
+    times = [reach_time(q, design, w_max=u_bound) for q in plane]
+    sc4_worst = float(max(times))
+    sc4 = sc4_worst <= Tp
+    usable = sample[np.hypot(sample[:, 0], sample[:, 1]) > 0]
+    margins = np.array([sc5a_margin(q, design) for q in usable])
+    worst_margin = float(margins.max())
+    violations = np.array([invariance_violation(q, design) for q in edge])
+    return ConditionCheck(
+        sc1=bool(sc1), sc2=sc2, sc3=bool(sc3), sc4=bool(sc4), sc5a=bool(worst_margin <= 0.0),
+        sc5b=bool(violations.max() <= 1e-9), sc3_defect=sc3_defect, sc4_worst_time=sc4_worst,
+        sc5a_worst_margin=worst_margin, sc5a_bound=sc5a_weight_bound(design),
+        sc5b_worst=float(violations.max()), sc5b_fraction=float(np.mean(violations > 1e-9)))
