@@ -90,3 +90,58 @@ def test_bad_input(kwargs, argument):
     with pytest.raises(ValueError, match="parameter_min"):
         explicit.solve_explicit(explicit.condensed_qp(A, B, np.eye(2), np.eye(1), N=2),
                                 [1, 1], [0, 0])
+
+
+DOUBLE_INTEGRATOR = ([[1, 1], [0, 1]], [[0.5], [1]])
+
+
+def test_a_problem_without_constraints_is_one_region_holding_the_lqr_law():
+    qp = explicit.condensed_qp(*DOUBLE_INTEGRATOR, np.eye(2), np.eye(1), 3)
+    law = explicit.solve_explicit(qp, [-5, -5], [5, 5])
+    assert law.region_count == 1
+    np.testing.assert_allclose(law.gains[0], -np.linalg.solve(qp.H, qp.F.T), atol=1e-12)
+    np.testing.assert_allclose(law.evaluate([1.0, -2.0]), explicit.solve_online(qp, [1.0, -2.0]).U,
+                               atol=1e-9)
+
+
+def test_regions_come_in_the_same_order_every_time():
+    qp = explicit.condensed_qp(*DOUBLE_INTEGRATOR, np.eye(2), 0.1 * np.eye(1), 5, u_min=-1, u_max=1,
+                               x_min=-5, x_max=5)
+    first = explicit.solve_explicit(qp, [-5, -5], [5, 5])
+    for _ in range(3):
+        again = explicit.solve_explicit(qp, [-5, -5], [5, 5])
+        np.testing.assert_array_equal(again.gains, first.gains)
+
+
+@pytest.mark.parametrize(("call", "argument"), [
+    (lambda: explicit.condensed_qp(*DOUBLE_INTEGRATOR, np.eye(2), np.eye(1), 3, x_min=1, x_max=-1),
+     "x_min"),
+    (lambda: explicit.condensed_qp(*DOUBLE_INTEGRATOR, np.eye(2), np.eye(1), 3, P=-np.eye(2)), "P"),
+    (lambda: explicit.condensed_qp(*DOUBLE_INTEGRATOR, np.eye(2), np.eye(1), 3, D=[[1.0, 0.0]],
+                                   d=[np.nan]), "d"),
+    (lambda: explicit.condensed_qp(*DOUBLE_INTEGRATOR, np.eye(2), np.eye(1), 3, D=[[np.nan, 0.0]],
+                                   d=[1.0]), "D"),
+    (lambda: explicit.condensed_qp(*DOUBLE_INTEGRATOR, np.eye(2), np.eye(1), 3, u_min=np.nan), "u_min"),
+    (lambda: explicit.condensed_qp(*DOUBLE_INTEGRATOR, np.eye(2), np.eye(1), "3"), "N"),
+    (lambda: explicit.solve_explicit(explicit.condensed_qp(*DOUBLE_INTEGRATOR, np.eye(2), np.eye(1), 2,
+                                                           x_min=[-1, -1], x_max=[-2,
+                                                                                  1], u_min=-1, u_max=1),
+                                     [-5, -5], [5, 5]), "x_min"),
+    (lambda: explicit.solve_explicit(explicit.condensed_qp(*DOUBLE_INTEGRATOR, np.eye(2), np.eye(1), 2,
+                                                           D=[[1.0, 0.0], [-1.0, 0.0]], d=[-100.0,
+                                                                                           -100.0]),
+                                     [-5, -5], [5, 5]), "infeasible"),
+    (lambda: explicit.solve_explicit("qp", [-5, -5], [5, 5]), "qp"),
+])
+def test_safety_review_reproducers(call, argument):
+    with pytest.raises(ValueError, match=argument):
+        call()
+
+
+def test_region_indices_are_checked():
+    qp = explicit.condensed_qp(*DOUBLE_INTEGRATOR, np.eye(2), np.eye(1), 3)
+    law = explicit.solve_explicit(qp, [-5, -5], [5, 5])
+    with pytest.raises(ValueError, match="k"):
+        law.region(-1)
+    with pytest.raises(ValueError, match="hint"):
+        law.locate([0.0, 0.0], hint=1.5)

@@ -16,7 +16,7 @@ headings = st.floats(-10, 10, allow_nan=False)
 def test_k_aux_is_bounded_and_follows_its_two_cases(x, y, theta):
     v, w = feedback.k_aux([x, y, theta])
     assert abs(w) <= 1.0
-    if np.hypot(x, y) < 0.05:
+    if np.hypot(x, y) <= 0.05:      # the closed ball (the analysis of 6.2.2)
         assert v == 0.0
     else:
         assert v == pytest.approx(0.1)

@@ -297,3 +297,79 @@ def test_scattered_placement_is_seeded_and_checked(diamond):
         fm.scattered_placement(diamond, spread=-1.0)
     with pytest.raises(ValueError, match="formation"):
         fm.scattered_placement("diamond")
+
+
+# ---------------------------------------------------------------------------------------------
+# The reproducers of the safety review: prebuilt objects are checked, never silently preferred
+# ---------------------------------------------------------------------------------------------
+
+
+def test_a_prebuilt_trajectory_layer_cannot_drop_the_obstacles_or_change_the_goal(diamond, laws):
+    start = fm.scattered_placement(diamond)
+    layer = fm.TrajectoryLayer((3, 0, 0), slots=fm.formation_slots(diamond))
+    with pytest.raises(ValueError, match="obstacles contradict the prebuilt trajectory_layer"):
+        fm.simulate(diamond, start, (3, 0, 0), 6.0, laws=laws, trajectory_layer=layer,
+                    obstacles=[fm.CircularObstacle((1.5, 0.3), 0.4)])
+    with pytest.raises(ValueError, match="built for the goal"):
+        fm.simulate(diamond, start, (3, 0, 0), 6.0, laws=laws,
+                    trajectory_layer=fm.TrajectoryLayer((-3, 0, 0), slots=fm.formation_slots(diamond)))
+    with pytest.raises(ValueError, match="contradicts the prebuilt trajectory_layer"):
+        fm.simulate(diamond, start, (3, 0, 0), 1.0, laws=laws, trajectory_layer=layer,
+                    trajectory=fm.TrajectoryLayerDesign(share=0.6))
+
+
+def test_prebuilt_laws_cannot_bypass_the_wheel_limits_or_the_zones(diamond, laws):
+    start = fm.scattered_placement(diamond)
+    with pytest.raises(ValueError, match="contradicts the prebuilt laws"):
+        fm.simulate(diamond, start, (3, 0, 0), 3.0, laws=laws,
+                    trajectory=fm.TrajectoryLayerDesign(share=0.9),
+                    formation_layer=fm.FormationLayerDesign(share=0.1))
+    with pytest.raises(ValueError, match="shares add up"):      # the laws' own 0.3 with 0.9
+        fm.simulate(diamond, start, (3, 0, 0), 3.0, laws=laws,
+                    trajectory=fm.TrajectoryLayerDesign(share=0.9))
+    zone = {"A": (np.array([[1.0, 0, 0]]), np.array([0.1]))}
+    with pytest.raises(ValueError, match="forbidden_zones"):
+        fm.simulate(diamond, start, (3, 0, 0), 3.0, laws=laws, forbidden_zones=zone)
+    other = fm.Formation(vehicles=("L", "A", "B", "C"), edges=(
+        fm.Edge("ref", "L"), fm.Edge("L", "A", (-2.0, 1.0)), fm.Edge("L", "B", (-1.0, -1.0)),
+        fm.Edge("A", "C", (-1.0, -1.0))))
+    with pytest.raises(ValueError, match="another formation"):
+        fm.simulate(other, fm.scattered_placement(other), (3, 0, 0), 3.0, laws=laws)
+
+
+def test_obstacles_covering_the_start_or_the_goal_are_refused(diamond, laws):
+    start = fm.scattered_placement(diamond)
+    with pytest.raises(ValueError, match="covers the start"):
+        fm.simulate(diamond, start, (3, 0, 0), 3.0, laws=laws, obstacles=[fm.CircularObstacle((0.0, 0.0),
+                                                                                              0.4)])
+    with pytest.raises(ValueError, match="covers the goal"):
+        fm.simulate(diamond, start, (3, 0, 0), 3.0, laws=laws, obstacles=[fm.CircularObstacle((3.0, 0.0),
+                                                                                              0.4)])
+
+
+def test_run_goal_does_not_share_memory_with_the_argument(diamond, laws):
+    goal = np.array([1.0, 0.0, 0.0])
+    run = fm.simulate(diamond, fm.scattered_placement(diamond), goal, 0.2, laws=laws)
+    goal[0] = 99.0
+    assert run.goal[0] == 1.0
+
+
+@pytest.mark.parametrize(("call", "argument"), [
+    (lambda F: fm.formation_laws(F, forbidden_zones={"A": (np.array([[1.0, 0, 0]]),
+                                                           np.array([np.nan]))}), "d"),
+    (lambda F: fm.formation_laws(F, forbidden_zones={"A": (np.array([[1.0, 0, 0], [-1, 0, 0]]),
+                                                           np.array([-100.0, -100.0]))}), "infeasible"),
+    (lambda F: fm.Formation("AB", ()), "vehicles"),
+    (lambda F: fm.CircularObstacle((0, 0), "1"), "radius"),
+    (lambda F: fm.CircularObstacle((0, 1j), 1.0), "centre"),
+    (lambda F: fm.simulate(F, {"L": (0, 0, 1j), "A": (0, 0, 0), "B": (0, 0, 0), "C": (0, 0, 0)},
+                           (1, 0, 0), 1.0), "q0s"),
+    (lambda F: fm.simulate(F, fm.scattered_placement(F), (1, 0, 0), None), "t_final"),
+    (lambda F: fm.simulate(F, fm.scattered_placement(F), (1, 0, 0), 1.0, plant_substeps=2.5),
+     "plant_substeps"),
+    (lambda F: fm.simulate(F, fm.scattered_placement(F), (1, 0, 0), 1.0, progress=3), "progress"),
+    (lambda F: fm.zero_order_hold([[0.0]], [[1.0]], "0.1"), "h"),
+])
+def test_safety_review_reproducers(diamond, call, argument):
+    with pytest.raises(ValueError, match=argument):
+        call(diamond)

@@ -172,3 +172,29 @@ def test_example_2_is_holonomic():
 def test_bad_input_names_the_argument(call, argument):
     with pytest.raises(ValueError, match=argument):
         call()
+
+
+def test_a_tiny_field_still_counts_in_the_rank():
+    x, y, t = sp.symbols("x y t", real=True)
+    fields = [sp.Matrix([sp.cos(t), sp.sin(t), 0]), sp.Matrix([0, 0, sp.Rational(1, 10**9)])]
+    assert lie.accessibility_rank(fields, [x, y, t]) == 3        # it used to be 1
+
+
+@pytest.mark.parametrize(("call", "argument"), [
+    (lambda q: lie.generic_rank([sp.Matrix([sp.log(-q[0] ** 2 - 1), 0, 0])], q), "not finite"),
+    (lambda q: lie.accessibility_rank(None, q), "fields"),
+    (lambda q: lie.accessibility_distribution([sp.Matrix([1, 0, 0])], q, max_degree=None), "max_degree"),
+    (lambda q: lie.accessibility_distribution([sp.Matrix([1, 0, 0])], q, max_degree=np.inf),
+     "max_degree"),
+    (lambda q: lie.accessibility_distribution([sp.Matrix([1, 0, 0])], q, max_degree="2"), "max_degree"),
+    (lambda q: lie.kalman_rank([[1j]], [[1.0]]), "A"),
+])
+def test_safety_review_reproducers(call, argument):
+    q = sp.symbols("x y t", real=True)
+    with pytest.raises(ValueError, match=argument):
+        call(list(q))
+
+
+def test_kalman_rank_of_scalars():
+    assert lie.kalman_rank(2.0, 1.0) == 1
+    assert lie.kalman_rank(2.0, 0.0) == 0

@@ -117,3 +117,19 @@ def test_bad_input_raises_value_error(args, argument):
         lqr.care(*args)
     with pytest.raises(ValueError, match=argument.split()[0]):
         lqr.sampled_data_matrices(*args, 0.1)
+
+
+@pytest.mark.parametrize(("call", "argument"), [
+    # an indefinite terminal weight made the Riccati ODE run past 40 s with overflows
+    (lambda: lqr.riccati_ode([[1, 1], [0, 1]], [[0.5], [1]], np.eye(2), np.eye(1), -np.eye(2), 5), "M"),
+    (lambda: lqr.riccati_ode([[1, 1], [0, 1]], [[0.5], [1]], np.eye(2), np.eye(1), np.eye(2), 5,
+                             t_eval=[0, np.nan]), "t_eval"),
+    (lambda: lqr.riccati_ode([[1, 1], [0, 1]], [[0.5], [1]], np.eye(2), np.eye(1), np.eye(2), 5,
+                             t_eval=[0, 6]), "t_eval"),
+    (lambda: lqr.riccati_ode(np.eye(2), [[0.5], [1]], np.eye(2), np.eye(1), np.eye(2), None), "T"),
+    (lambda: lqr.care([[1j, 0], [0, 1]], [[1], [1]], np.eye(2), np.eye(1)), "A"),
+    (lambda: lqr.sampled_data_lqr(np.eye(2), [[0], [1]], np.eye(2), np.eye(1), "0.1"), "h"),
+])
+def test_safety_review_reproducers(call, argument):
+    with pytest.raises(ValueError, match=argument):
+        call()

@@ -87,3 +87,24 @@ def test_sampled_feedback_holds_the_control_between_samples():
 def test_bad_input_names_the_argument(call, argument):
     with pytest.raises(ValueError, match=argument):
         call()
+
+
+def test_wrap_maps_the_angles_only():
+    q = models.unicycle.wrap([1.0, 2.0, 0.3 + 4 * np.pi])
+    np.testing.assert_allclose(q, [1.0, 2.0, 0.3])
+    car = models.car_like()
+    np.testing.assert_allclose(car.wrap([0.0, 0.0, -3 * np.pi, 0.2]), [0.0, 0.0, np.pi, 0.2])
+
+
+@pytest.mark.parametrize(("call", "argument"), [
+    (lambda: models.simulate(models.unicycle, [0, 1j, 0], [[1.0, 0.0]], 0.1), "q0"),
+    (lambda: models.simulate(models.unicycle, [0, 0, 0], [[1.0, 0.0]], None), "dt"),
+    (lambda: models.simulate(models.unicycle, [0, 0, 0], [[1.0, 0.0]], 0.1, substeps=2.5), "substeps"),
+    (lambda: models.simulate_feedback(models.unicycle, [0, 0, 0], lambda t, q: [0, 0], "1", 0.1),
+     "t_final"),
+    (lambda: models.car_like("1"), "wheelbase"),
+    (lambda: models.unicycle_exact([0, 0, 0], 1j, 0.0, [0.1]), "v and w"),
+])
+def test_safety_review_reproducers(call, argument):
+    with pytest.raises(ValueError, match=argument):
+        call()

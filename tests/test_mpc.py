@@ -106,3 +106,36 @@ def test_bang_bang_mpc_runs_and_uses_only_extreme_controls():
 def test_bad_input_names_the_argument(call, argument):
     with pytest.raises(ValueError, match=argument):
         call()
+
+
+def test_headings_are_wrapped_so_a_turned_start_still_parks():
+    # 0.3 + 20 pi is the heading 0.3: it used to make 61 of 100 solves fall back
+    run = mpc.stabilize((0.5, 1, 0.3 + 20 * np.pi), t_final=10.0)
+    assert not run.fallback.any() and feedback.TargetSet().contains(run.q[-1])
+    assert np.all(np.abs(run.q[:, 2]) <= np.pi)
+
+
+def test_a_disturbance_returning_nan_is_an_error_not_a_nan_run():
+    with pytest.raises(ValueError, match="disturbance"):
+        mpc.run_mpc(mpc.stabilizer(), (0, 1, 0), 1.0,
+                    disturbance=lambda i, q, u: np.full(3, np.nan) if i == 9 else np.zeros(3))
+
+
+@pytest.mark.parametrize(("call", "argument"), [
+    (lambda: mpc.stabilize((0, 1, 0), t_final=1.0, delta=0.2, optimizer=mpc.stabilizer()), "delta"),
+    (lambda: mpc.stabilize((0, 1, 0), t_final=1.0, Tp=2.0, optimizer=mpc.stabilizer()), "Tp"),
+    (lambda: mpc.stabilize((0, 1, 0), t_final=1.0, u_bound=0.5, optimizer=mpc.stabilizer()), "u_bound"),
+    (lambda: mpc.stabilize((0, 1j, 0), t_final=1.0), "q0"),
+    (lambda: mpc.stabilize((0, 1, 0), t_final=None), "t_final"),
+    (lambda: mpc.stabilize((0, 1, 0), t_final=np.inf), "t_final"),
+    (lambda: mpc.stabilize((0, 1, 0), t_final="1"), "t_final"),
+    (lambda: mpc.stabilize((0, 1, 0), t_final=1.0, plant_substeps=0), "plant_substeps"),
+    (lambda: mpc.run_mpc("optimizer", (0, 1, 0), 1.0), "optimizer"),
+    (lambda: mpc.run_mpc(mpc.stabilizer(), (0, 1, 0), 1.0, stop=1), "stop"),
+    (lambda: mpc.run_mpc(mpc.stabilizer(), (0, 1, 0), 1.0, progress="yes"), "progress"),
+    (lambda: mpc.SampledDataMPC(substeps=2.5), "substeps"),
+    (lambda: mpc.SampledDataMPC(u_min=(np.nan, -1)), "u_min"),
+])
+def test_safety_review_reproducers(call, argument):
+    with pytest.raises(ValueError, match=argument):
+        call()

@@ -88,3 +88,25 @@ def test_unknown_parameterisation_is_rejected():
         ocp.solve_direct("spline", Q0)
     with pytest.raises(ValueError, match="formulation"):
         ocp.DirectMethod("polynomial", formulation="collocation")
+
+
+def test_a_turned_heading_is_the_same_problem():
+    plain = ocp.solve_direct("piecewise_constant", (0, 1, np.pi / 2))
+    turned = ocp.solve_direct("piecewise_constant", (0, 1, np.pi / 2 + 2 * np.pi))
+    assert turned.cost == pytest.approx(plain.cost, rel=1e-9)
+
+
+@pytest.mark.parametrize(("call", "argument"), [
+    (lambda: ocp.solve_direct("piecewise_constant", (0, 1, 0), N=20, initial_parameters=np.full(40,
+                                                                                                np.nan)),
+     "initial_parameters"),
+    (lambda: ocp.solve_direct("piecewise_constant", (0, 1, 0), u_min=(np.nan, -1)), "u_min"),
+    (lambda: ocp.solve_direct("piecewise_constant", (0, 1, 0), N=None), "N"),
+    (lambda: ocp.solve_direct("piecewise_constant", (0, 1, 0), N=np.inf), "N"),
+    (lambda: ocp.solve_direct("piecewise_constant", (0, 1, 0), T="20"), "T"),
+    (lambda: ocp.solve_direct("piecewise_constant", (0, 1j, 0)), "q0"),
+    (lambda: ocp.DirectMethod("polynomial", degree=2.5), "degree"),
+])
+def test_safety_review_reproducers(call, argument):
+    with pytest.raises(ValueError, match=argument):
+        call()

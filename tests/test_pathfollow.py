@@ -58,3 +58,34 @@ def test_path_following_error_stays_bounded_under_noise():
 def test_bad_input_names_the_argument(call, argument):
     with pytest.raises(ValueError, match=argument):
         call()
+
+
+@pytest.mark.parametrize(("call", "argument"), [
+    (lambda: pathfollow.follow(pathfollow.figure_eight(), (0, 0, 0), 1.0, delta=0.05,
+                               controller=pathfollow.PathFollowingMPC(pathfollow.figure_eight())),
+     "delta"),
+    (lambda: pathfollow.follow(pathfollow.figure_eight(), (0, 0, 0), 1.0, plant_substeps=0),
+     "plant_substeps"),
+    (lambda: pathfollow.follow(pathfollow.figure_eight(), (0, 0, 0), 1.0, plant_substeps=2.5),
+     "plant_substeps"),
+    (lambda: pathfollow.follow(pathfollow.figure_eight(), (0, 0, 0), None), "t_final"),
+    (lambda: pathfollow.follow(pathfollow.figure_eight(), (0, 0, 0), 1.0, noise="yes"), "noise"),
+    (lambda: pathfollow.follow(pathfollow.figure_eight(), (0, 0, 1j), 1.0), "q0"),
+    (lambda: pathfollow.PathFollowingMPC(pathfollow.figure_eight(), search_window=0), "search_window"),
+    (lambda: pathfollow.PathFollowingMPC(pathfollow.figure_eight(), nu=np.inf), "nu"),
+    (lambda: pathfollow.PathFollowingMPC(pathfollow.figure_eight(), speed_bounds=2.0), "speed_bounds"),
+    (lambda: pathfollow.Path(lambda t: np.vstack([t, t]), (0.0, 1.0), derivative="x"), "derivative"),
+    (lambda: pathfollow.follow(pathfollow.Path(lambda t: np.vstack([0 * t, 0 * t]), (0.0, 1.0)),
+                               (0, 0, 0), 0.1, noise=False), "derivative vanishes"),
+])
+def test_safety_review_reproducers(call, argument):
+    with pytest.raises(ValueError, match=argument):
+        call()
+
+
+def test_an_equal_options_beside_a_prebuilt_controller_is_accepted():
+    controller = pathfollow.PathFollowingMPC(pathfollow.figure_eight())
+    run = pathfollow.follow(pathfollow.figure_eight(), (0.55, 0.1, 0.0), 0.3, controller=controller,
+                            nu=3.0,
+                            noise=False)
+    assert len(run.t) == 4

@@ -36,7 +36,6 @@ def test_example_5_of_the_thesis():
 points = st.tuples(st.floats(-50, 50), st.floats(-50, 50))
 
 
-@settings(max_examples=60, deadline=None)
 def dense_closest(first, second, intervals):
     """``(horizon, sampled minimum distance)`` over ``intervals`` equal steps up to one second
     after the later arrival."""
@@ -45,6 +44,7 @@ def dense_closest(first, second, intervals):
     return horizon, np.min(np.linalg.norm(first.position(t) - second.position(t), axis=1))
 
 
+@settings(max_examples=60, deadline=None)
 @given(points, points, points, points, st.floats(0.3, 3), st.floats(0.3, 3))
 def test_closest_approach_agrees_with_dense_sampling(a1, b1, a2, b2, v1, v2):
     m1 = reorg.Motion.straight(a1, b1, v1)
@@ -173,3 +173,104 @@ def test_paths_around_obstacles_in_the_reorganisation():
     for motion in result.paths:
         samples = motion.position(np.linspace(0, motion.duration, 2000))
         assert not block.contains(samples).any()
+
+
+# ---------------------------------------------------------------------------------------------
+# Obstacles decided exactly, and the reproducers of the safety review
+# ---------------------------------------------------------------------------------------------
+
+
+def dense_inside(pieces, obstacle, samples=20_000):
+    """Points of a path, sampled densely, that lie in the obstacle."""
+    motion = reorg.Motion(pieces, 1.0)
+    return int(obstacle.contains(motion.position(np.linspace(0, motion.duration, samples))).sum())
+
+
+thin = st.tuples(st.floats(-5, 5), st.floats(0.005, 0.2), st.floats(-5, 5), st.floats(0.5, 4.0),
+                 st.booleans())
+
+
+@settings(max_examples=150, deadline=None)
+@given(points, points, thin)
+def test_exact_obstacle_test_agrees_with_dense_sampling_on_thin_walls(a, b, wall):
+    x0, width, y0, length, vertical = wall
+    obstacle = (reorg.Obstacle(x0, x0 + width, y0, y0 + length) if vertical
+                else reorg.Obstacle(x0, x0 + length, y0, y0 + width))
+    a, b = np.asarray(a) / 10, np.asarray(b) / 10
+    pieces = reorg._path_pieces(a, b, (obstacle,))
+    if pieces is None:            # no detour found: nothing to check
+        return
+    meets = reorg.motion_meets(pieces, (obstacle,))
+    inside = dense_inside(pieces, obstacle)
+    assert not meets                      # a path the library returns never meets the wall
+    assert inside == 0                    # and dense sampling agrees
+    # the exact test itself agrees with sampling on each piece (a sampled point inside implies a meet)
+    for piece in pieces:
+        if dense_inside((piece,), obstacle, 5_000) > 0:
+            assert obstacle.meets(piece)
+
+
+@settings(max_examples=100, deadline=None)
+@given(points, st.floats(0.5, 30), st.floats(-math.pi, math.pi), st.floats(-6, 6), thin)
+def test_exact_arc_test_agrees_with_dense_sampling(centre, radius, angle0, sweep, wall):
+    x0, width, y0, length, vertical = wall
+    obstacle = (reorg.Obstacle(x0, x0 + width, y0, y0 + length) if vertical
+                else reorg.Obstacle(x0, x0 + length, y0, y0 + width))
+    c = np.asarray(centre) / 10
+    start = c + radius * np.array([math.cos(angle0), math.sin(angle0)])
+    end = c + radius * np.array([math.cos(angle0 + sweep), math.sin(angle0 + sweep)])
+    arc = reorg.Piece("arc", start, end, centre=c, radius=radius, angle0=angle0, sweep=sweep)
+    if dense_inside((arc,), obstacle, 100_000) > 0:
+        assert obstacle.meets(arc)
+
+
+def test_a_long_flat_arc_cannot_cross_a_thin_wall_unseen():
+    # the reproducer: 400 samples used to miss the wall; the exact test does not
+    result = reorg.reorganize([[-0.38, 3.09]], [[4.36, -0.06]], obstacles=[(0.64, 1.14, 2.14, 2.17)])
+    wall = reorg.Obstacle(0.64, 1.14, 2.14, 2.17)
+    if result.feasible:
+        assert not reorg.motion_meets(result.paths[0].pieces, [wall])
+        assert dense_inside(result.paths[0].pieces, wall, 100_000) == 0
+
+
+def test_results_do_not_share_memory_with_the_inputs():
+    A = np.array([[0.0, 0.0], [1.0, 0.0]])
+    result = reorg.reorganize(A, [[0, 3], [1, 3]])
+    A[0, 0] = 99.0
+    assert result.paths[0].start[0] == 0.0
+
+
+def test_intractable_sizes_are_refused_with_the_estimate():
+    A, B = np.random.default_rng(0).uniform(0, 10, (2, 14, 2))
+    with pytest.raises(ValueError, match=r"would visit up to 4.78e\+06 states"):
+        reorg.reorganize(A, B, (1, 2), separation=0.3)
+    with pytest.raises(ValueError, match="would enumerate"):
+        reorg.reorganize(A, B, (1, 2), separation=0.3, method="exhaustive")
+    with pytest.raises(ValueError, match="stopped after max_states = 2000 nodes"):
+        reorg.reorganize(A, B, (1, 2), separation=0.3, method="branch_and_bound", max_states=2000)
+    assert reorg.dp_state_estimate(14, 14, 2, True) == sum(
+        math.comb(14, i + 1) * 2 ** (i + 1) for i in range(14))
+
+
+def test_branch_and_bound_at_its_node_limit_returns_a_feasible_not_optimal_answer():
+    rng = np.random.default_rng(3)
+    starts, targets = rng.uniform(0, 200, (2, 6, 2))
+    full = reorg.reorganize(starts, targets, (1.0, 0.5), separation=10.0, method="branch_and_bound")
+    limited = reorg.reorganize(starts, targets, (1.0, 0.5), separation=10.0, method="branch_and_bound",
+                               max_states=full.states_visited // 2 + 1)
+    assert full.status == "optimal" and limited.status in ("feasible", "optimal")
+    assert limited.time >= full.time - 1e-9
+
+
+@pytest.mark.parametrize(("call", "argument"), [
+    (lambda: reorg.reorganize([[0, 0]], [[1, 1]], obstacles=(0, 1, 0, 1)), "obstacles"),
+    (lambda: reorg.reorganize([[0, 0]], [[1, 1]], obstacles=[("a", 1, 0, 1)]), "obstacles"),
+    (lambda: reorg.reorganize([[0, 1j]], [[1, 1]]), "starts"),
+    (lambda: reorg.reorganize([[0, 0]], [[1, 1]], separation="1"), "separation"),
+    (lambda: reorg.reorganize([[0, 0]], [[1, 1]], speeds=None), "speeds"),
+    (lambda: reorg.reorganize([[0, 0]], [[1, 1]], max_states=0), "max_states"),
+    (lambda: reorg.Obstacle("a", 1, 0, 1), "x_min"),
+])
+def test_safety_review_reproducers(call, argument):
+    with pytest.raises(ValueError, match=argument):
+        call()

@@ -22,6 +22,7 @@ __all__ = [
     "nonnegative_integer",
     "real_array",
     "steps_of",
+    "seed",
     "callable_or_none",
 ]
 
@@ -118,6 +119,11 @@ def steps_of(duration, unit, name: str = "t_final", unit_name: str = "delta") ->
     if count < 1 or abs(count * unit - duration) > 1e-9 * max(1.0, duration):
         raise ValueError(f"{name}={duration} must be a positive multiple of {unit_name}={unit}")
     return int(count)
+
+
+def seed(value, name: str = "seed") -> int:
+    """A seed for ``numpy.random.default_rng``: a non-negative integer."""
+    return nonnegative_integer(value, name)
 
 
 def callable_or_none(value, name: str):

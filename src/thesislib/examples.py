@@ -18,6 +18,13 @@ from dataclasses import dataclass
 import numpy as np
 from scipy.linalg import expm
 
+from ._validate import (
+    nonnegative_number,
+    positive_integer,
+    positive_number,
+    real_array,
+    real_number,
+)
 from .geometry import wrap_angle
 from .models import unicycle_exact
 
@@ -64,9 +71,7 @@ class Manoeuvre:
 
 def run_segments(q0, segments, samples_per_second: float = 50.0) -> Manoeuvre:
     """Evaluate a sequence of constant-input segments of the unicycle (2.17) exactly."""
-    q = np.asarray(q0, dtype=float)
-    if q.shape != (3,) or not np.all(np.isfinite(q)):
-        raise ValueError(f"q0 must be a finite configuration (x, y, theta); got {q0!r}")
+    q = real_array(q0, "q0", shape=(3,))
     segments = tuple(segments)
     if not segments:
         raise ValueError("segments must contain at least one Segment")
@@ -98,10 +103,12 @@ def parallel_parking(lateral_offset: float = 0.8, turning_radius: float = 1.5,
     sideways by ``lateral_offset`` (to its right) and backwards by ``2 R sin alpha``.  An
     optional straight forward segment follows.
     """
-    if not (0 < lateral_offset <= 4 * turning_radius):
+    lateral_offset = positive_number(lateral_offset, "lateral_offset")
+    turning_radius = positive_number(turning_radius, "turning_radius")
+    speed = positive_number(speed, "speed")
+    forward_after = nonnegative_number(forward_after, "forward_after")
+    if lateral_offset > 4 * turning_radius:
         raise ValueError("lateral_offset must lie in (0, 4 turning_radius]")
-    if not (turning_radius > 0 and speed > 0 and forward_after >= 0):
-        raise ValueError("turning_radius and speed must be positive, forward_after >= 0")
     alpha = float(np.arccos(1.0 - lateral_offset / (2.0 * turning_radius)))
     arc_time = alpha * turning_radius / speed
     curvature = 1.0 / turning_radius
@@ -121,13 +128,9 @@ def disk_reconfiguration(q_initial, q_final, speed: float = 1.0,
     Each rotation takes the shorter way; the constraint (2.9) holds throughout because every
     segment is a motion of the unicycle (2.17).
     """
-    qi = np.asarray(q_initial, dtype=float)
-    qf = np.asarray(q_final, dtype=float)
-    for name, value in (("q_initial", qi), ("q_final", qf)):
-        if value.shape != (3,) or not np.all(np.isfinite(value)):
-            raise ValueError(f"{name} must be a finite configuration (x, y, theta)")
-    if speed <= 0 or turn_rate <= 0:
-        raise ValueError("speed and turn_rate must be positive")
+    qi = real_array(q_initial, "q_initial", shape=(3,))
+    qf = real_array(q_final, "q_final", shape=(3,))
+    speed, turn_rate = positive_number(speed, "speed"), positive_number(turn_rate, "turn_rate")
     delta = qf[:2] - qi[:2]
     distance = float(np.hypot(*delta))
     heading = float(np.arctan2(delta[1], delta[0])) if distance > 0 else qi[2]
@@ -148,16 +151,15 @@ def turn_decision(q, min_radius: float) -> str:
     radius ``min_radius`` followed by a straight line then reaches it); otherwise the car
     must turn right, away from the origin.
     """
-    x, y, theta = np.asarray(q, dtype=float)
-    if min_radius <= 0:
-        raise ValueError(f"min_radius must be positive; got {min_radius}")
+    x, y, theta = real_array(q, "q", shape=(3,))
+    min_radius = positive_number(min_radius, "min_radius")
     centre_left = np.array([x - min_radius * np.sin(theta), y + min_radius * np.cos(theta)])
     return "left" if np.hypot(*centre_left) >= min_radius else "right"
 
 
 def turn_to_origin(q0, min_radius: float, speed: float = 1.0) -> Manoeuvre:
     """Arc of radius ``min_radius`` (side from :func:`turn_decision`), then straight to 0."""
-    q0 = np.asarray(q0, dtype=float)
+    q0 = real_array(q0, "q0", shape=(3,))
     side = 1.0 if turn_decision(q0, min_radius) == "left" else -1.0
     x, y, theta = q0
     centre = np.array([x - side * min_radius * np.sin(theta), y + side * min_radius * np.cos(theta)])
@@ -198,8 +200,9 @@ def dog_sampled(delta: float, t_final: float = 1.0, speed: float = 1.0,
     At each sampling instant the dog turns forward if it is at or behind the runner, turns
     back if it is at or ahead of the cyclist, and otherwise keeps its direction.
     """
-    if not (delta > 0 and t_final > 0 and speed > 0):
-        raise ValueError("delta, t_final and speed must be positive")
+    delta, t_final = positive_number(delta, "delta"), positive_number(t_final, "t_final")
+    speed = positive_number(speed, "speed")
+    samples_per_interval = positive_integer(samples_per_interval, "samples_per_interval")
     n_intervals = int(np.ceil(t_final / delta - 1e-12))
     times, dog = [0.0], [0.0]
     position, direction = 0.0, 1.0
@@ -226,6 +229,9 @@ def dog_backward(final_position: float, t_final: float = 1.0, speed: float = 1.0
     multiplies it by 5/4), so every final position between the runner and the cyclist is
     reached from the same initial data: the paradox of Figure 2.9.
     """
+    final_position = real_number(final_position, "final_position")
+    t_final, speed = positive_number(t_final, "t_final"), positive_number(speed, "speed")
+    t_min = positive_number(t_min, "t_min")
     lo, hi = speed * t_final, 2 * speed * t_final
     if not (lo <= final_position <= hi):
         raise ValueError(f"final_position must lie between the runner ({lo}) and the cyclist ({hi})")
@@ -254,9 +260,9 @@ def dog_backward(final_position: float, t_final: float = 1.0, speed: float = 1.0
 
 def linear_trajectory(A, x0, t) -> np.ndarray:
     """Solution ``x(t) = exp(A t) x0`` of ``x' = A x`` at the times ``t``; shape (K, n)."""
-    A = np.atleast_2d(np.asarray(A, dtype=float))
-    x0 = np.asarray(x0, dtype=float)
-    if A.shape[0] != A.shape[1] or x0.shape != (A.shape[0],):
+    A = np.atleast_2d(real_array(A, "A"))
+    x0 = real_array(x0, "x0")
+    if A.ndim != 2 or A.shape[0] != A.shape[1] or x0.shape != (A.shape[0],):
         raise ValueError("A must be square and x0 must have one entry per row of A")
     return np.array([expm(A * tk) @ x0 for tk in np.atleast_1d(t)])
 
@@ -279,11 +285,10 @@ def flat_cubic_path(q_start, q_goal, k: float = 5.0, samples: int = 201) -> Flat
     the path leaves ``q_start`` and enters ``q_goal`` with their headings (``k > 0``).
     The geometric inputs follow from (2.36) and (2.38) with ``s`` as time.
     """
-    qi, qf = np.asarray(q_start, dtype=float), np.asarray(q_goal, dtype=float)
-    if qi.shape != (3,) or qf.shape != (3,):
-        raise ValueError("q_start and q_goal must be configurations (x, y, theta)")
-    if not k > 0:
-        raise ValueError(f"k must be positive; got {k}")
+    qi = real_array(q_start, "q_start", shape=(3,))
+    qf = real_array(q_goal, "q_goal", shape=(3,))
+    k = positive_number(k, "k")
+    samples = positive_integer(samples, "samples")
     s = np.linspace(0.0, 1.0, samples)
     a = k * np.array([np.cos(qf[2]), np.sin(qf[2])]) - 3 * qf[:2]
     b = k * np.array([np.cos(qi[2]), np.sin(qi[2])]) + 3 * qi[:2]

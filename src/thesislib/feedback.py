@@ -18,6 +18,7 @@ from dataclasses import dataclass
 import casadi as ca
 import numpy as np
 
+from ._validate import positive_number, real_array
 from .geometry import wrap_angle
 
 __all__ = [
@@ -40,8 +41,8 @@ class TargetSet:
     heading: float = 0.1
 
     def __post_init__(self):
-        if not (self.radius > 0 and self.heading > 0):
-            raise ValueError("radius and heading of the target set must be positive")
+        object.__setattr__(self, "radius", positive_number(self.radius, "radius"))
+        object.__setattr__(self, "heading", positive_number(self.heading, "heading"))
 
     def contains(self, q) -> bool:
         """Whether the configuration ``q = (x, y, theta)`` lies in Sigma (theta wrapped)."""
@@ -54,8 +55,8 @@ def heading_to_origin(x, y):
 
     Returns 0 at the origin (NumPy's convention for ``arctan2(-0, -0)`` is avoided).
     """
-    x = np.asarray(x, dtype=float)
-    y = np.asarray(y, dtype=float)
+    x = real_array(x, "x", finite=False)
+    y = real_array(y, "y", finite=False)
     phi = np.where((x == 0) & (y == 0), 0.0, np.arctan2(-y, -x))
     return phi if phi.ndim else float(phi)
 
@@ -74,6 +75,10 @@ class KAuxParameters:
     creep_speed: float = 0.1
     target_radius: float = 0.05
     w_max: float = 1.0
+
+    def __post_init__(self):
+        for name in ("gain", "creep_speed", "target_radius", "w_max"):
+            object.__setattr__(self, name, positive_number(getattr(self, name), name))
 
 
 def _wrap(angle: float) -> float:
@@ -175,8 +180,13 @@ class BangBangFeedback:
     facing_tolerance: float = 0.2
 
     def __post_init__(self):
-        if len(self.u_min) != 2 or len(self.u_max) != 2:
-            raise ValueError("u_min and u_max must have one entry per control (v, w)")
+        for name in ("u_min", "u_max"):
+            value = real_array(getattr(self, name), name, shape=(2,))
+            object.__setattr__(self, name, tuple(value.tolist()))
+        if not isinstance(self.target, TargetSet):
+            raise ValueError(f"target must be a TargetSet; got {self.target!r}")
+        object.__setattr__(self, "facing_tolerance",
+                           positive_number(self.facing_tolerance, "facing_tolerance"))
         if any(lo > hi for lo, hi in zip(self.u_min, self.u_max, strict=True)):
             raise ValueError(f"u_min {self.u_min} must not exceed u_max {self.u_max}")
 
@@ -211,7 +221,7 @@ class BangBangFeedback:
                 self.u_max[1] if s2 >= 0 else self.u_min[1])
 
     def _lambda(self, Lambda) -> np.ndarray:
-        Lambda = np.asarray(Lambda, dtype=float)
+        Lambda = real_array(Lambda, "Lambda", finite=False)
         if Lambda.size == 8:
             Lambda = Lambda.reshape(2, 4)
         if Lambda.shape != (2, 4) or not np.all(np.isfinite(Lambda)):
@@ -220,7 +230,4 @@ class BangBangFeedback:
 
 
 def _state(q) -> np.ndarray:
-    q = np.asarray(q, dtype=float)
-    if q.shape != (3,) or not np.all(np.isfinite(q)):
-        raise ValueError(f"q must be a finite configuration (x, y, theta); got {q!r}")
-    return q
+    return real_array(q, "q", shape=(3,))

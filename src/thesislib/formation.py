@@ -34,11 +34,14 @@ from scipy.linalg import expm, solve_discrete_are
 
 from ._validate import (
     callable_or_none,
+    nonnegative_number,
     positive_integer,
     positive_number,
     real_array,
+    real_number,
     steps_of,
 )
+from ._validate import seed as seed_value
 from .explicit import CondensedQP, PiecewiseAffineLaw, condensed_qp, solve_explicit, solve_online
 from .feedback import KAuxParameters, TargetSet, k_aux, k_aux_casadi
 from .geometry import wrap_angle
@@ -107,11 +110,9 @@ class Edge:
         for name in ("parent", "child"):
             if not isinstance(getattr(self, name), str) or not getattr(self, name):
                 raise ValueError(f"{name} must be a non-empty vehicle name")
-        offset = np.asarray(self.offset, dtype=float)
-        margin = np.asarray(self.margin, dtype=float)
-        if offset.shape != (2,) or not np.all(np.isfinite(offset)):
-            raise ValueError(f"offset must be two finite numbers; got {self.offset!r}")
-        if margin.shape != (2,) or not np.all(np.isfinite(margin)) or np.any(margin <= 0):
+        offset = real_array(self.offset, "offset", shape=(2,))
+        margin = real_array(self.margin, "margin", shape=(2,))
+        if np.any(margin <= 0):
             raise ValueError(f"margin must be two positive numbers; got {self.margin!r}")
         object.__setattr__(self, "offset", tuple(float(v) for v in offset))
         object.__setattr__(self, "margin", tuple(float(v) for v in margin))
@@ -220,9 +221,8 @@ class Formation:
         """Four vehicles in a diamond behind the reference: the leader ``L`` on the reference,
         the wings ``A`` (left) and ``B`` (right) at ``(-spacing, +-spacing)`` from ``L``, and the
         tail ``C`` at ``(-spacing, -spacing)`` from ``A`` - a tree of depth three."""
-        if not spacing > 0 or not margin > 0:
-            raise ValueError("spacing and margin must be positive")
-        s, m = float(spacing), (float(margin), float(margin))
+        s = positive_number(spacing, "spacing")
+        m = (positive_number(margin, "margin"),) * 2
         return cls(vehicles=("L", "A", "B", "C"), edges=(
             Edge(REFERENCE, "L", (0.0, 0.0), m), Edge("L", "A", (-s, s), m),
             Edge("L", "B", (-s, -s), m), Edge("A", "C", (-s, -s), m)))
@@ -233,8 +233,7 @@ class Formation:
         """A V of ``n_vehicles``: the leader ``L`` on the reference and the followers on two arms
         (positions of :func:`v_formation_offsets`), each arm a chain in which every follower's
         parent is the vehicle ahead of it on the same arm."""
-        if not margin > 0:
-            raise ValueError(f"margin must be positive; got {margin}")
+        margin = positive_number(margin, "margin")
         positions = v_formation_offsets(n_vehicles, spacing, half_angle)
         names = ["L"] + [f"{'left' if k % 2 else 'right'}{(k + 1) // 2}"
                          for k in range(1, len(positions))]
@@ -254,10 +253,9 @@ def v_formation_offsets(n_vehicles: int, spacing: float = 1.0,
     the arm ``(-1)^k`` (left, right, left, ...) at distance ``ceil(k / 2) * spacing`` from the
     leader, the arms opening backwards at ``half_angle`` from the -x axis.
     """
-    if int(n_vehicles) != n_vehicles or n_vehicles < 1:
-        raise ValueError(f"n_vehicles must be a positive integer; got {n_vehicles}")
-    if not spacing > 0:
-        raise ValueError(f"spacing must be positive; got {spacing}")
+    n_vehicles = positive_integer(n_vehicles, "n_vehicles")
+    spacing = positive_number(spacing, "spacing")
+    half_angle = real_number(half_angle, "half_angle")
     if not 0 < half_angle < np.pi / 2:
         raise ValueError(f"half_angle must lie in (0, pi/2); got {half_angle}")
     offsets = np.zeros((int(n_vehicles), 2))
@@ -273,7 +271,7 @@ def v_formation_offsets(n_vehicles: int, spacing: float = 1.0,
 
 
 def _poses(q, name: str) -> np.ndarray:
-    q = np.asarray(q, dtype=float)
+    q = real_array(q, name, finite=False)
     if q.shape[-1:] != (3,) or q.ndim > 2 or not np.all(np.isfinite(q)):
         raise ValueError(f"{name} must be finite poses (x, y, theta) of shape (3,) or (K, 3)")
     return q
@@ -299,9 +297,10 @@ def relative_dynamics(z, v_relative, nominal_speed: float, nominal_turn_rate: fl
 
     Linearised at ``z = 0``, ``(v_l, v_w) = 0`` this is (7.13).  ``v_relative = (v_l, v_w)``.
     """
-    z = np.asarray(z, dtype=float)
-    vl, vw = np.asarray(v_relative, dtype=float)
-    vn, wn = float(nominal_speed), float(nominal_turn_rate)
+    z = real_array(z, "z", shape=(3,))
+    vl, vw = real_array(v_relative, "v_relative", shape=(2,))
+    vn = real_number(nominal_speed, "nominal_speed")
+    wn = real_number(nominal_turn_rate, "nominal_turn_rate")
     speed = vn + vl
     return np.array([wn * z[1] + speed * math.cos(z[2]) - vn,
                      -wn * z[0] + speed * math.sin(z[2]), vw])
@@ -310,9 +309,8 @@ def relative_dynamics(z, v_relative, nominal_speed: float, nominal_turn_rate: fl
 def linearized_relative_model(nominal_speed: float, nominal_turn_rate: float = 0.0):
     """The continuous-time model (7.13): ``z' = A z + B (v_l, v_w)`` with
     ``A = [[0, w_n, 0], [-w_n, 0, v_n], [0, 0, 0]]`` and ``B = [[1, 0], [0, 0], [0, 1]]``."""
-    vn, wn = float(nominal_speed), float(nominal_turn_rate)
-    if not (np.isfinite(vn) and np.isfinite(wn)):
-        raise ValueError("nominal_speed and nominal_turn_rate must be finite")
+    vn = real_number(nominal_speed, "nominal_speed")
+    wn = real_number(nominal_turn_rate, "nominal_turn_rate")
     A = np.array([[0.0, wn, 0.0], [-wn, 0.0, vn], [0.0, 0.0, 0.0]])
     B = np.array([[1.0, 0.0], [0.0, 0.0], [0.0, 1.0]])
     return A, B
@@ -324,14 +322,13 @@ def zero_order_hold(A, B, h: float):
 
     This is what (7.14) stands for; the printed (7.14) is ``I + A h`` without the identity.
     """
-    A, B = np.atleast_2d(np.asarray(A, dtype=float)), np.asarray(B, dtype=float)
+    A, B = np.atleast_2d(real_array(A, "A")), real_array(B, "B")
     if B.ndim == 1:
         B = B[:, None]
     n = A.shape[0]
-    if A.shape != (n, n) or B.shape[0] != n:
+    if A.shape != (n, n) or B.ndim != 2 or B.shape[0] != n:
         raise ValueError(f"A must be square and B must have {n} rows; got {A.shape}, {B.shape}")
-    if not (np.isfinite(h) and h > 0):
-        raise ValueError(f"h must be positive; got {h}")
+    h = positive_number(h, "h")
     m = B.shape[1]
     block = np.zeros((n + m, n + m))
     block[:n, :n], block[:n, n:] = A, B
@@ -366,11 +363,13 @@ class FormationLayerDesign:
     heading_range: float = math.pi / 3
 
     def __post_init__(self):
-        if not (np.isfinite(self.h) and self.h > 0):
-            raise ValueError(f"h must be positive; got {self.h}")
-        if int(self.N) != self.N or self.N < 1:
-            raise ValueError(f"N must be a positive integer; got {self.N}")
-        if not (np.isfinite(self.nominal_speed) and self.nominal_speed != 0):
+        object.__setattr__(self, "h", positive_number(self.h, "h"))
+        object.__setattr__(self, "N", positive_integer(self.N, "N"))
+        for name in ("nominal_speed", "share", "wheel_limit", "heading_range"):
+            object.__setattr__(self, name, real_number(getattr(self, name), name))
+        object.__setattr__(self, "Q", tuple(real_array(self.Q, "Q", shape=(3,)).tolist()))
+        object.__setattr__(self, "R", tuple(real_array(self.R, "R", shape=(2,)).tolist()))
+        if self.nominal_speed == 0:
             raise ValueError("nominal_speed must be finite and non-zero: at v_n = 0 the "
                              f"lateral error of (7.13) is uncontrollable; got {self.nominal_speed}")
         if not 0 < self.share < 1:
@@ -563,15 +562,20 @@ class TrajectoryLayerDesign:
     control_weight: float = 0.5
 
     def __post_init__(self):
+        object.__setattr__(self, "delta", positive_number(self.delta, "delta"))
+        object.__setattr__(self, "Tp", positive_number(self.Tp, "Tp"))
+        object.__setattr__(self, "share", real_number(self.share, "share"))
+        object.__setattr__(self, "wheel_limit", positive_number(self.wheel_limit, "wheel_limit"))
+        object.__setattr__(self, "heading_tolerance",
+                           positive_number(self.heading_tolerance, "heading_tolerance"))
+        object.__setattr__(self, "substeps", positive_integer(self.substeps, "substeps"))
+        object.__setattr__(self, "control_weight",
+                           nonnegative_number(self.control_weight, "control_weight"))
+        if self.obstacle_clearance is not None:
+            object.__setattr__(self, "obstacle_clearance",
+                               nonnegative_number(self.obstacle_clearance, "obstacle_clearance"))
         if not 0 < self.share < 1:
             raise ValueError(f"share must lie in (0, 1); got {self.share}")
-        if not self.wheel_limit > 0:
-            raise ValueError(f"wheel_limit must be positive; got {self.wheel_limit}")
-        if not (np.isfinite(self.control_weight) and self.control_weight >= 0):
-            raise ValueError(f"control_weight must be non-negative; got {self.control_weight}")
-        if self.obstacle_clearance is not None and not self.obstacle_clearance >= 0:
-            raise ValueError(f"obstacle_clearance must be non-negative; got "
-                             f"{self.obstacle_clearance}")
 
     @property
     def bound(self) -> float:
@@ -611,7 +615,7 @@ class TrajectoryLayer:
             raise ValueError(f"design must be a TrajectoryLayerDesign; got {design!r}")
         if any(not isinstance(o, CircularObstacle) for o in obstacles):
             raise ValueError("obstacles must be CircularObstacle objects")
-        slots = np.atleast_2d(np.asarray(slots, dtype=float))
+        slots = np.atleast_2d(real_array(slots, "slots"))
         if slots.shape[1] != 3 or not np.all(np.isfinite(slots)) or np.any(slots[:, 2] < 0):
             raise ValueError("slots must be rows (c1, c2, clearance) with clearance >= 0")
         self.goal, self.design, self.obstacles, self.slots = goal, design, tuple(obstacles), slots
@@ -766,9 +770,9 @@ def _initial_poses(formation: Formation, q0s) -> dict:
         if missing or extra:
             raise ValueError(f"q0s must give a pose for every vehicle; missing {sorted(missing)}, "
                              f"unknown {sorted(extra)}")
-        poses = {v: np.asarray(q0s[v], dtype=float) for v in formation.vehicles}
+        poses = {v: real_array(q0s[v], f"q0s[{v!r}]", finite=False) for v in formation.vehicles}
     else:
-        array = np.asarray(q0s, dtype=float)
+        array = real_array(q0s, "q0s", finite=False)
         if array.shape != (len(formation.vehicles), 3):
             raise ValueError(f"q0s must have shape ({len(formation.vehicles)}, 3); "
                              f"got {array.shape}")
@@ -787,9 +791,10 @@ def scattered_placement(formation: Formation, heading: float = 0.1, spread: floa
     heading_spread]``.  Returns ``{vehicle: (x, y, theta)}`` for :func:`simulate`."""
     if not isinstance(formation, Formation):
         raise ValueError("formation must be a Formation")
-    if not (spread >= 0 and heading_spread >= 0):
-        raise ValueError("spread and heading_spread must be non-negative")
-    rng = np.random.default_rng(seed)
+    heading = real_number(heading, "heading")
+    spread = nonnegative_number(spread, "spread")
+    heading_spread = nonnegative_number(heading_spread, "heading_spread")
+    rng = np.random.default_rng(seed_value(seed, "seed"))
     c, s = math.cos(heading), math.sin(heading)
     rotation = np.array([[c, -s], [s, c]])
     poses = {}
@@ -804,9 +809,9 @@ def formation_slots(formation: Formation, extra: float | None = None) -> np.ndar
     """Slots ``(c1, c2, clearance)`` for :class:`TrajectoryLayer`: the reference vehicle and the
     desired position of every vehicle, each with the clearance ``||margin|| + extra`` (the
     diagonal of its box (7.25) plus ``extra``, default 0.2 m)."""
-    extra = 0.2 if extra is None else float(extra)
-    if not extra >= 0:
-        raise ValueError(f"extra must be non-negative; got {extra}")
+    if not isinstance(formation, Formation):
+        raise ValueError("formation must be a Formation")
+    extra = 0.2 if extra is None else nonnegative_number(extra, "extra")
     rows = [(0.0, 0.0, extra)]
     for vehicle in formation.vehicles:
         c = formation.desired_position(vehicle)

@@ -8,6 +8,8 @@ from dataclasses import dataclass
 import numpy as np
 from scipy.optimize import minimize_scalar
 
+from ._validate import positive_integer, real_array, real_number
+
 __all__ = [
     "wrap_angle",
     "heading_to",
@@ -23,9 +25,7 @@ def wrap_angle(angle):
 
     ``wrap_angle(pi) == pi`` and ``wrap_angle(-pi) == pi``; works elementwise on arrays.
     """
-    angle = np.asarray(angle, dtype=float)
-    if not np.all(np.isfinite(angle)):
-        raise ValueError(f"angle must be finite; got {angle}")
+    angle = real_array(angle, "angle")
     wrapped = np.pi - np.mod(np.pi - angle, 2.0 * np.pi)
     return wrapped if wrapped.ndim else float(wrapped)
 
@@ -40,16 +40,15 @@ def heading_to(origin, target):
 
 def rotation_matrix(theta: float) -> np.ndarray:
     """The 2x2 rotation by ``theta`` (rad), anticlockwise."""
-    if not np.isfinite(theta):
-        raise ValueError(f"theta must be finite; got {theta}")
+    theta = real_number(theta, "theta")
     c, s = np.cos(theta), np.sin(theta)
     return np.array([[c, -s], [s, c]])
 
 
 def rotate(points, theta: float, centre=(0.0, 0.0)) -> np.ndarray:
     """Rotate 2-D points (array_like, shape (2,) or (K, 2)) by ``theta`` about ``centre``."""
-    points = np.asarray(points, dtype=float)
-    if points.shape[-1] != 2 or points.ndim > 2:
+    points = real_array(points, "points")
+    if points.ndim not in (1, 2) or points.shape[-1] != 2:
         raise ValueError(f"points must have shape (2,) or (K, 2); got {points.shape}")
     centre = _point(centre, "centre")
     return (points - centre) @ rotation_matrix(theta).T + centre
@@ -86,10 +85,10 @@ def closest_point(
     if not callable(path):
         raise ValueError("path must be callable: path(tau) -> (x, y)")
     point = _point(point, "point")
-    lo, hi = (float(b) for b in tau_bounds)
-    if not (np.isfinite(lo) and np.isfinite(hi) and lo < hi):
-        raise ValueError(f"tau_bounds must be finite with tau_min < tau_max; got {tau_bounds}")
-    if int(samples) != samples or samples < 3:
+    lo, hi = real_array(tau_bounds, "tau_bounds", shape=(2,)).tolist()
+    if not lo < hi:
+        raise ValueError(f"tau_bounds must have tau_min < tau_max; got {tau_bounds}")
+    if positive_integer(samples, "samples") < 3:
         raise ValueError(f"samples must be an integer >= 3; got {samples}")
     taus = np.linspace(lo, hi, int(samples))
     xy = np.asarray(path(taus), dtype=float)
@@ -113,7 +112,4 @@ def closest_point(
 
 
 def _point(value, name: str) -> np.ndarray:
-    array = np.asarray(value, dtype=float)
-    if array.shape != (2,) or not np.all(np.isfinite(array)):
-        raise ValueError(f"{name} must be a finite 2-D point; got {value!r}")
-    return array
+    return real_array(value, name, shape=(2,))

@@ -22,6 +22,8 @@ from dataclasses import dataclass
 import numpy as np
 import sympy as sp
 
+from ._validate import positive_integer, positive_number, real_array
+
 __all__ = [
     "lie_bracket",
     "accessibility_distribution",
@@ -77,7 +79,10 @@ def _field(f, n: int, name: str) -> sp.Matrix:
 def _fields(fields, n: int, name: str = "fields") -> list[sp.Matrix]:
     if isinstance(fields, sp.MatrixBase):
         raise ValueError(f"{name} must be a list of column matrices, not one Matrix")
-    fields = list(fields)
+    try:
+        fields = list(fields)
+    except TypeError:
+        raise ValueError(f"{name} must be a list of SymPy column matrices; got {fields!r}") from None
     if not fields:
         raise ValueError(f"{name} must contain at least one vector field")
     return [_field(f, n, f"{name}[{i}]") for i, f in enumerate(fields)]
@@ -123,10 +128,19 @@ def generic_rank(fields, q, samples: int = 6, seed: int = 0, box: float = 1.3) -
 
     The fields are evaluated at ``samples`` seeded random points with every coordinate (and
     every other free symbol) drawn uniformly from ``[-box, box]``; points where a field is not
-    finite are skipped.  Returns the largest numerical rank found.
+    finite are skipped.  Each field is scaled to unit length before the numerical rank is
+    taken (the span does not depend on the fields' lengths, so a field of size ``1e-9`` counts
+    as much as one of size 1).  Returns the largest rank found.
+
+    Raises
+    ------
+    ValueError
+        If no sampled point gives finite values (the fields are undefined on the whole box).
     """
     coordinates = _coordinates(q)
     fields = _fields(fields, len(coordinates))
+    samples = positive_integer(samples, "samples")
+    box = positive_number(box, "box")
     return _generic_matrix_rank(sp.Matrix.hstack(*fields), coordinates, samples, seed, box)
 
 
@@ -134,18 +148,26 @@ def _generic_matrix_rank(matrix, symbols, samples=6, seed=0, box=1.3) -> int:
     symbols = list(symbols) + sorted(matrix.free_symbols - set(symbols), key=str)
     evaluate = sp.lambdify(symbols, matrix, modules="numpy")
     rng = np.random.default_rng(seed)
-    best = 0
+    best, finite_points = 0, 0
     for _ in range(max(samples, 1) * 4):
         point = rng.uniform(-box, box, size=len(symbols))
         with np.errstate(all="ignore"):
             value = np.asarray(evaluate(*point), dtype=float)
         if not np.all(np.isfinite(value)):
             continue
-        scale = max(1.0, float(np.max(np.abs(value))))
-        best = max(best, int(np.linalg.matrix_rank(value, tol=1e-9 * scale)))
+        finite_points += 1
+        # rank of the span: scale every column (field) to unit length, relative tolerance
+        norms = np.linalg.norm(value, axis=0)
+        columns = value[:, norms > 0] / norms[norms > 0]
+        if columns.size:
+            best = max(best, int(np.linalg.matrix_rank(columns, tol=1e-9)))
         samples -= 1
         if samples <= 0 or best == min(value.shape):
             break
+    if finite_points == 0:
+        raise ValueError(f"the fields are not finite at any of the {max(samples, 1) * 4} points "
+                         f"sampled in [-{box}, {box}]: give fields defined on an open set of "
+                         "that box (or a larger box)")
     return best
 
 
@@ -158,7 +180,11 @@ def rank_at(fields, q, point) -> int:
     coordinates = _coordinates(q)
     fields = _fields(fields, len(coordinates))
     if not isinstance(point, dict):
-        values = list(point)
+        try:
+            values = list(point)
+        except TypeError:
+            raise ValueError(f"point must map the coordinates to values, or list one value per "
+                             f"coordinate; got {point!r}") from None
         if len(values) != len(coordinates):
             raise ValueError(f"point must give {len(coordinates)} values; got {len(values)}")
         point = dict(zip(coordinates, values, strict=True))
@@ -197,8 +223,7 @@ def accessibility_distribution(fields, q, max_degree: int = 10):
     coordinates = _coordinates(q)
     n = len(coordinates)
     generators = _fields(fields, n)
-    if int(max_degree) != max_degree or max_degree < 1:
-        raise ValueError(f"max_degree must be a positive integer; got {max_degree}")
+    max_degree = positive_integer(max_degree, "max_degree")
 
     basis: list[sp.Matrix] = []
     for g in generators:
@@ -242,9 +267,11 @@ def controllability_matrix(A, B):
     if symbolic:
         A, B = sp.Matrix(A), sp.Matrix(B)
     else:
-        A, B = np.atleast_2d(np.asarray(A, dtype=float)), np.asarray(B, dtype=float)
-        if B.ndim == 1:
-            B = B[:, None]
+        A = np.atleast_2d(real_array(A, "A"))
+        B = real_array(B, "B")
+        B = B.reshape(1, 1) if B.ndim == 0 else (B[:, None] if B.ndim == 1 else B)
+        if A.ndim != 2 or B.ndim != 2:
+            raise ValueError(f"A and B must be matrices; got shapes {A.shape} and {B.shape}")
     if A.shape[0] != A.shape[1]:
         raise ValueError(f"A must be square; got shape {A.shape}")
     if B.shape[0] != A.shape[0]:
@@ -267,6 +294,8 @@ def kalman_rank(A, B) -> int:
         if not C.free_symbols:
             return int(C.rank(simplify=True))
         return _generic_matrix_rank(C, sorted(C.free_symbols, key=str))
+    # relative to the largest singular value, as numpy's default; not column-scaled (for a
+    # linear system the scale of A^k B matters)
     return int(np.linalg.matrix_rank(C))
 
 

@@ -31,9 +31,11 @@ from scipy.optimize import minimize
 
 from ._validate import (
     callable_or_none,
+    nonnegative_number,
     positive_integer,
     positive_number,
     real_array,
+    real_number,
     steps_of,
 )
 from .feedback import (
@@ -98,10 +100,12 @@ class HeadingTerminalSet:
     ball_radius: float = 0.0
 
     def __post_init__(self):
+        object.__setattr__(self, "tolerance", real_number(self.tolerance, "tolerance"))
+        object.__setattr__(self, "ball_radius", nonnegative_number(self.ball_radius, "ball_radius"))
         if not 0 < self.tolerance < np.pi:
             raise ValueError(f"tolerance must lie in (0, pi); got {self.tolerance}")
-        if not (np.isfinite(self.ball_radius) and self.ball_radius >= 0):
-            raise ValueError(f"ball_radius must be a non-negative number; got {self.ball_radius}")
+        if not isinstance(self.target, TargetSet):
+            raise ValueError(f"target must be a TargetSet; got {self.target!r}")
 
     def violation(self, q) -> float:
         """Zero inside S, positive outside: the least violation of its parts."""
@@ -173,12 +177,13 @@ class StabilizingDesign:
     target: TargetSet = TargetSet()
 
     def __post_init__(self):
-        if not (np.isfinite(self.terminal_weight) and self.terminal_weight >= 0):
-            raise ValueError(f"terminal_weight must be non-negative; got {self.terminal_weight}")
+        object.__setattr__(self, "terminal_weight",
+                           nonnegative_number(self.terminal_weight, "terminal_weight"))
+        object.__setattr__(self, "heading_tolerance",
+                           real_number(self.heading_tolerance, "heading_tolerance"))
         if not 0 < self.heading_tolerance < np.pi:
             raise ValueError(f"heading_tolerance must lie in (0, pi); got {self.heading_tolerance}")
-        if not (np.isfinite(self.corner) and self.corner >= 0):
-            raise ValueError(f"corner must be non-negative; got {self.corner}")
+        object.__setattr__(self, "corner", nonnegative_number(self.corner, "corner"))
         if not isinstance(self.kaux, KAuxParameters):
             raise ValueError("kaux must be a KAuxParameters")
         if not isinstance(self.target, TargetSet):

@@ -20,6 +20,8 @@ from dataclasses import dataclass
 import casadi as ca
 import numpy as np
 
+from ._validate import positive_integer, positive_number, real_number
+
 __all__ = [
     "BangBangSolution",
     "min_time_double_integrator",
@@ -32,8 +34,7 @@ __all__ = [
 
 def _check(q0, v0, qf, name_value_pairs=()):
     for name, value in (("q0", q0), ("v0", v0), ("qf", qf), *name_value_pairs):
-        if not np.isfinite(value):
-            raise ValueError(f"{name} must be finite; got {value}")
+        real_number(value, name)
 
 
 @dataclass(frozen=True)
@@ -74,8 +75,7 @@ def min_time_double_integrator(q0: float, v0: float, qf: float, u_max: float = 1
     non-negative arc durations is optimal.
     """
     _check(q0, v0, qf, (("u_max", u_max),))
-    if u_max <= 0:
-        raise ValueError(f"u_max must be positive; got {u_max}")
+    u_max = positive_number(u_max, "u_max")
     e0 = q0 - qf
     best = None
     for a in (u_max, -u_max):
@@ -130,8 +130,7 @@ def min_energy_double_integrator(q0: float, v0: float, qf: float, T: float) -> M
     conditions fix its two coefficients.
     """
     _check(q0, v0, qf, (("T", T),))
-    if T <= 0:
-        raise ValueError(f"T must be positive; got {T}")
+    T = positive_number(T, "T")
     matrix = np.array([[T, T**2 / 2], [T**2 / 2, T**3 / 6]])
     rhs = np.array([-v0, qf - q0 - v0 * T])
     c1, c2 = np.linalg.solve(matrix, rhs)
@@ -163,10 +162,11 @@ def double_integrator_direct(kind: str, q0: float, v0: float, qf: float, u_max: 
     if kind not in ("min_time", "min_energy"):
         raise ValueError(f"kind must be 'min_time' or 'min_energy'; got {kind!r}")
     _check(q0, v0, qf, (("u_max", u_max),))
-    if int(N) != N or N < 1:
-        raise ValueError(f"N must be an integer >= 1; got {N}")
-    if kind == "min_energy" and (T is None or not T > 0):
-        raise ValueError("T must be a positive horizon for the minimum-energy problem")
+    N = positive_integer(N, "N")
+    if kind == "min_energy":
+        if T is None:
+            raise ValueError("T must be a positive horizon for the minimum-energy problem")
+        T = positive_number(T, "T")
     opti = ca.Opti()
     U = opti.variable(N)
     horizon = opti.variable() if kind == "min_time" else T

@@ -39,6 +39,7 @@ from ._validate import (
     short,
     steps_of,
 )
+from ._validate import seed as seed_value
 from .geometry import closest_point, wrap_angle
 from .models import rk4_step
 from .tracking import tracking_error
@@ -153,8 +154,11 @@ class NoiseModel:
     seed: int = 0
 
     def __post_init__(self):
-        if len(self.variances) != 5 or any(not v >= 0 for v in self.variances):
-            raise ValueError("variances must be five non-negative numbers")
+        variances = real_array(self.variances, "variances", shape=(5,))
+        if np.any(variances < 0):
+            raise ValueError(f"variances must be five non-negative numbers; got {self.variances}")
+        object.__setattr__(self, "variances", tuple(variances.tolist()))
+        object.__setattr__(self, "seed", seed_value(self.seed, "seed"))
 
 
 @dataclass(frozen=True)
@@ -409,6 +413,7 @@ def follow(path: Path, q0, t_final: float, seed: int = 0, noise: NoiseModel | No
     plant_substeps = positive_integer(plant_substeps, "plant_substeps")
     if not (noise is None or isinstance(noise, bool | NoiseModel)):
         raise ValueError(f"noise must be a NoiseModel, True or None; got {short(noise)}")
+    seed = seed_value(seed, "seed")
     if noise is True:
         noise = NoiseModel(seed=seed)
     rng = np.random.default_rng(noise.seed if noise else seed)

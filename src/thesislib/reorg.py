@@ -29,7 +29,14 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from ._validate import positive_integer, positive_number, real_array, real_number, short
+from ._validate import (
+    nonnegative_integer,
+    positive_integer,
+    positive_number,
+    real_array,
+    real_number,
+    short,
+)
 
 __all__ = [
     "set_bits",
@@ -59,35 +66,38 @@ OBJECTIVES = ("max_time", "total_time", "total_distance")
 
 def set_bits(elements) -> int:
     """The bit set of a collection of non-negative integers (bit ``j`` set for element ``j``)."""
+    try:
+        elements = list(elements)
+    except TypeError:
+        raise ValueError(f"elements must be a collection of integers; got {short(elements)}") from None
     value = 0
     for j in elements:
-        if int(j) != j or j < 0:
-            raise ValueError(f"set elements must be non-negative integers; got {j}")
-        value |= 1 << int(j)
+        value |= 1 << nonnegative_integer(j, "set elements")
     return value
 
 
 def bits_to_set(value: int) -> list[int]:
     """The elements of a bit set, in increasing order."""
-    if value < 0:
-        raise ValueError("a bit set must be a non-negative integer")
+    value = nonnegative_integer(value, "value")
     return [j for j in range(value.bit_length()) if value >> j & 1]
 
 
 def encode_sequence(digits, base: int) -> int:
     """A sequence of digits in ``range(base)`` as a base-``base`` numeral (Example 5)."""
-    if base < 1:
-        raise ValueError(f"base must be positive; got {base}")
+    base = positive_integer(base, "base")
     value = 0
     for d in digits:
-        if not 0 <= d < base:
+        d = nonnegative_integer(d, "digits")
+        if d >= base:
             raise ValueError(f"digits must lie in range({base}); got {d}")
-        value = value * base + int(d)
+        value = value * base + d
     return value
 
 
 def decode_sequence(value: int, length: int, base: int) -> list[int]:
     """Inverse of :func:`encode_sequence` for a sequence of ``length`` digits."""
+    value = nonnegative_integer(value, "value")
+    length, base = nonnegative_integer(length, "length"), positive_integer(base, "base")
     digits = []
     for _ in range(length):
         value, d = divmod(value, base)
@@ -97,7 +107,7 @@ def decode_sequence(value: int, length: int, base: int) -> list[int]:
 
 def split_sequence(value: int, base: int) -> tuple[int, int]:
     """``(V', v)``: the sequence without its last digit, and the last digit (V DIV k, V MOD k)."""
-    return divmod(value, base)
+    return divmod(nonnegative_integer(value, "value"), positive_integer(base, "base"))
 
 
 # ---------------------------------------------------------------------------------------------
@@ -177,7 +187,8 @@ class Obstacle:
                 if q < 0:
                     return None
                 continue
-            r = q / p
+            with np.errstate(over="ignore"):      # a denormal direction gives +-inf: fine
+                r = q / p
             if p < 0:
                 t0 = max(t0, r)
             else:
@@ -226,10 +237,18 @@ class Motion:
     pieces: tuple
     speed: float
 
+    def __post_init__(self):
+        pieces = tuple(self.pieces) if not isinstance(self.pieces, Piece) else (self.pieces,)
+        if not pieces or any(not isinstance(p, Piece) for p in pieces):
+            raise ValueError("pieces must be a non-empty sequence of Piece objects")
+        object.__setattr__(self, "pieces", pieces)
+        object.__setattr__(self, "speed", positive_number(self.speed, "speed"))
+
     @classmethod
     def straight(cls, start, end, speed: float) -> Motion:
-        start, end = np.asarray(start, dtype=float), np.asarray(end, dtype=float)
-        return cls((Piece("line", start, end),), float(speed))
+        start = real_array(start, "start", shape=(2,))
+        end = real_array(end, "end", shape=(2,))
+        return cls((Piece("line", start, end),), speed)
 
     @property
     def start(self) -> np.ndarray:
@@ -295,6 +314,10 @@ def closest_approach(first: Motion, second: Motion, samples: int = 64) -> tuple[
     """
     from scipy.optimize import minimize_scalar
 
+    for name, motion in (("first", first), ("second", second)):
+        if not isinstance(motion, Motion):
+            raise ValueError(f"{name} must be a Motion; got {short(motion)}")
+    samples = positive_integer(samples, "samples")
     breaks = sorted(set(first.breakpoints()) | set(second.breakpoints()))
     best, when = math.inf, 0.0
     for k, t0 in enumerate(breaks):
@@ -334,7 +357,11 @@ def obstacle_path(a, b, obstacle: Obstacle, push: float | None = None):
     obstacle is used.  Returns ``(pieces, construction)`` where ``construction`` holds the
     points of the figures.
     """
-    a, b = np.asarray(a, dtype=float), np.asarray(b, dtype=float)
+    a, b = real_array(a, "a", shape=(2,)), real_array(b, "b", shape=(2,))
+    if not isinstance(obstacle, Obstacle):
+        raise ValueError(f"obstacle must be an Obstacle; got {short(obstacle)}")
+    if push is not None:
+        push = positive_number(push, "push")
     hit = obstacle.segment_intersection(a, b)
     if hit is None or hit[1] - hit[0] < 1e-12:
         return (Piece("line", a, b),), {"straight": True}

@@ -34,6 +34,8 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from ._validate import positive_integer, positive_number, real_array
+from ._validate import seed as seed_value
 from .feedback import heading_to_origin, k_aux_scalar
 from .geometry import wrap_angle
 from .models import unicycle
@@ -67,10 +69,7 @@ def _design(design) -> StabilizingDesign:
 
 
 def _state(q) -> np.ndarray:
-    q = np.asarray(q, dtype=float)
-    if q.shape != (3,) or not np.all(np.isfinite(q)):
-        raise ValueError(f"q must be a finite configuration (x, y, theta); got {q!r}")
-    return q
+    return real_array(q, "q", shape=(3,))
 
 
 def terminal_cost_gradient(q, design: StabilizingDesign = StabilizingDesign()) -> np.ndarray:
@@ -160,11 +159,9 @@ def sample_terminal_set(count: int, design: StabilizingDesign = StabilizingDesig
     target set, where the closed loop has not stopped).  Returns ``(count, 3)``.
     """
     design = _design(design)
-    if isinstance(count, bool) or int(count) != count or count < 1:
-        raise ValueError(f"count must be a positive integer; got {count!r}")
-    if not (np.isfinite(radius_max) and radius_max > 0):
-        raise ValueError(f"radius_max must be a positive number; got {radius_max}")
-    rng = np.random.default_rng(seed)
+    count = positive_integer(count, "count")
+    radius_max = positive_number(radius_max, "radius_max")
+    rng = np.random.default_rng(seed_value(seed, "seed"))
     S, target, tol = design.terminal_set, design.target, design.heading_tolerance
     r_b = design.kaux.target_radius
     states = []
@@ -202,9 +199,9 @@ def boundary_states(count: int, design: StabilizingDesign = StabilizingDesign(),
     ``(count, 3)``, every state in S.
     """
     design = _design(design)
-    if isinstance(count, bool) or int(count) != count or count < 1:
-        raise ValueError(f"count must be a positive integer; got {count!r}")
-    rng = np.random.default_rng(seed)
+    count = positive_integer(count, "count")
+    radius_max = positive_number(radius_max, "radius_max")
+    rng = np.random.default_rng(seed_value(seed, "seed"))
     S, tol = design.terminal_set, design.heading_tolerance
     states = []
     while len(states) < count:
@@ -235,8 +232,7 @@ def differentiability_defect(q, design: StabilizingDesign = StabilizingDesign(),
     """
     design = _design(design)
     q = _state(q)
-    if not (np.isfinite(step) and step > 0):
-        raise ValueError(f"step must be positive; got {step}")
+    step = positive_number(step, "step")
     centre = design.terminal_cost(q)
     worst = 0.0
     for e in np.eye(3):
@@ -255,6 +251,8 @@ def reach_time(q, design: StabilizingDesign = StabilizingDesign(), w_max: float 
     """
     design = _design(design)
     x, y, theta = _state(q)
+    w_max, dt, t_max = (positive_number(w_max, "w_max"), positive_number(dt, "dt"),
+                        positive_number(t_max, "t_max"))
     S = design.terminal_set
     direction = math.copysign(1.0, -wrap_angle(theta - heading_to_origin(x, y)))
     t = 0.0
@@ -276,8 +274,7 @@ def invariance_violation(q, design: StabilizingDesign = StabilizingDesign(),
     """
     design = _design(design)
     x, y, theta = _state(q)
-    if not (np.isfinite(duration) and duration > 0 and np.isfinite(hold) and hold > 0):
-        raise ValueError("duration and hold must be positive")
+    duration, hold = positive_number(duration, "duration"), positive_number(hold, "hold")
     S = design.terminal_set
     worst = S.violation((x, y, theta))
     for _ in range(max(1, round(duration / hold))):
@@ -340,8 +337,10 @@ def check_conditions(design: StabilizingDesign = StabilizingDesign(), Tp: float 
       when no violation exceeds ``1e-9`` m.
     """
     design = _design(design)
+    Tp, u_bound = positive_number(Tp, "Tp"), positive_number(u_bound, "u_bound")
+    samples, boundary = positive_integer(samples, "samples"), positive_integer(boundary, "boundary")
     S = design.terminal_set
-    rng = np.random.default_rng(seed)
+    rng = np.random.default_rng(seed_value(seed, "seed"))
     edge = boundary_states(boundary, design, seed=seed)
     sc1 = S.contains((0.0, 0.0, 0.0)) and all(S.violation(q) <= 1e-12 for q in edge)
     # SC2: L = x^2 + y^2 + theta^2 >= L itself (positive definite, radially unbounded), and

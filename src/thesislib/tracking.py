@@ -16,6 +16,7 @@ from dataclasses import dataclass
 import numpy as np
 import sympy as sp
 
+from ._validate import real_array, real_number
 from .geometry import wrap_angle
 from .models import simulate_feedback, unicycle, unicycle_exact
 
@@ -37,9 +38,9 @@ def tracking_error(q, q_d) -> np.ndarray:
     Accepts states of shape (3,) or trajectories of shape (K, 3); ``e3`` is wrapped to
     ``(-pi, pi]``.
     """
-    q = np.asarray(q, dtype=float)
-    q_d = np.asarray(q_d, dtype=float)
-    if q.shape != q_d.shape or q.shape[-1] != 3:
+    q = real_array(q, "q")
+    q_d = real_array(q_d, "q_d")
+    if q.ndim not in (1, 2) or q.shape != q_d.shape or q.shape[-1] != 3:
         raise ValueError(f"q and q_d must both have shape (3,) or (K, 3); got {q.shape}, {q_d.shape}")
     dx, dy = q_d[..., 0] - q[..., 0], q_d[..., 1] - q[..., 1]
     c, s = np.cos(q[..., 2]), np.sin(q[..., 2])
@@ -49,16 +50,14 @@ def tracking_error(q, q_d) -> np.ndarray:
 
 def error_dynamics(e, v: float, w: float, v_d: float, w_d: float) -> np.ndarray:
     """Right-hand side of the error dynamics (2.42) for the robot inputs ``(v, w)``."""
-    e1, e2, e3 = np.asarray(e, dtype=float)
+    e1, e2, e3 = real_array(e, "e", shape=(3,))
     return np.array([e2 * w - v + v_d * np.cos(e3), -e1 * w + v_d * np.sin(e3), w_d - w])
 
 
 def linearized_error_model(v_d: float, w_d: float):
     """Matrices ``A, B`` of the linearised error model (2.44) for ``u1 = -v + v_d cos e3``,
     ``u2 = w_d - w``."""
-    for name, value in (("v_d", v_d), ("w_d", w_d)):
-        if not np.isfinite(value):
-            raise ValueError(f"{name} must be finite; got {value}")
+    v_d, w_d = real_number(v_d, "v_d"), real_number(w_d, "w_d")
     A = np.array([[0.0, w_d, 0.0], [-w_d, 0.0, v_d], [0.0, 0.0, 0.0]])
     B = np.array([[1.0, 0.0], [0.0, 0.0], [0.0, 1.0]])
     return A, B
@@ -123,7 +122,7 @@ def flat_inputs(x_dot, y_dot, x_ddot, y_ddot, forward: bool = True):
     ``v_d = +-sqrt(x'^2 + y'^2)`` and ``w_d = (y'' x' - x'' y') / (x'^2 + y'^2)``; the sign of
     ``v_d`` selects forward or backward motion.  Undefined where the speed vanishes.
     """
-    x_dot, y_dot = np.asarray(x_dot, dtype=float), np.asarray(y_dot, dtype=float)
+    x_dot, y_dot = real_array(x_dot, "x_dot"), real_array(y_dot, "y_dot")
     speed2 = x_dot**2 + y_dot**2
     if np.any(speed2 == 0):
         raise ValueError("the trajectory must have non-zero speed: (2.38) divides by it")
@@ -161,10 +160,9 @@ def track_constant_reference(q0, q_d0, v_d: float, w_d: float, K, t_final: float
     t_final, dt : float
         Horizon and integration step (s).
     """
-    K = np.asarray(K, dtype=float)
-    if K.shape != (2, 3) or not np.all(np.isfinite(K)):
-        raise ValueError(f"K must be a finite array of shape (2, 3); got {K.shape}")
-    q_d0 = np.asarray(q_d0, dtype=float)
+    K = real_array(K, "K", shape=(2, 3))
+    q_d0 = real_array(q_d0, "q_d0", shape=(3,))
+    v_d, w_d = real_number(v_d, "v_d"), real_number(w_d, "w_d")
 
     def reference(t):
         return unicycle_exact(q_d0, v_d, w_d, [t])[0]
