@@ -17,7 +17,7 @@ help:
 	@echo "make test-unit       unit tests only"
 	@echo "make test-notebooks  notebook tests only"
 	@echo "make bench           run the benchmarks under benchmarks/"
-	@echo "make lint            ruff over src, tests and benchmarks"
+	@echo "make lint            ruff over src, tests, benchmarks and notebooks; mypy over src"
 	@echo "make clean           remove the build, caches and .venv"
 
 $(BIN)/python:
@@ -52,7 +52,9 @@ bench: $(STAMP)
 	done
 
 lint: $(STAMP)
-	$(BIN)/ruff check src tests benchmarks
+	$(BIN)/ruff check src tests benchmarks notebooks
+	$(BIN)/ruff format --check notebooks
+	$(BIN)/mypy
 
 clean:
 	rm -rf _build .pytest_cache .hypothesis $(VENV)

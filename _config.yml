@@ -46,7 +46,16 @@ sphinx:
     thesis_numbering: book/_ext
   extra_extensions:
     - sphinx_proof
+    - sphinx.ext.autodoc
+    - numpydoc
   config:
+    # The API reference (book/api.md): numpydoc renders the docstrings' sections; types stay
+    # plain text (the docstrings say "array_like, shape (n,)", which is no Python class).
+    autodoc_typehints: none
+    autodoc_preserve_defaults: true
+    autodoc_member_order: bysource
+    numpydoc_show_class_members: false
+    numpydoc_xref_param_type: false
     bibtex_default_style: thesis
     bibtex_reference_style: label
     numfig: true

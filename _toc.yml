@@ -13,6 +13,10 @@ parts:
       - file: notebooks/ch06_mpc_vehicles
       - file: notebooks/ch07_formation
       - file: notebooks/ch08_reorganization
+  - caption: Using the library
+    chapters:
+      - file: notebooks/your_own_vehicle
+      - file: book/api
   - caption: About this reproduction
     chapters:
       - file: book/reproduction

@@ -18,7 +18,8 @@ class ColdStart:
     """The same optimiser, but never told about its previous solution."""
 
     def __init__(self, inner):
-        self.inner, self.delta = inner, inner.delta
+        self.inner, self.delta, self.model = inner, inner.delta, inner.model
+        self.fallback_law, self.running_cost = inner.fallback_law, inner.running_cost
 
     def solve(self, t, q, previous=None):
         return self.inner.solve(t, q, None)

@@ -72,7 +72,7 @@ def test_flat_cubic_path_meets_both_configurations_and_is_feasible():
     # Driving the unicycle with the geometric inputs (2.36), (2.38) reproduces the path.
     ds = plan.s[1] - plan.s[0]
     u = np.column_stack([plan.v[:-1] + plan.v[1:], plan.w[:-1] + plan.w[1:]]) / 2
-    _, q = models.simulate(models.unicycle, start, u, ds, substeps=1)
+    q = models.simulate(models.unicycle, start, u, ds, substeps=1).q
     np.testing.assert_allclose(q[:, :2], plan.q[:, :2], atol=1e-4)
 
 

@@ -51,7 +51,8 @@ def test_input_fields_of_the_driftless_models():
 
 
 def test_rk4_matches_the_exact_arc():
-    t, q = models.simulate(models.unicycle, [0.2, -0.1, 0.4], np.tile([0.8, 0.5], (40, 1)), 0.1)
+    run = models.simulate(models.unicycle, [0.2, -0.1, 0.4], np.tile([0.8, 0.5], (40, 1)), 0.1)
+    t, q = run.t, run.q
     exact = models.unicycle_exact([0.2, -0.1, 0.4], 0.8, 0.5, t)
     np.testing.assert_allclose(q, exact, atol=1e-9)
     straight = models.unicycle_exact([0, 0, np.pi / 4], 1.0, 0.0, [2.0])[0]
@@ -62,9 +63,11 @@ def test_sampled_feedback_holds_the_control_between_samples():
     def feedback(t, q):
         return np.array([1.0, -q[2]])
 
-    t, q, u = models.simulate_feedback(models.unicycle, [0, 0, 1.0], feedback, 2.0, 0.01, delta=0.5)
+    run = models.simulate_feedback(models.unicycle, [0, 0, 1.0], feedback, 2.0, 0.01, delta=0.5)
+    t, u = run.t, run.u
     assert np.all(u[:50] == u[0]) and not np.allclose(u[50], u[0])
-    t, q_cont, u_cont = models.simulate_feedback(models.unicycle, [0, 0, 1.0], feedback, 2.0, 0.01)
+    continuous = models.simulate_feedback(models.unicycle, [0, 0, 1.0], feedback, 2.0, 0.01)
+    q_cont = continuous.q
     # theta' = -theta exactly: theta(t) = exp(-t).
     np.testing.assert_allclose(q_cont[:, 2], np.exp(-t), atol=1e-8)
 

@@ -25,7 +25,7 @@ def test_bang_bang_reaches_the_target_at_rest(q0, v0, qf, u_max):
     steps = 1000
     t = np.linspace(0, s.T, steps + 1)
     u = s.control((t[:-1] + t[1:]) / 2)[:, None]
-    _, q = models.simulate(models.double_integrator, [q0, v0], u, s.T / steps, substeps=1)
+    q = models.simulate(models.double_integrator, [q0, v0], u, s.T / steps, substeps=1).q
     np.testing.assert_allclose(q[-1], [qf, 0.0], atol=2e-2 * max(1.0, s.T))
 
 

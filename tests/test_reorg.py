@@ -124,23 +124,23 @@ def test_bad_input_names_the_argument(kwargs, argument):
 
 def test_obstacle_path_goes_around_and_has_the_printed_arc_length():
     block = reorg.Obstacle(40.0, 60.0, 40.0, 55.0)
-    pieces, geo = reorg.obstacle_path((20.0, 30.0), (80.0, 70.0), block)
-    motion = reorg.Motion(pieces, 2.0)
+    geo = reorg.obstacle_path((20.0, 30.0), (80.0, 70.0), block)
+    motion = reorg.Motion(geo.pieces, 2.0)
     samples = motion.position(np.linspace(0, motion.duration, 5000))
     assert not block.contains(samples).any()
     np.testing.assert_allclose(motion.end, (80.0, 70.0), atol=1e-9)
-    assert pieces[1].length == pytest.approx(2 * geo["r"] * geo["beta"])
-    for point in (geo["A1"], geo["Q"], np.array([80.0, 70.0])):
-        assert np.linalg.norm(point - geo["C"]) == pytest.approx(geo["r"])
-    straight, info = reorg.obstacle_path((0.0, 0.0), (10.0, 0.0), block)
-    assert info["straight"] and len(straight) == 1
+    assert geo.pieces[1].length == pytest.approx(2 * geo.r * geo.beta)
+    for point in (geo.A1, geo.Q, np.array([80.0, 70.0])):
+        assert np.linalg.norm(point - geo.C) == pytest.approx(geo.r)
+    straight = reorg.obstacle_path((0.0, 0.0), (10.0, 0.0), block)
+    assert straight.straight and len(straight.pieces) == 1 and straight.Q is None
 
 
 @settings(max_examples=25, deadline=None)
 @given(points, points, st.floats(0.5, 2.0))
 def test_closest_approach_with_arcs_agrees_with_dense_sampling(a, b, speed):
     block = reorg.Obstacle(40.0, 60.0, 40.0, 55.0)
-    pieces, _ = reorg.obstacle_path((20.0, 30.0), (80.0, 70.0), block)
+    pieces = reorg.obstacle_path((20.0, 30.0), (80.0, 70.0), block).pieces
     around = reorg.Motion(pieces, 1.0)
     other = reorg.Motion.straight(a, b, speed)
     exact, _ = reorg.closest_approach(around, other)

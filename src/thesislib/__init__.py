@@ -3,6 +3,10 @@
 A. C. D. Caldeira Matos, *Optimization and control of nonholonomic vehicles and vehicles
 formations*, PhD thesis, Universidade do Porto, 2011.
 
+The main entry points are importable from the package itself::
+
+    from thesislib import SampledDataMPC, quadratic_cost, run_mpc, unicycle
+
 Modules
 -------
 models
@@ -19,8 +23,9 @@ examples
     The small worked examples of Chapter 2: parallel parking, the disk reconfiguration, the
     discontinuous decision, the dog paradox, stability curves and flat-output planning.
 feedback, ocp, mpc, stability
-    k_aux and bang-bang feedbacks, direct methods (Chapter 5), the sampled-data MPC loop and
-    its optimisers, the stabilising MPC of Chapter 6 and its stability check.
+    k_aux and bang-bang feedbacks, direct methods (Chapter 5), the sampled-data MPC loop for
+    any vehicle and its optimisers, the stabilising MPC of Chapter 6 and its stability
+    conditions.
 optimal, lqr, explicit
     Example 4 of Chapter 3, LQR and sampled-data LQR, the condensed constrained LQR and its
     explicit piecewise-affine solution (Chapters 3-4).
@@ -32,7 +37,94 @@ formation
 reorg
     Optimal reorganisation of formations by dynamic programming (Chapter 8).
 plotting, report
-    One house style for every figure and glyphs for the vehicles; Markdown tables.
+    One house style for every figure and glyphs for the vehicles; the claims ledger and tables.
 """
 
-__version__ = "0.1.0"
+from .explicit import condensed_qp, solve_explicit, solve_online
+from .feedback import KAuxParameters, TargetSet, k_aux, k_aux_law
+from .formation import Edge, Formation, formation_laws
+from .formation import simulate as simulate_formation
+from .geometry import closest_point, rotation_matrix, wrap_angle
+from .lqr import care, riccati_ode, sampled_data_lqr, zero_order_hold
+from .models import (
+    KinematicModel,
+    car_curvature,
+    car_like,
+    double_integrator,
+    simulate,
+    simulate_feedback,
+    unicycle,
+    wheel_speed_robot,
+)
+from .mpc import (
+    BoxTerminalSet,
+    HeadingTerminalSet,
+    MPCResult,
+    Optimizer,
+    Plan,
+    SampledDataMPC,
+    StabilizingDesign,
+    quadratic_cost,
+    quadratic_terminal_cost,
+    run_mpc,
+    stabilize,
+    stabilizer,
+)
+from .ocp import DirectMethod, solve_direct
+from .pathfollow import Path, PathFollowingMPC, figure_eight, follow
+from .reorg import Obstacle, reorganize
+from .report import Ledger, Verdict
+
+__version__ = "0.2.0"
+
+__all__ = [
+    "BoxTerminalSet",
+    "DirectMethod",
+    "Edge",
+    "Formation",
+    "HeadingTerminalSet",
+    "KAuxParameters",
+    "KinematicModel",
+    "Ledger",
+    "MPCResult",
+    "Obstacle",
+    "Optimizer",
+    "Path",
+    "PathFollowingMPC",
+    "Plan",
+    "SampledDataMPC",
+    "StabilizingDesign",
+    "TargetSet",
+    "Verdict",
+    "car_curvature",
+    "car_like",
+    "care",
+    "closest_point",
+    "condensed_qp",
+    "double_integrator",
+    "figure_eight",
+    "follow",
+    "formation_laws",
+    "k_aux",
+    "k_aux_law",
+    "quadratic_cost",
+    "quadratic_terminal_cost",
+    "reorganize",
+    "riccati_ode",
+    "rotation_matrix",
+    "run_mpc",
+    "sampled_data_lqr",
+    "simulate",
+    "simulate_feedback",
+    "simulate_formation",
+    "solve_direct",
+    "solve_explicit",
+    "solve_online",
+    "stabilize",
+    "stabilizer",
+    "unicycle",
+    "wheel_speed_robot",
+    "wrap_angle",
+    "zero_order_hold",
+    "__version__",
+]

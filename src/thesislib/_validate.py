@@ -64,18 +64,32 @@ def positive_integer(value, name: str) -> int:
     """An int ``>= 1`` (an integral float such as ``3.0`` is accepted)."""
     if isinstance(value, bool | np.bool_) or not isinstance(value, numbers.Real):
         raise ValueError(f"{name} must be a positive integer; got {short(value)}")
-    if not math.isfinite(float(value)) or int(value) != value or value < 1:
+    if isinstance(value, numbers.Integral):
+        integer = int(value)
+    else:
+        number = float(value)
+        if not math.isfinite(number) or int(number) != number:
+            raise ValueError(f"{name} must be a positive integer; got {short(value)}")
+        integer = int(number)
+    if integer < 1:
         raise ValueError(f"{name} must be a positive integer; got {short(value)}")
-    return int(value)
+    return integer
 
 
 def nonnegative_integer(value, name: str) -> int:
     """An int ``>= 0``."""
     if isinstance(value, bool | np.bool_) or not isinstance(value, numbers.Real):
         raise ValueError(f"{name} must be a non-negative integer; got {short(value)}")
-    if not math.isfinite(float(value)) or int(value) != value or value < 0:
+    if isinstance(value, numbers.Integral):
+        integer = int(value)
+    else:
+        number = float(value)
+        if not math.isfinite(number) or int(number) != number:
+            raise ValueError(f"{name} must be a non-negative integer; got {short(value)}")
+        integer = int(number)
+    if integer < 0:
         raise ValueError(f"{name} must be a non-negative integer; got {short(value)}")
-    return int(value)
+    return integer
 
 
 def real_array(value, name: str, shape: tuple | None = None, finite: bool = True,

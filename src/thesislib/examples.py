@@ -47,7 +47,17 @@ __all__ = [
 
 @dataclass(frozen=True)
 class Segment:
-    """Constant unicycle inputs ``v`` (m/s) and ``w`` (rad/s) held for ``duration`` (s)."""
+    """Constant unicycle inputs held for a time.
+
+    Attributes
+    ----------
+    v : float
+        Forward speed (m/s).
+    w : float
+        Turn rate (rad/s).
+    duration : float
+        How long the inputs are held (s, at least 0).
+    """
 
     v: float
     w: float
@@ -56,7 +66,19 @@ class Segment:
 
 @dataclass(frozen=True)
 class Manoeuvre:
-    """A sampled piecewise-constant motion: times, states (K, 3), inputs (K, 2), segments."""
+    """A sampled piecewise-constant motion of the unicycle (2.17).
+
+    Attributes
+    ----------
+    t : numpy.ndarray, shape (K,)
+        Sample times (s).
+    q : numpy.ndarray, shape (K, 3)
+        Poses at the sample times (headings not wrapped).
+    u : numpy.ndarray, shape (K, 2)
+        Inputs ``(v, w)`` in force at each sample.
+    segments : tuple of Segment
+        The segments the motion is made of.
+    """
 
     t: np.ndarray
     q: np.ndarray
@@ -70,7 +92,27 @@ class Manoeuvre:
 
 
 def run_segments(q0, segments, samples_per_second: float = 50.0) -> Manoeuvre:
-    """Evaluate a sequence of constant-input segments of the unicycle (2.17) exactly."""
+    """Evaluate a sequence of constant-input segments of the unicycle (2.17) exactly.
+
+    Parameters
+    ----------
+    q0 : array_like, shape (3,)
+        Initial pose.
+    segments : sequence of Segment
+        At least one segment, each with a finite duration of at least 0.
+    samples_per_second : float, default 50.0
+        Sampling density of the returned motion.
+
+    Returns
+    -------
+    Manoeuvre
+        The motion, evaluated with the closed form :func:`~thesislib.models.unicycle_exact`.
+
+    Raises
+    ------
+    ValueError
+        If ``segments`` is empty or a duration is negative or not finite.
+    """
     q = real_array(q0, "q0", shape=(3,))
     segments = tuple(segments)
     if not segments:
@@ -102,6 +144,28 @@ def parallel_parking(lateral_offset: float = 0.8, turning_radius: float = 1.5,
     ``2 R (1 - cos alpha) = lateral_offset``: the car ends with its initial heading, displaced
     sideways by ``lateral_offset`` (to its right) and backwards by ``2 R sin alpha``.  An
     optional straight forward segment follows.
+
+    Parameters
+    ----------
+    lateral_offset : float, default 0.8
+        Sideways displacement (m), in ``(0, 4 R]``.
+    turning_radius : float, default 1.5
+        Radius ``R`` (m) of both arcs.
+    speed : float, default 0.5
+        Magnitude of the forward speed (m/s).
+    forward_after : float, default 0.0
+        Length (m) of the final forward segment.
+
+    Returns
+    -------
+    Manoeuvre
+        The motion sampled by :func:`run_segments`.
+
+    Raises
+    ------
+    ValueError
+        If ``lateral_offset`` exceeds ``4 R`` (two arcs cannot reach it) or an argument is
+        not positive.
     """
     lateral_offset = positive_number(lateral_offset, "lateral_offset")
     turning_radius = positive_number(turning_radius, "turning_radius")
@@ -127,6 +191,20 @@ def disk_reconfiguration(q_initial, q_final, speed: float = 1.0,
 
     Each rotation takes the shorter way; the constraint (2.9) holds throughout because every
     segment is a motion of the unicycle (2.17).
+
+    Parameters
+    ----------
+    q_initial, q_final : array_like, shape (3,)
+        Initial and final pose of the disk.
+    speed : float, default 1.0
+        Rolling speed (m/s).
+    turn_rate : float, default 1.0
+        Turning speed (rad/s) of the rotations on the spot.
+
+    Returns
+    -------
+    Manoeuvre
+        The motion sampled by :func:`run_segments`.
     """
     qi = real_array(q_initial, "q_initial", shape=(3,))
     qf = real_array(q_final, "q_final", shape=(3,))
@@ -150,6 +228,18 @@ def turn_decision(q, min_radius: float) -> str:
     Turning left is kept when the origin lies outside the left turning circle (an arc of
     radius ``min_radius`` followed by a straight line then reaches it); otherwise the car
     must turn right, away from the origin.
+
+    Parameters
+    ----------
+    q : array_like, shape (3,)
+        Pose of the car.
+    min_radius : float
+        Minimum turning radius (m).
+
+    Returns
+    -------
+    str
+        ``"left"`` or ``"right"``.
     """
     x, y, theta = real_array(q, "q", shape=(3,))
     min_radius = positive_number(min_radius, "min_radius")
@@ -158,7 +248,27 @@ def turn_decision(q, min_radius: float) -> str:
 
 
 def turn_to_origin(q0, min_radius: float, speed: float = 1.0) -> Manoeuvre:
-    """Arc of radius ``min_radius`` (side from :func:`turn_decision`), then straight to 0."""
+    """Arc of radius ``min_radius`` (side from :func:`turn_decision`), then straight to 0.
+
+    Parameters
+    ----------
+    q0 : array_like, shape (3,)
+        Initial pose of the car.
+    min_radius : float
+        Minimum turning radius (m).
+    speed : float, default 1.0
+        Forward speed (m/s).
+
+    Returns
+    -------
+    Manoeuvre
+        The motion sampled by :func:`run_segments`.
+
+    Raises
+    ------
+    ValueError
+        If the origin lies inside both turning circles, so no arc-line path reaches it.
+    """
     q0 = real_array(q0, "q0", shape=(3,))
     side = 1.0 if turn_decision(q0, min_radius) == "left" else -1.0
     x, y, theta = q0
@@ -168,13 +278,14 @@ def turn_to_origin(q0, min_radius: float, speed: float = 1.0) -> Manoeuvre:
         raise ValueError("the origin lies inside both turning circles: no arc-line path")
     # Tangent points seen from the origin, and the heading of the car on the circle there.
     gamma = np.arctan2(-centre[1], -centre[0])
-    best = None
+    best: tuple[np.ndarray, float] | None = None
     for sign in (1.0, -1.0):
         psi = gamma + sign * np.arccos(min_radius / distance)
         point = centre + min_radius * np.array([np.cos(psi), np.sin(psi)])
         heading = psi + side * np.pi / 2
         if np.dot(-point, [np.cos(heading), np.sin(heading)]) > 0:
             best = (point, heading)
+    assert best is not None  # one of the two tangents is always traversed towards the origin
     point, heading = best
     turn = np.mod(side * (heading - theta), 2 * np.pi)
     w = side * speed / min_radius
@@ -185,7 +296,15 @@ def turn_to_origin(q0, min_radius: float, speed: float = 1.0) -> Manoeuvre:
 
 @dataclass(frozen=True)
 class DogRun:
-    """Positions of the runner, the cyclist and the dog on a common line, against time."""
+    """Positions of the runner, the cyclist and the dog on a common line, against time.
+
+    Attributes
+    ----------
+    t : numpy.ndarray, shape (K,)
+        Times (s).
+    runner, cyclist, dog : numpy.ndarray, shape (K,)
+        Positions (m) at those times.
+    """
 
     t: np.ndarray
     runner: np.ndarray
@@ -198,7 +317,23 @@ def dog_sampled(delta: float, t_final: float = 1.0, speed: float = 1.0,
     """The dog of Figure 2.10: its decision is taken at ``t_i = i delta`` and held (CLSS).
 
     At each sampling instant the dog turns forward if it is at or behind the runner, turns
-    back if it is at or ahead of the cyclist, and otherwise keeps its direction.
+    back if it is at or ahead of the cyclist, and otherwise keeps its direction.  The runner
+    moves at ``speed``, the cyclist at twice and the dog at three times that speed.
+
+    Parameters
+    ----------
+    delta : float
+        Sampling period (s).
+    t_final : float, default 1.0
+        Length of the run (s).
+    speed : float, default 1.0
+        Speed of the runner (m/s).
+    samples_per_interval : int, default 8
+        Samples per sampling period in the returned run.
+
+    Returns
+    -------
+    DogRun
     """
     delta, t_final = positive_number(delta, "delta"), positive_number(t_final, "t_final")
     speed = positive_number(speed, "speed")
@@ -228,6 +363,29 @@ def dog_backward(final_position: float, t_final: float = 1.0, speed: float = 1.0
     that shrink geometrically to zero (each forward leg doubles the time, each backward leg
     multiplies it by 5/4), so every final position between the runner and the cyclist is
     reached from the same initial data: the paradox of Figure 2.9.
+
+    Parameters
+    ----------
+    final_position : float
+        Where the dog is at ``t_final``; between the runner and the cyclist.
+    t_final : float, default 1.0
+        Final time (s).
+    speed : float, default 1.0
+        Speed of the runner (m/s).
+    moving_forward : bool, default True
+        Direction of the dog at ``t_final``.
+    t_min : float, default 1e-6
+        The backward integration stops below this time (the meetings accumulate at 0).
+
+    Returns
+    -------
+    DogRun
+        The meetings as samples, in increasing time, from ``t = 0``.
+
+    Raises
+    ------
+    ValueError
+        If ``final_position`` does not lie between the runner and the cyclist.
     """
     final_position = real_number(final_position, "final_position")
     t_final, speed = positive_number(t_final, "t_final"), positive_number(speed, "speed")
@@ -254,12 +412,24 @@ def dog_backward(final_position: float, t_final: float = 1.0, speed: float = 1.0
     times.append(0.0)
     dog.append(0.0)
     order = np.argsort(times)
-    t = np.array(times)[order]
-    return DogRun(t, v * t, 2 * v * t, np.array(dog)[order])
+    instants = np.array(times)[order]
+    return DogRun(instants, v * instants, 2 * v * instants, np.array(dog)[order])
 
 
 def linear_trajectory(A, x0, t) -> np.ndarray:
-    """Solution ``x(t) = exp(A t) x0`` of ``x' = A x`` at the times ``t``; shape (K, n)."""
+    """Solution ``x(t) = exp(A t) x0`` of ``x' = A x``.
+
+    Parameters
+    ----------
+    A : array_like, shape (n, n)
+    x0 : array_like, shape (n,)
+    t : float or array_like, shape (K,)
+        Times (s).
+
+    Returns
+    -------
+    numpy.ndarray, shape (K, n)
+    """
     A = np.atleast_2d(real_array(A, "A"))
     x0 = real_array(x0, "x0")
     if A.ndim != 2 or A.shape[0] != A.shape[1] or x0.shape != (A.shape[0],):
@@ -269,7 +439,17 @@ def linear_trajectory(A, x0, t) -> np.ndarray:
 
 @dataclass(frozen=True)
 class FlatPath:
-    """A point-to-point plan: path parameter ``s``, states (K, 3) and geometric inputs."""
+    """A point-to-point plan of :func:`flat_cubic_path`.
+
+    Attributes
+    ----------
+    s : numpy.ndarray, shape (K,)
+        Path parameter in ``[0, 1]``.
+    q : numpy.ndarray, shape (K, 3)
+        Poses along the path (headings unwrapped).
+    v, w : numpy.ndarray, shape (K,)
+        Geometric inputs (2.36) and (2.38) with ``s`` as time.
+    """
 
     s: np.ndarray
     q: np.ndarray
@@ -284,6 +464,19 @@ def flat_cubic_path(q_start, q_goal, k: float = 5.0, samples: int = 201) -> Flat
     ``a = k (cos, sin)(theta_f) - 3 p_f`` and ``b = k (cos, sin)(theta_i) + 3 p_i``, so that
     the path leaves ``q_start`` and enters ``q_goal`` with their headings (``k > 0``).
     The geometric inputs follow from (2.36) and (2.38) with ``s`` as time.
+
+    Parameters
+    ----------
+    q_start, q_goal : array_like, shape (3,)
+        End poses.
+    k : float, default 5.0
+        Speed of the path at both ends; larger values keep the end headings longer.
+    samples : int, default 201
+        Number of samples of ``s``.
+
+    Returns
+    -------
+    FlatPath
     """
     qi = real_array(q_start, "q_start", shape=(3,))
     qf = real_array(q_goal, "q_goal", shape=(3,))

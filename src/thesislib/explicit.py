@@ -1,12 +1,12 @@
 """Constrained LQR as a condensed QP (3.43), and its explicit piecewise-affine solution.
 
-The finite-horizon problem (3.42),
+The finite-horizon problem (3.42)::
 
     minimise  sum_{k=0}^{N-1} (q_k' Q q_k + u_k' R u_k) + q_N' P q_N
     subject to q_{k+1} = A q_k + B u_k,  u_min <= u_k <= u_max,  x_min <= q_k <= x_max,
                D q_k <= d  (k = 1..N),
 
-is condensed by eliminating the states, ``q_k = A^k q0 + sum_{j<k} A^{k-1-j} B u_j``, into
+is condensed by eliminating the states, ``q_k = A^k q0 + sum_{j<k} A^{k-1-j} B u_j``, into::
 
     minimise  1/2 U' H U + q0' F U + 1/2 q0' Y q0   subject to  G U <= W + E q0.    (3.43)
 
@@ -45,8 +45,23 @@ __all__ = [
 class CondensedQP:
     """The matrices of (3.43) and the problem they came from.
 
-    ``m`` inputs over ``N`` steps give ``N m`` decision variables ``U = (u_0, ..., u_{N-1})``.
-    ``Sx`` and ``Su`` give the predicted states ``(q_1, ..., q_N) = Sx q0 + Su U``.
+    ``m`` inputs over ``N`` steps give ``N m`` decision variables ``U = (u_0, ..., u_{N-1})``:
+    minimise ``1/2 U' H U + q0' F U + 1/2 q0' Y q0`` subject to ``G U <= W + E q0``.
+
+    Attributes
+    ----------
+    H : numpy.ndarray, shape (N m, N m)
+        Hessian, symmetric positive definite.
+    F : numpy.ndarray, shape (n, N m)
+        Cross term with the initial state.
+    Y : numpy.ndarray, shape (n, n)
+        Constant part of the cost.
+    G, W, E : numpy.ndarray
+        Constraint rows ``G U <= W + E q0`` (bounds on inputs and states, zones).
+    Sx, Su : numpy.ndarray
+        Prediction ``(q_1, ..., q_N) = Sx q0 + Su U``.
+    n, m, N : int
+        State and input dimensions and the number of steps.
     """
 
     H: np.ndarray
@@ -62,21 +77,75 @@ class CondensedQP:
     N: int
 
     def cost(self, U, q0) -> float:
-        """``1/2 U'HU + q0'FU + 1/2 q0'Yq0``, the cost of (3.42)."""
+        """``1/2 U'HU + q0'FU + 1/2 q0'Yq0``, the cost of (3.42).
+
+        Parameters
+        ----------
+        U : array_like, shape (N m,)
+            Input sequence.
+        q0 : array_like, shape (n,)
+            Initial state.
+
+        Returns
+        -------
+        float
+        """
         U, q0 = np.asarray(U, dtype=float), np.asarray(q0, dtype=float)
         return float(0.5 * U @ self.H @ U + q0 @ self.F @ U + 0.5 * q0 @ self.Y @ q0)
 
     def feasible(self, U, q0, tol: float = 1e-8) -> bool:
-        """Whether ``U`` satisfies ``G U <= W + E q0``."""
+        """Whether ``U`` satisfies ``G U <= W + E q0``.
+
+        Parameters
+        ----------
+        U : array_like, shape (N m,)
+            Input sequence.
+        q0 : array_like, shape (n,)
+            Initial state.
+        tol : float, default 1e-8
+            Slack allowed on every row.
+
+        Returns
+        -------
+        bool
+        """
         return bool(np.all(self.G @ U <= self.W + self.E @ q0 + tol))
 
 
 def condensed_qp(A, B, Q, R, N: int, P=None, u_min=None, u_max=None, x_min=None, x_max=None,
                  D=None, d=None) -> CondensedQP:
-    """Build (3.43) for the constrained LQR (3.42); ``P`` defaults to ``Q`` as in (3.42).
+    """Build (3.43) for the constrained LQR (3.42).
 
-    Bounds may be omitted (``None``) or given per component (``+-inf`` entries are dropped).
-    ``D q_k <= d`` adds general polyhedral state constraints (forbidden zones, Chapter 7).
+    Parameters
+    ----------
+    A : array_like, shape (n, n)
+    B : array_like, shape (n, m)
+        Discrete dynamics ``q_{k+1} = A q_k + B u_k``.
+    Q : array_like, shape (n, n)
+        State weight, symmetric positive semidefinite.
+    R : array_like, shape (m, m)
+        Input weight, symmetric positive definite.
+    N : int
+        Number of steps.
+    P : array_like, shape (n, n), optional
+        Terminal weight; defaults to ``Q`` as in (3.42).
+    u_min, u_max : array_like, shape (m,), optional
+        Input bounds; ``None`` or ``+-inf`` entries are dropped.
+    x_min, x_max : array_like, shape (n,), optional
+        State bounds on ``q_1, ..., q_N``; ``None`` or ``+-inf`` entries are dropped.
+    D : array_like, shape (r, n), optional
+    d : array_like, shape (r,), optional
+        General polyhedral state constraints ``D q_k <= d`` (forbidden zones, Chapter 7).
+
+    Returns
+    -------
+    CondensedQP
+
+    Raises
+    ------
+    ValueError
+        Naming the argument of a wrong shape, a non-finite entry or a lower bound above its
+        upper bound.
     """
     A, B, Q, R = check_lq(A, B, Q, R)
     n, m = B.shape
@@ -154,7 +223,21 @@ def _vector(value, size, name):
 
 @dataclass(frozen=True)
 class OnlineSolution:
-    """Result of one online QP solve: ``U``, cost, DAQP's exit flag and ``success``."""
+    """Result of one online QP solve, from :func:`solve_online`.
+
+    Attributes
+    ----------
+    U : numpy.ndarray, shape (N m,)
+        The optimal input sequence (meaningless when ``success`` is False).
+    cost : float
+        Its cost; NaN when ``success`` is False.
+    exitflag : int
+        DAQP's exit flag (1 is optimal).
+    success : bool
+        Whether DAQP found the optimum; False when the QP is infeasible.
+    iterations : int
+        DAQP iterations.
+    """
 
     U: np.ndarray
     cost: float
@@ -164,7 +247,20 @@ class OnlineSolution:
 
 
 def solve_online(qp: CondensedQP, q0) -> OnlineSolution:
-    """Solve (3.43) for one initial state with DAQP; ``success`` is False if infeasible."""
+    """Solve (3.43) for one initial state with DAQP.
+
+    Parameters
+    ----------
+    qp : CondensedQP
+        The problem.
+    q0 : array_like, shape (n,)
+        Initial state.
+
+    Returns
+    -------
+    OnlineSolution
+        ``success`` is False if the QP is infeasible at ``q0``.
+    """
     if not isinstance(qp, CondensedQP):
         raise ValueError(f"qp must be a CondensedQP (from condensed_qp); got {short(qp)}")
     q0 = real_array(q0, "q0", shape=(qp.n,))
@@ -194,17 +290,37 @@ class PiecewiseAffineLaw:
 
     Point location stacks the inequalities of all regions into one matrix, so locating one
     state is one matrix-vector product and locating many is one matrix-matrix product.
+
+    Attributes
+    ----------
+    gains : numpy.ndarray, shape (regions, N m, n)
+        ``F_k``.
+    offsets : numpy.ndarray, shape (regions, N m)
+        ``G_k``.
+    inequalities : numpy.ndarray, shape (rows, n)
+    bounds : numpy.ndarray, shape (rows,)
+        The stacked region inequalities ``E_k q <= f_k``.
+    starts : numpy.ndarray, shape (regions,)
+        First row of each region in the stacked inequalities.
+    m : int
+        Number of inputs (the first ``m`` entries of ``U*`` are the control to apply).
+    offline_time : float
+        Wall time (s) of the multiparametric solve.
+    tolerance : float, default 1e-7
+        Slack of the point-location test.
+    parameter_box : tuple, optional
+        ``(parameter_min, parameter_max)`` the law was computed for.
     """
 
-    gains: np.ndarray            # (regions, N m, n)
-    offsets: np.ndarray          # (regions, N m)
-    inequalities: np.ndarray     # (total rows, n)
-    bounds: np.ndarray           # (total rows,)
-    starts: np.ndarray           # first row of each region in the stacked inequalities
+    gains: np.ndarray
+    offsets: np.ndarray
+    inequalities: np.ndarray
+    bounds: np.ndarray
+    starts: np.ndarray
     m: int
     offline_time: float
     tolerance: float = 1e-7
-    parameter_box: tuple = field(default=None, repr=False)
+    parameter_box: tuple | None = field(default=None, repr=False)
 
     @property
     def region_count(self) -> int:
@@ -212,16 +328,38 @@ class PiecewiseAffineLaw:
         return int(self.gains.shape[0])
 
     def region(self, k: int):
-        """``(E_k, f_k)`` of region ``k`` (``0 <= k < region_count``)."""
+        """The inequalities of one region.
+
+        Parameters
+        ----------
+        k : int
+            Region index, ``0 <= k < region_count``.
+
+        Returns
+        -------
+        E : numpy.ndarray, shape (rows, n)
+        f : numpy.ndarray, shape (rows,)
+            The region is ``{q : E q <= f}``.
+        """
         k = self._index(k, "k")
         stop = self.starts[k + 1] if k + 1 < len(self.starts) else len(self.bounds)
         return self.inequalities[self.starts[k]:stop], self.bounds[self.starts[k]:stop]
 
     def region_vertices(self, k: int) -> np.ndarray:
-        """Vertices of region ``k`` (a polytope in the parameter box), in angular order (2-D).
+        """Vertices of one region (a polytope in the parameter box), in angular order (2-D).
 
         Uses the Chebyshev centre (a linear programme) as interior point and SciPy's
         half-space intersection.
+
+        Parameters
+        ----------
+        k : int
+            Region index.
+
+        Returns
+        -------
+        numpy.ndarray, shape (V, 2)
+            Empty when the region has no interior.
         """
         from scipy.optimize import linprog
         from scipy.spatial import HalfspaceIntersection
@@ -241,7 +379,17 @@ class PiecewiseAffineLaw:
         return vertices
 
     def locate_many(self, states) -> np.ndarray:
-        """Region index of each state (rows of ``states``), ``-1`` where none contains it."""
+        """Region index of each state.
+
+        Parameters
+        ----------
+        states : array_like, shape (K, n)
+
+        Returns
+        -------
+        numpy.ndarray of int, shape (K,)
+            ``-1`` where no region contains the state.
+        """
         X = np.atleast_2d(np.asarray(states, dtype=float))
         violation = X @ self.inequalities.T - self.bounds
         worst = np.maximum.reduceat(violation, self.starts, axis=1)
@@ -250,10 +398,19 @@ class PiecewiseAffineLaw:
         return np.where(inside.any(axis=1), index, -1)
 
     def locate(self, q, hint: int | None = None) -> int:
-        """Region index of one state, ``-1`` outside the partition.
+        """Region index of one state.
 
-        ``hint`` is a region to try first (in a closed loop, the previous step's region): if
-        it contains ``q`` no other region is looked at.
+        Parameters
+        ----------
+        q : array_like, shape (n,)
+        hint : int, optional
+            A region to try first (in a closed loop, the previous step's region): if it contains
+            ``q`` no other region is looked at.
+
+        Returns
+        -------
+        int
+            ``-1`` outside the partition.
         """
         q = real_array(q, "q", shape=(self.inequalities.shape[1],))
         if hint is not None:
@@ -276,6 +433,14 @@ class PiecewiseAffineLaw:
     def evaluate(self, q) -> np.ndarray:
         """The optimal sequence ``U*(q)``.
 
+        Parameters
+        ----------
+        q : array_like, shape (n,)
+
+        Returns
+        -------
+        numpy.ndarray, shape (N m,)
+
         Raises
         ------
         InfeasibleStateError
@@ -291,7 +456,21 @@ class PiecewiseAffineLaw:
         return self.gains[k] @ q + self.offsets[k]
 
     def control(self, q) -> np.ndarray:
-        """The first input ``u_0 = [I 0 ... 0] U*(q)`` (the receding-horizon control law)."""
+        """The first input ``u_0 = [I 0 ... 0] U*(q)`` (the receding-horizon control law).
+
+        Parameters
+        ----------
+        q : array_like, shape (n,)
+
+        Returns
+        -------
+        numpy.ndarray, shape (m,)
+
+        Raises
+        ------
+        InfeasibleStateError
+            As :meth:`evaluate`.
+        """
         return self.evaluate(q)[: self.m]
 
     def nearest_region(self, q) -> int:
@@ -300,6 +479,14 @@ class PiecewiseAffineLaw:
         Outside the feasible set no region contains ``q``; a run-time fallback can use the
         affine law of this region and saturate it (what :mod:`thesislib.formation` does and
         records).
+
+        Parameters
+        ----------
+        q : array_like, shape (n,)
+
+        Returns
+        -------
+        int
         """
         q = np.asarray(q, dtype=float)
         violation = self.inequalities @ q - self.bounds
@@ -307,10 +494,20 @@ class PiecewiseAffineLaw:
         return int(np.argmin(worst))
 
     def slice(self, fixed: dict) -> PiecewiseAffineLaw:
-        """The law restricted to the affine slice where the parameters ``fixed`` (index ->
-        value) are held; a law over the remaining parameters, for plotting 2-D cuts of a 3-D
-        partition (Figure 7.3).  Regions that miss the slice keep empty inequality sets and
-        give no vertices."""
+        """The law restricted to the affine slice where some parameters are held.
+
+        A law over the remaining parameters, for plotting 2-D cuts of a 3-D partition (Figure
+        7.3).  Regions that miss the slice keep empty inequality sets and give no vertices.
+
+        Parameters
+        ----------
+        fixed : dict of int to float
+            Parameter index to held value.
+
+        Returns
+        -------
+        PiecewiseAffineLaw
+        """
         if not fixed:
             raise ValueError("fixed must name at least one parameter index")
         n = self.inequalities.shape[1]
@@ -330,9 +527,17 @@ class PiecewiseAffineLaw:
             parameter_box=box)
 
     def evaluate_many(self, states):
-        """``U*`` for many states at once; rows outside the partition are NaN.
+        """``U*`` for many states at once.
 
-        Returns ``(U, inside)`` with ``U`` of shape ``(K, N m)`` and the boolean mask.
+        Parameters
+        ----------
+        states : array_like, shape (K, n)
+
+        Returns
+        -------
+        U : numpy.ndarray, shape (K, N m)
+            NaN in rows outside the partition.
+        inside : numpy.ndarray of bool, shape (K,)
         """
         X = np.atleast_2d(np.asarray(states, dtype=float))
         k = self.locate_many(X)
@@ -352,6 +557,19 @@ def solve_explicit(qp: CondensedQP, parameter_min, parameter_max,
     a deterministic order (sorted by their sets of active constraints).  A problem without
     constraints has one region, the box, holding the unconstrained optimiser
     ``U* = -H^{-1} F' q0`` (the LQR law).
+
+    Parameters
+    ----------
+    qp : CondensedQP
+        The problem, with ``q0`` as its parameter.
+    parameter_min, parameter_max : array_like, shape (n,)
+        The box of initial states, finite, ``parameter_min < parameter_max``.
+    algorithm : {"graph", "combinatorial", "geometric"}, default "graph"
+        PPOPT's mpQP algorithm.
+
+    Returns
+    -------
+    PiecewiseAffineLaw
 
     Raises
     ------
@@ -426,8 +644,20 @@ def _feasible_somewhere(qp: CondensedQP, A_t, b_t) -> bool:
 def agreement(law: PiecewiseAffineLaw, qp: CondensedQP, states) -> dict:
     """Compare the explicit law with the online QP at the given states.
 
-    Returns the largest difference of ``U*`` where both give a solution, and the number of
-    states where exactly one of them does.
+    Parameters
+    ----------
+    law : PiecewiseAffineLaw
+    qp : CondensedQP
+        The problem the law was computed for.
+    states : array_like, shape (K, n)
+        Initial states.
+
+    Returns
+    -------
+    dict
+        ``max_difference``: the largest difference of ``U*`` where both give a solution;
+        ``compared``: how many states that is; ``disagreements``: states where exactly one of
+        them gives a solution.
     """
     U_explicit, inside = law.evaluate_many(states)
     worst, disagreements, compared = 0.0, 0, 0

@@ -28,6 +28,7 @@ __all__ = [
     "k_aux",
     "k_aux_casadi",
     "k_aux_scalar",
+    "k_aux_law",
     "BangBangFeedback",
     "default_sigma_aux",
 ]
@@ -35,7 +36,15 @@ __all__ = [
 
 @dataclass(frozen=True)
 class TargetSet:
-    """The target set Sigma = {||(x, y)|| <= radius, |theta| <= heading} of (5.3) and (6.6)."""
+    """The target set ``Sigma = {||(x, y)|| <= radius, |theta| <= heading}`` of (5.3) and (6.6).
+
+    Attributes
+    ----------
+    radius : float, default 0.05
+        Radius (m) of the position ball.
+    heading : float, default 0.1
+        Bound (rad) on the wrapped heading.
+    """
 
     radius: float = 0.05
     heading: float = 0.1
@@ -45,7 +54,17 @@ class TargetSet:
         object.__setattr__(self, "heading", positive_number(self.heading, "heading"))
 
     def contains(self, q) -> bool:
-        """Whether the configuration ``q = (x, y, theta)`` lies in Sigma (theta wrapped)."""
+        """Whether a configuration lies in Sigma.
+
+        Parameters
+        ----------
+        q : array_like, shape (3,)
+            Pose; the heading is wrapped before the test.
+
+        Returns
+        -------
+        bool
+        """
         x, y, theta = _state(q)
         return bool(np.hypot(x, y) <= self.radius and abs(wrap_angle(theta)) <= self.heading)
 
@@ -53,7 +72,16 @@ class TargetSet:
 def heading_to_origin(x, y):
     """phi(x, y) of (6.4): the heading that points from (x, y) to the origin, ATAN2(-y, -x).
 
-    Returns 0 at the origin (NumPy's convention for ``arctan2(-0, -0)`` is avoided).
+    Parameters
+    ----------
+    x, y : float or array_like
+        Position (m).
+
+    Returns
+    -------
+    float or numpy.ndarray
+        The heading (rad, in ``(-pi, pi]``); 0 at the origin itself (NumPy's convention for
+        ``arctan2(-0, -0)`` is avoided).
     """
     x = real_array(x, "x", finite=False)
     y = real_array(y, "y", finite=False)
@@ -65,10 +93,17 @@ def heading_to_origin(x, y):
 class KAuxParameters:
     """Constants of k_aux (5.2)/(6.5), with the saturation that the thesis leaves implicit.
 
-    ``gain`` multiplies the heading error (pi/4 in the thesis), ``creep_speed`` is the forward
-    speed while turning (0.1), ``target_radius`` the radius of the ball where the robot only
-    rotates (0.05) and ``w_max`` the bound on ``|w|`` (1): ``-(pi/4) a`` reaches ``pi^2/4`` for
-    a heading error ``a`` of ``pi``, so ``w`` is clipped to ``[-w_max, w_max]``.
+    Attributes
+    ----------
+    gain : float, default pi/4
+        Factor of the heading error (pi/4 in the thesis).
+    creep_speed : float, default 0.1
+        Forward speed (m/s) while turning towards the origin.
+    target_radius : float, default 0.05
+        Radius (m) of the ball where the robot only rotates.
+    w_max : float, default 1.0
+        Bound on ``|w|`` (rad/s): ``-(pi/4) a`` reaches ``pi^2/4`` for a heading error ``a``
+        of ``pi``, so ``w`` is clipped to ``[-w_max, w_max]``.
     """
 
     gain: float = np.pi / 4
@@ -92,7 +127,20 @@ def _phi(x: float, y: float) -> float:
 
 def k_aux_scalar(x: float, y: float, theta: float,
                  parameters: KAuxParameters = KAuxParameters()) -> tuple[float, float]:
-    """k_aux on plain floats, for tight simulation loops; see :func:`k_aux`."""
+    """k_aux on plain floats, for tight simulation loops; see :func:`k_aux`.
+
+    Parameters
+    ----------
+    x, y, theta : float
+        Pose.
+    parameters : KAuxParameters, default KAuxParameters()
+        The constants of the law.
+
+    Returns
+    -------
+    (float, float)
+        The control ``(v, w)``.
+    """
     p = parameters
     if math.hypot(x, y) <= p.target_radius:
         v, error = 0.0, _wrap(theta)
@@ -102,7 +150,7 @@ def k_aux_scalar(x: float, y: float, theta: float,
 
 
 def k_aux(q, parameters: KAuxParameters = KAuxParameters()) -> np.ndarray:
-    """Auxiliary feedback k_aux (5.2)/(6.5) at one configuration; returns ``(v, w)``.
+    """Auxiliary feedback k_aux (5.2)/(6.5) at one configuration.
 
     Away from the origin (``||(x, y)|| > target_radius``) the robot turns towards the origin,
     ``w = -gain * wrap(theta - phi(x, y))``, while moving at ``creep_speed``; in the closed ball
@@ -112,6 +160,18 @@ def k_aux(q, parameters: KAuxParameters = KAuxParameters()) -> np.ndarray:
     the ball invariant under k_aux (:mod:`thesislib.stability`).  The heading errors are
     wrapped to ``(-pi, pi]`` and ``w`` is saturated to ``[-w_max, w_max]``.  This follows the
     distance test of (5.2): Algorithm (5.10) prints it the other way round.
+
+    Parameters
+    ----------
+    q : array_like, shape (3,)
+        Pose ``(x, y, theta)``.
+    parameters : KAuxParameters, default KAuxParameters()
+        The constants of the law.
+
+    Returns
+    -------
+    numpy.ndarray, shape (2,)
+        The control ``(v, w)``.
     """
     x, y, theta = _state(q)
     return np.array(k_aux_scalar(float(x), float(y), float(theta), parameters))
@@ -122,10 +182,22 @@ def _wrap_casadi(angle):
 
 
 def k_aux_casadi(q, parameters: KAuxParameters = KAuxParameters()):
-    """k_aux (5.2)/(6.5) as a CasADi expression of a symbolic state ``q`` (3 entries).
+    """k_aux (5.2)/(6.5) as a CasADi expression of a symbolic state.
 
     The branch is an ``if_else``; angles are wrapped with ``atan2(sin, cos)``, which agrees with
     :func:`thesislib.geometry.wrap_angle` except exactly at ``+-pi``.
+
+    Parameters
+    ----------
+    q : casadi.MX or casadi.SX, 3 entries
+        Symbolic pose.
+    parameters : KAuxParameters, default KAuxParameters()
+        The constants of the law.
+
+    Returns
+    -------
+    casadi.MX or casadi.SX, shape (2, 1)
+        The control ``(v, w)``.
     """
     p = parameters
     x, y, theta = q[0], q[1], q[2]
@@ -138,6 +210,34 @@ def k_aux_casadi(q, parameters: KAuxParameters = KAuxParameters()):
     return ca.vertcat(v, w)
 
 
+def k_aux_law(parameters: KAuxParameters = KAuxParameters()):
+    """k_aux (5.2)/(6.5) as one law ``law(q, ops)`` in the library's ``ops`` convention.
+
+    ``ops`` is ``numpy`` (one state, for simulation and fallbacks) or ``casadi`` (a symbolic
+    state inside an optimisation problem); the two forms are :func:`k_aux` and
+    :func:`k_aux_casadi`, written over the same expressions.
+
+    Parameters
+    ----------
+    parameters : KAuxParameters
+        The gain, creep speed, ball radius and turn-rate bound.
+
+    Returns
+    -------
+    callable
+        ``law(q, ops=numpy) -> (v, w)``.
+    """
+    if not isinstance(parameters, KAuxParameters):
+        raise ValueError(f"parameters must be a KAuxParameters; got {parameters!r}")
+
+    def law(q, ops=np):
+        if ops is ca:
+            return k_aux_casadi(q, parameters)
+        return k_aux(q, parameters)
+
+    return law
+
+
 def default_sigma_aux(q, target: TargetSet = TargetSet(), facing_tolerance: float = 0.2):
     """The fixed part sigma_aux of the switching surfaces (5.15) chosen by this book.
 
@@ -148,6 +248,20 @@ def default_sigma_aux(q, target: TargetSet = TargetSet(), facing_tolerance: floa
       drive (``v = v_max``) only away from the target ball and roughly facing the origin;
     * ``sigma_2 = -a`` away from the ball and ``-theta`` inside it: turn towards the origin,
       then towards heading zero.
+
+    Parameters
+    ----------
+    q : array_like, shape (3,)
+        Pose.
+    target : TargetSet, default TargetSet()
+        The target set; its radius separates the two regimes.
+    facing_tolerance : float, default 0.2
+        See above (rad).
+
+    Returns
+    -------
+    numpy.ndarray, shape (2,)
+        ``(sigma_1, sigma_2)``.
     """
     x, y, theta = (float(v) for v in _state(q))
     return np.array(_sigma_aux_scalar(x, y, theta, target.radius, facing_tolerance))
@@ -172,6 +286,16 @@ class BangBangFeedback:
     The default extremes are ``v in {0, 0.5}`` and ``w in {-1, 1}``: like k_aux the strategy
     never reverses, and one sampling interval of 0.1 s moves the robot by at most half the
     size of Sigma (0.05 m, 0.1 rad), so the closed loop can land inside it.
+
+    Attributes
+    ----------
+    u_min, u_max : (float, float)
+        The two extreme values of each control.
+    target : TargetSet
+        Where the feedback stops the robot.
+    facing_tolerance : float, default 0.2
+        Angle (rad) within which the robot counts as facing the origin
+        (see :func:`default_sigma_aux`).
     """
 
     u_min: tuple[float, float] = (0.0, -1.0)
@@ -196,7 +320,19 @@ class BangBangFeedback:
         return (2, 4)
 
     def sigma(self, q, Lambda) -> np.ndarray:
-        """The switching functions sigma(q) = sigma_aux(q) + Lambda [1; q] of (5.15)-(5.18)."""
+        """The switching functions sigma(q) = sigma_aux(q) + Lambda [1; q] of (5.15)-(5.18).
+
+        Parameters
+        ----------
+        q : array_like, shape (3,)
+            Pose.
+        Lambda : array_like, shape (2, 4)
+            The parameters of the switching surfaces.
+
+        Returns
+        -------
+        numpy.ndarray, shape (2,)
+        """
         Lambda = self._lambda(Lambda)
         q = _state(q)
         return default_sigma_aux(q, self.target, self.facing_tolerance) + Lambda @ np.r_[1.0, q]
@@ -209,7 +345,20 @@ class BangBangFeedback:
         return np.where(s >= 0, self.u_max, self.u_min).astype(float)
 
     def scalar(self, x: float, y: float, theta: float, Lambda) -> tuple[float, float]:
-        """The control (5.19) on plain floats with a validated 2 x 4 ``Lambda`` (fast path)."""
+        """The control (5.19) on plain floats (the fast path of the MPC's predictions).
+
+        Parameters
+        ----------
+        x, y, theta : float
+            Pose.
+        Lambda : numpy.ndarray, shape (2, 4)
+            The parameters of the switching surfaces, already validated.
+
+        Returns
+        -------
+        (float, float)
+            ``(v, w)``.
+        """
         t = self.target
         if math.hypot(x, y) <= t.radius and abs(_wrap(theta)) <= t.heading:
             return 0.0, 0.0

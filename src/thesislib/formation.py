@@ -30,7 +30,7 @@ from dataclasses import dataclass, field
 
 import casadi as ca
 import numpy as np
-from scipy.linalg import expm, solve_discrete_are
+from scipy.linalg import solve_discrete_are
 
 from ._validate import (
     callable_or_none,
@@ -43,10 +43,11 @@ from ._validate import (
 )
 from ._validate import seed as seed_value
 from .explicit import CondensedQP, PiecewiseAffineLaw, condensed_qp, solve_explicit, solve_online
-from .feedback import KAuxParameters, TargetSet, k_aux, k_aux_casadi
-from .geometry import wrap_angle
+from .feedback import KAuxParameters, TargetSet, k_aux_law
+from .geometry import rotation_matrix, wrap_angle
+from .lqr import zero_order_hold
 from .models import rk4_step, wheel_speed_robot
-from .mpc import DEFAULT_TP, HeadingTerminalSet, Plan, PlanFollower, SampledDataMPC
+from .mpc import DEFAULT_TP, HeadingTerminalSet, Plan, PlanFollower, Recorder, SampledDataMPC
 from .ocp import terminal_cost
 
 __all__ = [
@@ -125,11 +126,21 @@ class Formation:
     Validation: every edge names known vehicles (or the reference as a parent), every vehicle
     has exactly one parent, and following parents from any vehicle reaches the reference
     (no cycles).  Each failure raises ``ValueError`` naming the vehicle.
+
+    Attributes
+    ----------
+    vehicles : tuple of str
+        Vehicle names, distinct.
+    edges : tuple of Edge
+        One edge per vehicle, from its parent.
+    reference : str, default "ref"
+        Name of the (fictitious) reference vehicle at the root.
     """
 
     vehicles: tuple
     edges: tuple
     reference: str = REFERENCE
+    _parent_edges: dict = field(init=False, repr=False, compare=False)
 
     def __post_init__(self):
         if isinstance(self.vehicles, str) or not all(isinstance(v, str) and v for v in self.vehicles):
@@ -173,22 +184,63 @@ class Formation:
         object.__setattr__(self, "_parent_edges", parents)
 
     def edge(self, vehicle: str) -> Edge:
-        """The edge from ``vehicle``'s parent to ``vehicle``."""
+        """The edge from ``vehicle``'s parent to ``vehicle``.
+
+        Parameters
+        ----------
+        vehicle : str
+            A vehicle of the formation.
+
+        Returns
+        -------
+        Edge
+        """
         self._check(vehicle)
         return self._parent_edges[vehicle]
 
     def parent(self, vehicle: str) -> str:
-        """The parent ``P_i`` of ``vehicle``."""
+        """The parent ``P_i`` of ``vehicle``.
+
+        Parameters
+        ----------
+        vehicle : str
+            A vehicle of the formation.
+
+        Returns
+        -------
+        str
+            A vehicle or the reference.
+        """
         return self.edge(vehicle).parent
 
     def children(self, vehicle: str) -> tuple:
-        """The vehicles whose parent is ``vehicle`` (which may be the reference)."""
+        """The vehicles whose parent is ``vehicle``.
+
+        Parameters
+        ----------
+        vehicle : str
+            A vehicle or the reference.
+
+        Returns
+        -------
+        tuple of str
+        """
         if vehicle != self.reference:
             self._check(vehicle)
         return tuple(v for v in self.vehicles if self._parent_edges[v].parent == vehicle)
 
     def depth(self, vehicle: str) -> int:
-        """Number of edges between ``vehicle`` and the reference."""
+        """Number of edges between ``vehicle`` and the reference.
+
+        Parameters
+        ----------
+        vehicle : str
+            A vehicle of the formation.
+
+        Returns
+        -------
+        int
+        """
         self._check(vehicle)
         depth, node = 0, vehicle
         while node != self.reference:
@@ -201,15 +253,30 @@ class Formation:
         return tuple(sorted(self.vehicles, key=lambda v: (self.depth(v), self.vehicles.index(v))))
 
     def desired_position(self, vehicle: str) -> np.ndarray:
-        """Desired position of ``vehicle`` in the reference vehicle's frame: the sum of the
-        offsets along its path to the root."""
+        """Desired position of ``vehicle`` in the reference vehicle's frame.
+
+        Parameters
+        ----------
+        vehicle : str
+            A vehicle of the formation.
+
+        Returns
+        -------
+        numpy.ndarray, shape (2,)
+            The sum of the offsets along its path to the root.
+        """
         if vehicle == self.reference:
             return np.zeros(2)
         edge = self.edge(vehicle)
         return self.desired_position(edge.parent) + np.asarray(edge.offset)
 
     def desired_positions(self) -> np.ndarray:
-        """``(M, 2)`` desired positions of :attr:`vehicles`, in that order."""
+        """Desired positions of ``vehicles``, in that order.
+
+        Returns
+        -------
+        numpy.ndarray, shape (M, 2)
+        """
         return np.array([self.desired_position(v) for v in self.vehicles])
 
     def _check(self, vehicle: str) -> None:
@@ -218,9 +285,23 @@ class Formation:
 
     @classmethod
     def diamond(cls, spacing: float = 1.0, margin: float = 0.5) -> Formation:
-        """Four vehicles in a diamond behind the reference: the leader ``L`` on the reference,
-        the wings ``A`` (left) and ``B`` (right) at ``(-spacing, +-spacing)`` from ``L``, and the
-        tail ``C`` at ``(-spacing, -spacing)`` from ``A`` - a tree of depth three."""
+        """Four vehicles in a diamond behind the reference, a tree of depth three.
+
+        The leader ``L`` sits on the reference, the wings ``A`` (left) and ``B`` (right) at
+        ``(-spacing, +-spacing)`` from ``L``, and the tail ``C`` at ``(-spacing, -spacing)`` from
+        ``A``.
+
+        Parameters
+        ----------
+        spacing : float, default 1.0
+            Distance (m) along each axis between a vehicle and its parent.
+        margin : float, default 0.5
+            Half-width (m) of every vehicle's distance box (7.25).
+
+        Returns
+        -------
+        Formation
+        """
         s = positive_number(spacing, "spacing")
         m = (positive_number(margin, "margin"),) * 2
         return cls(vehicles=("L", "A", "B", "C"), edges=(
@@ -230,9 +311,27 @@ class Formation:
     @classmethod
     def v_shape(cls, n_vehicles: int = 5, spacing: float = 1.0, half_angle: float = np.pi / 6,
                 margin: float = 0.5) -> Formation:
-        """A V of ``n_vehicles``: the leader ``L`` on the reference and the followers on two arms
-        (positions of :func:`v_formation_offsets`), each arm a chain in which every follower's
-        parent is the vehicle ahead of it on the same arm."""
+        """A V of ``n_vehicles``.
+
+        The leader ``L`` sits on the reference and the followers on two arms (positions of
+        :func:`v_formation_offsets`), each arm a chain in which every follower's parent is the
+        vehicle ahead of it on the same arm.
+
+        Parameters
+        ----------
+        n_vehicles : int, default 5
+            Number of vehicles, the leader included.
+        spacing : float, default 1.0
+            Distance (m) between neighbours on an arm.
+        half_angle : float, default pi/6
+            Opening of each arm (rad).
+        margin : float, default 0.5
+            Half-width (m) of every vehicle's distance box (7.25).
+
+        Returns
+        -------
+        Formation
+        """
         margin = positive_number(margin, "margin")
         positions = v_formation_offsets(n_vehicles, spacing, half_angle)
         names = ["L"] + [f"{'left' if k % 2 else 'right'}{(k + 1) // 2}"
@@ -247,11 +346,24 @@ class Formation:
 
 def v_formation_offsets(n_vehicles: int, spacing: float = 1.0,
                         half_angle: float = np.pi / 6) -> np.ndarray:
-    """Desired positions of a V formation in the leader's frame, shape ``(n_vehicles, 2)``.
+    """Desired positions of a V formation in the leader's frame.
 
     The leader sits at the origin heading along +x; follower ``k`` (``k = 1, 2, ...``) sits on
     the arm ``(-1)^k`` (left, right, left, ...) at distance ``ceil(k / 2) * spacing`` from the
     leader, the arms opening backwards at ``half_angle`` from the -x axis.
+
+    Parameters
+    ----------
+    n_vehicles : int
+        Number of vehicles, the leader included.
+    spacing : float, default 1.0
+        Distance (m) between neighbours on an arm.
+    half_angle : float, default pi/6
+        Opening of each arm from the -x axis (rad).
+
+    Returns
+    -------
+    numpy.ndarray, shape (n_vehicles, 2)
     """
     n_vehicles = positive_integer(n_vehicles, "n_vehicles")
     spacing = positive_number(spacing, "spacing")
@@ -278,8 +390,18 @@ def _poses(q, name: str) -> np.ndarray:
 
 
 def relative_pose(q, q_reference) -> np.ndarray:
-    """Pose of ``q`` in the frame of ``q_reference`` (Figure 7.1): ``z = (R(theta_r)'
-    (p - p_r), wrap(theta - theta_r))``.  Both arguments are ``(3,)`` or ``(K, 3)``."""
+    """Pose of ``q`` in the frame of ``q_reference`` (Figure 7.1).
+
+    Parameters
+    ----------
+    q, q_reference : array_like, shape (3,) or (K, 3)
+        World poses.
+
+    Returns
+    -------
+    numpy.ndarray, shape (3,) or (K, 3)
+        ``z = (R(theta_r)' (p - p_r), wrap(theta - theta_r))``.
+    """
     q, r = _poses(q, "q"), _poses(q_reference, "q_reference")
     d = q[..., :2] - r[..., :2]
     c, s = np.cos(r[..., 2]), np.sin(r[..., 2])
@@ -288,14 +410,29 @@ def relative_pose(q, q_reference) -> np.ndarray:
 
 
 def relative_dynamics(z, v_relative, nominal_speed: float, nominal_turn_rate: float):
-    """Exact (nonlinear) rate of the relative pose ``z`` of a unicycle driving at
-    ``(v_n + v_l, w_n + v_w)`` seen from a reference driving at ``(v_n, w_n)``:
+    """Exact rate of the relative pose of a unicycle seen from a reference unicycle.
+
+    The vehicle drives at ``(v_n + v_l, w_n + v_w)``, the reference at ``(v_n, w_n)``::
 
         z1' =  w_n z2 + (v_n + v_l) cos z3 - v_n
         z2' = -w_n z1 + (v_n + v_l) sin z3
         z3' =  v_w
 
-    Linearised at ``z = 0``, ``(v_l, v_w) = 0`` this is (7.13).  ``v_relative = (v_l, v_w)``.
+    Linearised at ``z = 0``, ``(v_l, v_w) = 0`` this is (7.13).
+
+    Parameters
+    ----------
+    z : array_like, shape (3,)
+        Relative pose.
+    v_relative : array_like, shape (2,)
+        ``(v_l, v_w)``: the vehicle's speed and turn rate relative to the reference's.
+    nominal_speed, nominal_turn_rate : float
+        ``v_n`` (m/s) and ``w_n`` (rad/s) of the reference.
+
+    Returns
+    -------
+    numpy.ndarray, shape (3,)
+        ``z'``.
     """
     z = real_array(z, "z", shape=(3,))
     vl, vw = real_array(v_relative, "v_relative", shape=(2,))
@@ -307,33 +444,27 @@ def relative_dynamics(z, v_relative, nominal_speed: float, nominal_turn_rate: fl
 
 
 def linearized_relative_model(nominal_speed: float, nominal_turn_rate: float = 0.0):
-    """The continuous-time model (7.13): ``z' = A z + B (v_l, v_w)`` with
-    ``A = [[0, w_n, 0], [-w_n, 0, v_n], [0, 0, 0]]`` and ``B = [[1, 0], [0, 0], [0, 1]]``."""
+    """The continuous-time model (7.13): ``z' = A z + B (v_l, v_w)``.
+
+    Parameters
+    ----------
+    nominal_speed : float
+        ``v_n`` (m/s).
+    nominal_turn_rate : float, default 0.0
+        ``w_n`` (rad/s).
+
+    Returns
+    -------
+    A : numpy.ndarray, shape (3, 3)
+        ``[[0, w_n, 0], [-w_n, 0, v_n], [0, 0, 0]]``.
+    B : numpy.ndarray, shape (3, 2)
+        ``[[1, 0], [0, 0], [0, 1]]``.
+    """
     vn = real_number(nominal_speed, "nominal_speed")
     wn = real_number(nominal_turn_rate, "nominal_turn_rate")
     A = np.array([[0.0, wn, 0.0], [-wn, 0.0, vn], [0.0, 0.0, 0.0]])
     B = np.array([[1.0, 0.0], [0.0, 0.0], [0.0, 1.0]])
     return A, B
-
-
-def zero_order_hold(A, B, h: float):
-    """Exact zero-order-hold discretisation: ``A_d = e^{A h}``, ``B_d = int_0^h e^{A s} ds B``,
-    from one matrix exponential of ``[[A, B], [0, 0]] h``.
-
-    This is what (7.14) stands for; the printed (7.14) is ``I + A h`` without the identity.
-    """
-    A, B = np.atleast_2d(real_array(A, "A")), real_array(B, "B")
-    if B.ndim == 1:
-        B = B[:, None]
-    n = A.shape[0]
-    if A.shape != (n, n) or B.ndim != 2 or B.shape[0] != n:
-        raise ValueError(f"A must be square and B must have {n} rows; got {A.shape}, {B.shape}")
-    h = positive_number(h, "h")
-    m = B.shape[1]
-    block = np.zeros((n + m, n + m))
-    block[:n, :n], block[:n, n:] = A, B
-    E = expm(block * h)
-    return E[:n, :n], E[:n, n:]
 
 
 # ---------------------------------------------------------------------------------------------
@@ -345,12 +476,27 @@ def zero_order_hold(A, B, h: float):
 class FormationLayerDesign:
     """Design parameters of the formation layer; the thesis leaves all but the split open.
 
-    ``h`` is the layer's sampling time (s) and ``N`` its horizon (steps); the model (7.13) is
-    linearised about straight motion at ``nominal_speed`` (m/s) - with ``w_n = 0`` the desired
-    geometry is an equilibrium, which it is not for ``w_n != 0``.  ``Q`` weighs the error
-    ``e``, ``R`` the wheel corrections; ``share`` is the fraction of each wheel's limit
-    ``wheel_limit`` the layer may use (30 %).  ``heading_range`` bounds ``|e3|`` in the
-    parameter box of the explicit law (rad).
+    The model (7.13) is linearised about straight motion at ``nominal_speed``: with
+    ``w_n = 0`` the desired geometry is an equilibrium, which it is not for ``w_n != 0``.
+
+    Attributes
+    ----------
+    h : float, default 0.1
+        The layer's sampling time (s).
+    N : int, default 3
+        Its horizon (steps).
+    nominal_speed : float, default 1.0
+        ``v_n`` (m/s) of the linearisation.
+    Q : tuple of 3 float, default (1, 1, 0.1)
+        Diagonal weight of the error ``e``.
+    R : tuple of 2 float, default (0.1, 0.1)
+        Diagonal weight of the wheel corrections.
+    share : float, default 0.3
+        Fraction of each wheel's limit the layer may use (30 % in the thesis).
+    wheel_limit : float, default 1.0
+        The wheel-speed limit.
+    heading_range : float, default pi/3
+        Bound on ``|e3|`` (rad) in the parameter box of the explicit law.
     """
 
     h: float = 0.1
@@ -387,7 +533,14 @@ class FormationLayerDesign:
         return self.share * self.wheel_limit
 
     def model(self):
-        """``(A_d, B_d)``: (7.13) at ``(v_n, 0)`` in wheel corrections, zero-order hold ``h``."""
+        """The discrete model of the layer: (7.13) at ``(v_n, 0)`` in wheel corrections.
+
+        Returns
+        -------
+        A_d : numpy.ndarray, shape (3, 3)
+        B_d : numpy.ndarray, shape (3, 2)
+            Zero-order hold over ``h``.
+        """
         A, B = linearized_relative_model(self.nominal_speed, 0.0)
         return zero_order_hold(A, B @ WHEEL_TO_SPEEDS, self.h)
 
@@ -396,10 +549,27 @@ class FormationLayerDesign:
 class VehicleLaw:
     """The explicit formation law (7.27) of one vehicle and the QP it solves.
 
-    ``law`` maps the error ``e`` to the optimal correction sequence; ``qp`` is the condensed
-    form of (7.22)-(7.26) (for the online check); ``P`` the discrete ARE solution.  ``design``
-    and ``zone`` (the forbidden zone ``(D, d)`` or None) record what the law was computed
-    for, so that :func:`simulate` can refuse a law that contradicts its other arguments.
+    Attributes
+    ----------
+    vehicle : str
+        The vehicle's name.
+    edge : Edge
+        Its edge to its parent.
+    qp : CondensedQP
+        The condensed form of (7.22)-(7.26), for the online check.
+    law : PiecewiseAffineLaw
+        Maps the error ``e`` to the optimal correction sequence.
+    P : numpy.ndarray, shape (3, 3)
+        The discrete ARE solution, the terminal weight.
+    bound : float
+        ``|du| <= bound`` on each wheel (``share * wheel_limit``).
+    shared_with : str, optional
+        The vehicle whose law this one reuses (same problem), if any.
+    design : FormationLayerDesign, optional
+        The design the law was computed for.
+    zone : tuple, optional
+        The forbidden zone ``(D, d)`` it was computed for, or None.  ``design`` and ``zone``
+        let :func:`simulate` refuse a law that contradicts its other arguments.
     """
 
     vehicle: str
@@ -413,13 +583,26 @@ class VehicleLaw:
     zone: tuple | None = field(default=None, repr=False)
 
     def lookup(self, error, hint: int | None = None) -> tuple[np.ndarray, bool, int]:
-        """``(du, inside, region)``: the first correction ``(du1, du2)`` for the error ``e``.
+        """The first correction ``(du1, du2)`` for the error ``e``.
 
         Inside the feasible set this is the PWA law's value in the region containing ``e``
-        (a lookup; ``hint`` is a region to try first, see :meth:`PiecewiseAffineLaw.locate`).
-        Outside it (the constrained problem has no solution) the affine law of the
-        least-violated region is used, saturated to the layer's bound, and ``inside`` is
-        False.
+        (a lookup).  Outside it (the constrained problem has no solution) the affine law of the
+        least-violated region is used, saturated to the layer's bound.
+
+        Parameters
+        ----------
+        error : array_like, shape (3,)
+            The formation error ``e``.
+        hint : int, optional
+            A region to try first, see :meth:`~thesislib.explicit.PiecewiseAffineLaw.locate`.
+
+        Returns
+        -------
+        du : numpy.ndarray, shape (2,)
+        inside : bool
+            False where the error lies outside the feasible set.
+        region : int
+            The region used.
         """
         e = np.asarray(error, dtype=float)
         k = self.law.locate(e, hint)
@@ -432,7 +615,20 @@ class VehicleLaw:
         return du, inside, k
 
     def control(self, error, hint: int | None = None) -> tuple[np.ndarray, bool]:
-        """``(du, inside)`` of :meth:`lookup`."""
+        """The correction and whether it came from inside the feasible set, as :meth:`lookup`.
+
+        Parameters
+        ----------
+        error : array_like, shape (3,)
+            The formation error ``e``.
+        hint : int, optional
+            A region to try first, see :meth:`~thesislib.explicit.PiecewiseAffineLaw.locate`.
+
+        Returns
+        -------
+        du : numpy.ndarray, shape (2,)
+        inside : bool
+        """
         du, inside, _ = self.lookup(error, hint)
         return du, inside
 
@@ -462,12 +658,22 @@ def formation_laws(formation: Formation, design: FormationLayerDesign = Formatio
     poses follow the same (7.13), so ``e_{k+1} = A_d e_k + B_d du_k`` exactly.  Cost
     ``sum_{k<N} e_k' Q e_k + du_k' R du_k + e_N' P e_N`` with P from the discrete ARE; inputs
     ``|du| <= share * wheel_limit`` (7.24); the box (7.25) ``|e_{1,2}| <= margin`` at
-    ``k = 1..N``; optional forbidden zones ``forbidden_zones[vehicle] = (D, d)`` meaning
-    ``D z <= d`` (7.26) on the vehicle's pose relative to the reference.  The parameter box of
-    the explicit law is the (7.25) box times ``|e3| <= heading_range``.
+    ``k = 1..N``; optional forbidden zones (7.26) on the vehicle's pose relative to the
+    reference.  The parameter box of the explicit law is the (7.25) box times
+    ``|e3| <= heading_range``.  Vehicles whose problems coincide share one law.
 
-    Vehicles whose problems coincide share one law (``shared_with`` names the first).
-    ``progress(vehicle, law)`` is called after each vehicle.  Returns ``{vehicle: VehicleLaw}``.
+    Parameters
+    ----------
+    formation : Formation
+    design : FormationLayerDesign, default FormationLayerDesign()
+    forbidden_zones : mapping, optional
+        ``{vehicle: (D, d)}`` meaning ``D z <= d``.
+    progress : callable, optional
+        ``progress(vehicle, law)`` is called after each vehicle.
+
+    Returns
+    -------
+    dict of str to VehicleLaw
     """
     if not isinstance(formation, Formation):
         raise ValueError("formation must be a Formation")
@@ -483,7 +689,8 @@ def formation_laws(formation: Formation, design: FormationLayerDesign = Formatio
     A, B = design.model()
     Q, R = np.diag(design.Q), np.diag(design.R)
     P = solve_discrete_are(A, B, Q, R)
-    laws, computed = {}, {}
+    laws: dict[str, VehicleLaw] = {}
+    computed: dict[tuple, str] = {}
     checked = {}
     for vehicle in formation.order:
         edge = formation.edge(vehicle)
@@ -522,7 +729,15 @@ def formation_laws(formation: Formation, design: FormationLayerDesign = Formatio
 
 @dataclass(frozen=True)
 class CircularObstacle:
-    """A static disc to keep clear of: ``centre`` (m, world frame) and ``radius`` (m)."""
+    """A static disc to keep clear of.
+
+    Attributes
+    ----------
+    centre : (float, float)
+        Centre (m, world frame).
+    radius : float
+        Radius (m), positive.
+    """
 
     centre: tuple
     radius: float
@@ -533,7 +748,17 @@ class CircularObstacle:
         object.__setattr__(self, "centre", tuple(float(v) for v in centre))
 
     def distance(self, points) -> np.ndarray:
-        """Distance from the points ``(..., 2)`` to the disc's boundary (negative inside)."""
+        """Distance from points to the disc's boundary.
+
+        Parameters
+        ----------
+        points : array_like, shape (..., 2)
+
+        Returns
+        -------
+        numpy.ndarray, shape (...)
+            Negative inside the disc.
+        """
         p = np.asarray(points, dtype=float)[..., :2]
         return np.linalg.norm(p - np.asarray(self.centre), axis=-1) - self.radius
 
@@ -542,14 +767,28 @@ class CircularObstacle:
 class TrajectoryLayerDesign:
     """Design parameters of the trajectory layer: the thesis' Chapter 6/7 MPC.
 
-    ``delta`` (s) and ``Tp`` (s; (7.20) ``T = pi`` rounded up to the grid) as in Chapter 6,
-    ``share`` of the wheel limit (70 %), heading tolerance of S (7.21), RK4 ``substeps`` per
-    interval inside the optimiser, and ``obstacle_clearance`` - the distance every vehicle's
-    box keeps from an obstacle's boundary (m; default 0.2, see :func:`formation_slots`).
-    ``control_weight`` adds ``rho (u1^2 + u2^2)`` to L (7.18).  The thesis has ``rho = 0``;
-    this book's default ``rho = 0.5`` smooths the reference's arrival (with ``rho = 0`` the
-    wheel speeds chatter between the limits near the goal, the reference turns on the spot
-    and the followers leave their boxes (7.25); Chapter 7 of the book shows both).
+    Attributes
+    ----------
+    delta : float, default 0.1
+        Sampling time (s), as in Chapter 6.
+    Tp : float, default 3.2
+        Prediction horizon (s): (7.20) ``T = pi`` rounded up to the grid.
+    share : float, default 0.7
+        Fraction of the wheel limit the layer may use (70 %).
+    wheel_limit : float, default 1.0
+        The wheel-speed limit.
+    heading_tolerance : float, default 0.1
+        Heading tolerance of S (7.21) (rad).
+    substeps : int, default 2
+        RK4 steps per interval inside the optimiser.
+    obstacle_clearance : float, optional
+        Distance (m) every vehicle's box keeps from an obstacle's boundary; default 0.2, see
+        :func:`formation_slots`.
+    control_weight : float, default 0.5
+        ``rho`` of the term ``rho (u1^2 + u2^2)`` added to L (7.18).  The thesis has
+        ``rho = 0``; this book's ``rho = 0.5`` smooths the reference's arrival (with ``rho = 0``
+        the wheel speeds chatter between the limits near the goal, the reference turns on the
+        spot and the followers leave their boxes (7.25); Chapter 7 of the book shows both).
     """
 
     delta: float = 0.1
@@ -601,11 +840,25 @@ class TrajectoryLayer:
     MPC stabilises the origin, so the pose is moved there).  The tail law beyond the control
     horizon and the fallback is k_aux (6.5) converted to wheel speeds.
 
-    ``obstacles`` become state constraints at every predicted sampling instant: each *slot*
+    Obstacles become state constraints at every predicted sampling instant: each *slot*
     ``(c, clearance)`` - a point ``c`` in the reference vehicle's frame, e.g. a vehicle's
     desired position - must keep ``|p + R(theta) c - centre| >= radius + clearance``.  The
-    constraints depend on the reference pose only, so the problem keeps its size; by default
-    the only slot is the reference vehicle itself with zero clearance.
+    constraints depend on the reference pose only, so the problem keeps its size.
+
+    Parameters
+    ----------
+    goal : array_like, shape (3,)
+        Final pose of the reference vehicle (world frame).
+    design : TrajectoryLayerDesign, default TrajectoryLayerDesign()
+    obstacles : sequence of CircularObstacle, default ()
+    slots : array_like, shape (S, 3), default ((0, 0, 0),)
+        ``(c1, c2, clearance)`` rows, see :func:`formation_slots`; by default the reference
+        vehicle itself with zero clearance.
+
+    Raises
+    ------
+    ValueError
+        For a malformed argument, or an obstacle that covers the goal.
     """
 
     def __init__(self, goal, design: TrajectoryLayerDesign = TrajectoryLayerDesign(),
@@ -620,51 +873,104 @@ class TrajectoryLayer:
             raise ValueError("slots must be rows (c1, c2, clearance) with clearance >= 0")
         self.goal, self.design, self.obstacles, self.slots = goal, design, tuple(obstacles), slots
         bound = design.bound
-        kaux = KAuxParameters(w_max=min(1.0, 2 * bound - KAuxParameters().creep_speed))
+        kaux = k_aux_law(KAuxParameters(w_max=min(1.0, 2 * bound - KAuxParameters().creep_speed)))
         to_wheels = np.linalg.inv(WHEEL_TO_SPEEDS)
 
-        def tail_casadi(q):
-            return ca.mtimes(ca.DM(to_wheels), k_aux_casadi(q, kaux))
-
-        def tail_numpy(q):
-            return to_wheels @ k_aux(q, kaux)
+        def tail(q, ops=np):
+            """k_aux (6.5) in wheel speeds (the tail and the fallback)."""
+            if ops is ca:
+                return ca.mtimes(ca.DM(to_wheels), kaux(q, ca))
+            return to_wheels @ kaux(q, np)
 
         constraint = None
         if self.obstacles:
             centres = [self.to_goal_frame(np.r_[o.centre, 0.0])[:2] for o in self.obstacles]
 
-            def constraint(q):
+            def constraint(q, ops):
                 rows = []
-                cos, sin = ca.cos(q[2]), ca.sin(q[2])
+                cos, sin = ops.cos(q[2]), ops.sin(q[2])
                 for centre, obstacle in zip(centres, self.obstacles, strict=True):
                     for c1, c2, clearance in slots:
                         px = q[0] + cos * c1 - sin * c2 - centre[0]
                         py = q[1] + sin * c1 + cos * c2 - centre[1]
                         rows.append((obstacle.radius + clearance) ** 2 - px**2 - py**2)
-                return ca.vertcat(*rows)
+                return rows
 
+        self.model = wheel_speed_robot()
         self.optimizer = SampledDataMPC(
+            self.model, lambda q, u, ops: _running_cost(q, u, ops, design.control_weight),
             delta=design.delta, Tp=design.Tp,
             terminal_set=HeadingTerminalSet(tolerance=design.heading_tolerance),
-            u_min=(-bound, -bound), u_max=(bound, bound), model=wheel_speed_robot(),
-            substeps=design.substeps,
-            running_cost=lambda q, u, ops: _running_cost(q, u, ops, design.control_weight),
-            terminal_cost=_terminal_cost, tail=(tail_casadi, tail_numpy),
-            state_constraint=constraint)
+            terminal_cost=_terminal_cost, tail=tail, u_min=(-bound, -bound),
+            u_max=(bound, bound), substeps=design.substeps, state_constraint=constraint)
         self.delta = self.optimizer.delta
 
     def to_goal_frame(self, q) -> np.ndarray:
-        """The pose ``q`` (world frame) in the goal's frame."""
+        """A world pose in the goal's frame.
+
+        Parameters
+        ----------
+        q : array_like, shape (3,) or (K, 3)
+            World poses.
+
+        Returns
+        -------
+        numpy.ndarray
+            Of the shape of ``q``.
+        """
         return relative_pose(q, self.goal)
 
     def solve(self, t: float, q, previous: Plan | None = None) -> Plan:
-        """Solve (7.17) from the reference vehicle's world pose ``q``; the plan's states are in
-        the goal frame, its controls are wheel speeds."""
+        """Solve (7.17) from the reference vehicle's world pose.
+
+        Parameters
+        ----------
+        t : float
+            Time (s) of the sampling instant.
+        q : array_like, shape (3,)
+            World pose of the reference vehicle.
+        previous : Plan, optional
+            The last accepted plan, for a warm start.
+
+        Returns
+        -------
+        Plan
+            Its states are in the goal frame, its controls are wheel speeds.
+        """
         return self.optimizer.solve(t, self.to_goal_frame(q), previous)
 
-    def fallback(self, q) -> np.ndarray:
-        """k_aux in wheel speeds at the world pose ``q``."""
-        return self.optimizer.fallback(self.to_goal_frame(q))
+    def fallback_law(self, q) -> np.ndarray:
+        """k_aux in wheel speeds.
+
+        Parameters
+        ----------
+        q : array_like, shape (3,)
+            World pose.
+
+        Returns
+        -------
+        numpy.ndarray, shape (2,)
+        """
+        return self.optimizer.fallback_law(self.to_goal_frame(q))
+
+    def running_cost(self, q, u, ops=np):
+        """L (7.18) with the control weight.
+
+        Parameters
+        ----------
+        q : array_like or casadi expression, shape (3,)
+            World pose (moved to the goal's frame first).
+        u : array_like or casadi expression, shape (2,)
+            Wheel speeds.
+        ops : module, default numpy
+            ``numpy`` or ``casadi``.
+
+        Returns
+        -------
+        float or casadi expression
+        """
+        z = self.to_goal_frame(q) if ops is np else q
+        return _running_cost(z, u, ops, self.design.control_weight)
 
 
 # ---------------------------------------------------------------------------------------------
@@ -676,13 +982,25 @@ class TrajectoryLayer:
 class VehicleRun:
     """One vehicle's share of a :class:`FormationRun`.
 
-    ``t`` (K+1,) the formation layer's sampling instants (s); ``q`` (K+1, 3) world poses at
-    them; ``u_trajectory``,
-    ``u_formation`` and ``u`` (K, 2) the wheel speeds from each layer and their sum; ``error``
-    (K+1, 3) the formation error ``e = z - z_parent - (offset, 0)``; ``inside`` (K,) whether the
-    error lay in the explicit law's feasible set; ``online_difference`` (K,) the largest
-    difference between the looked-up correction and the online QP's (NaN where not checked or
-    where the QP is infeasible); ``lookup_times`` (K,) wall time of each lookup (s).
+    Attributes
+    ----------
+    name : str
+        The vehicle.
+    t : numpy.ndarray, shape (K + 1,)
+        The formation layer's sampling instants (s).
+    q : numpy.ndarray, shape (K + 1, 3)
+        World poses at them.
+    u_trajectory, u_formation, u : numpy.ndarray, shape (K, 2)
+        Wheel speeds from each layer and their sum.
+    error : numpy.ndarray, shape (K + 1, 3)
+        The formation error ``e = z - z_parent - (offset, 0)``.
+    inside : numpy.ndarray of bool, shape (K,)
+        Whether the error lay in the explicit law's feasible set.
+    online_difference : numpy.ndarray, shape (K,)
+        The largest difference between the looked-up correction and the online QP's (NaN where
+        not checked or where the QP is infeasible).
+    lookup_times : numpy.ndarray, shape (K,)
+        Wall time of each lookup (s).
     """
 
     name: str
@@ -699,13 +1017,33 @@ class VehicleRun:
 
 @dataclass(frozen=True)
 class FormationRun:
-    """A closed-loop run of the two-layer scheme.
+    """A closed-loop run of the two-layer scheme, the result of :func:`simulate`.
 
-    ``t`` (K+1,) instants (s); ``reference`` (K+1, 3) and ``u_reference`` (K, 2) the reference
-    vehicle; ``vehicles`` maps names to :class:`VehicleRun`; ``solve_times`` and
-    ``statuses`` the trajectory layer's solves (one per ``delta``); ``fallback`` where it
-    failed; ``laws`` the formation laws used; ``obstacles`` those avoided; ``arrival_time``
-    when the reference vehicle entered the goal's target set Sigma (inf if it did not).
+    Attributes
+    ----------
+    t : numpy.ndarray, shape (K + 1,)
+        Instants (s) of the formation layer.
+    reference : numpy.ndarray, shape (K + 1, 3)
+        Poses of the reference vehicle.
+    u_reference : numpy.ndarray, shape (K, 2)
+        Its wheel speeds.
+    vehicles : dict of str to VehicleRun
+    solve_times : numpy.ndarray
+        Wall time (s) of the trajectory layer's solves (one per ``delta``).
+    statuses : tuple of str
+        Their solver statuses.
+    fallback : numpy.ndarray of bool
+        Where a solve failed and the plan in force (or k_aux) was used.
+    laws : dict of str to VehicleLaw
+        The formation laws used.
+    formation : Formation
+    goal : numpy.ndarray, shape (3,)
+    obstacles : tuple of CircularObstacle
+        Those avoided.
+    wheel_limit : float
+        The wheel-speed limit of the run.
+    arrival_time : float
+        When the reference vehicle entered the goal's target set Sigma (inf if it did not).
     """
 
     t: np.ndarray
@@ -723,24 +1061,52 @@ class FormationRun:
     arrival_time: float = math.inf
 
     def largest_wheel_speed(self) -> float:
-        """``max |u_k|`` over every vehicle, wheel and instant (the limit is ``wheel_limit``)."""
+        """The largest wheel speed over every vehicle, wheel and instant.
+
+        Returns
+        -------
+        float
+            ``max |u_k|``; the limit is ``wheel_limit``.
+        """
         return max(float(np.max(np.abs(v.u))) for v in self.vehicles.values())
 
     def box_margin(self, vehicle: str) -> float:
-        """Smallest slack of the distance box (7.25) along the run: ``min_t min_k (margin_k -
-        |e_k|)``; negative where the box was left."""
+        """Smallest slack of the distance box (7.25) along the run.
+
+        Parameters
+        ----------
+        vehicle : str
+            A vehicle of the formation.
+
+        Returns
+        -------
+        float
+            ``min_t min_k (margin_k - |e_k|)``; negative where the box was left.
+        """
         edge = self.formation.edge(vehicle)
         return float(np.min(np.asarray(edge.margin) - np.abs(self.vehicles[vehicle].error[:, :2])))
 
     def obstacle_distance(self) -> float:
-        """Smallest distance from any vehicle to any obstacle's boundary (m; inf if none)."""
+        """Smallest distance from any vehicle to any obstacle's boundary.
+
+        Returns
+        -------
+        float
+            In metres; ``inf`` without obstacles.
+        """
         if not self.obstacles:
             return math.inf
         return min(float(np.min(o.distance(v.q))) for o in self.obstacles
                    for v in self.vehicles.values())
 
     def goal_error(self) -> float:
-        """Distance of the reference vehicle's final position from the goal (m)."""
+        """Distance of the reference vehicle's final position from the goal.
+
+        Returns
+        -------
+        float
+            In metres.
+        """
         return float(np.linalg.norm(self.reference[-1, :2] - self.goal[:2]))
 
 
@@ -755,12 +1121,6 @@ def _formation_errors(formation: Formation, q_reference, poses: dict) -> dict:
         e[2] = wrap_angle(e[2])
         errors[vehicle] = e
     return errors
-
-
-def _wheel_rhs(states, controls):
-    speed = controls[:, 0] + controls[:, 1]
-    return np.column_stack([speed * np.cos(states[:, 2]), speed * np.sin(states[:, 2]),
-                            controls[:, 0] - controls[:, 1]])
 
 
 def _initial_poses(formation: Formation, q0s) -> dict:
@@ -785,18 +1145,36 @@ def _initial_poses(formation: Formation, q0s) -> dict:
 
 def scattered_placement(formation: Formation, heading: float = 0.1, spread: float = 0.25,
                         heading_spread: float = 0.3, seed: int = 1) -> dict:
-    """A seeded initial placement: every vehicle at its desired position rotated by
-    ``heading`` about the origin, moved by a uniform offset in ``[-spread, spread]^2`` (in the
-    formation's frame) and turned by a uniform heading error in ``[-heading_spread,
-    heading_spread]``.  Returns ``{vehicle: (x, y, theta)}`` for :func:`simulate`."""
+    """A seeded initial placement near the desired formation.
+
+    Every vehicle is put at its desired position rotated by ``heading`` about the origin,
+    moved by a uniform offset in ``[-spread, spread]^2`` (in the formation's frame) and turned
+    by a uniform heading error in ``[-heading_spread, heading_spread]``.
+
+    Parameters
+    ----------
+    formation : Formation
+    heading : float, default 0.1
+        Heading of the formation (rad).
+    spread : float, default 0.25
+        Largest position offset (m) per coordinate.
+    heading_spread : float, default 0.3
+        Largest heading error (rad).
+    seed : int, default 1
+        Seed of the offsets.
+
+    Returns
+    -------
+    dict of str to numpy.ndarray
+        ``{vehicle: (x, y, theta)}`` for :func:`simulate`.
+    """
     if not isinstance(formation, Formation):
         raise ValueError("formation must be a Formation")
     heading = real_number(heading, "heading")
     spread = nonnegative_number(spread, "spread")
     heading_spread = nonnegative_number(heading_spread, "heading_spread")
     rng = np.random.default_rng(seed_value(seed, "seed"))
-    c, s = math.cos(heading), math.sin(heading)
-    rotation = np.array([[c, -s], [s, c]])
+    rotation = rotation_matrix(heading)
     poses = {}
     for vehicle in formation.vehicles:
         p = rotation @ (formation.desired_position(vehicle) + rng.uniform(-spread, spread, 2))
@@ -806,9 +1184,20 @@ def scattered_placement(formation: Formation, heading: float = 0.1, spread: floa
 
 
 def formation_slots(formation: Formation, extra: float | None = None) -> np.ndarray:
-    """Slots ``(c1, c2, clearance)`` for :class:`TrajectoryLayer`: the reference vehicle and the
-    desired position of every vehicle, each with the clearance ``||margin|| + extra`` (the
-    diagonal of its box (7.25) plus ``extra``, default 0.2 m)."""
+    """Slots ``(c1, c2, clearance)`` for :class:`TrajectoryLayer`.
+
+    Parameters
+    ----------
+    formation : Formation
+    extra : float, optional
+        Clearance (m) beyond each vehicle's box; default 0.2.
+
+    Returns
+    -------
+    numpy.ndarray, shape (M + 1, 3)
+        The reference vehicle and the desired position of every vehicle, each with the
+        clearance ``||margin|| + extra`` (the diagonal of its box (7.25) plus ``extra``).
+    """
     if not isinstance(formation, Formation):
         raise ValueError("formation must be a Formation")
     extra = 0.2 if extra is None else nonnegative_number(extra, "extra")
@@ -820,13 +1209,23 @@ def formation_slots(formation: Formation, extra: float | None = None) -> np.ndar
 
 
 def fitted_reference(formation: Formation, poses: dict) -> np.ndarray:
-    """A start for the reference vehicle that fits the initial placement: the circular mean of
-    the headings, and the mean of ``p_i - R(theta) c_i`` over the vehicles (``c_i`` desired
-    positions)."""
+    """A start for the reference vehicle that fits the initial placement.
+
+    Parameters
+    ----------
+    formation : Formation
+    poses : mapping of str to array_like, shape (3,)
+        World poses of the vehicles.
+
+    Returns
+    -------
+    numpy.ndarray, shape (3,)
+        The circular mean of the headings, and the mean of ``p_i - R(theta) c_i`` over the
+        vehicles (``c_i`` their desired positions).
+    """
     headings = np.array([poses[v][2] for v in formation.vehicles])
     theta = math.atan2(np.mean(np.sin(headings)), np.mean(np.cos(headings)))
-    c, s = math.cos(theta), math.sin(theta)
-    rotation = np.array([[c, -s], [s, c]])
+    rotation = rotation_matrix(theta)
     origins = [poses[v][:2] - rotation @ formation.desired_position(v) for v in formation.vehicles]
     return np.r_[np.mean(origins, axis=0), theta]
 
@@ -893,8 +1292,7 @@ def _check_obstacles_clear(obstacles, formation, poses, goal, design) -> None:
             if o.distance(pose[:2]) <= 0:
                 raise ValueError(f"obstacles: {o} covers the start of vehicle {vehicle!r}; move "
                                  "the obstacle or the vehicle")
-        c, s_ = math.cos(goal[2]), math.sin(goal[2])
-        rotation = np.array([[c, -s_], [s_, c]])
+        rotation = rotation_matrix(goal[2])
         for slot in formation_slots(formation, design.obstacle_clearance):
             place = goal[:2] + rotation @ slot[:2]
             if o.distance(place) < slot[2]:
@@ -913,6 +1311,10 @@ def simulate(formation: Formation, q0s, goal, t_final: float, *,
              progress: Callable | None = None) -> FormationRun:
     """Run the two-layer scheme of Section 7.5.3 from an initial placement to a goal.
 
+    Every vehicle, the reference included, is simulated with the nonlinear model (7.6)-(7.8).
+    Each vehicle applies ``u = u_trajectory + du``, where ``u_trajectory`` is the reference
+    vehicle's control and ``du`` its own formation correction.
+
     Parameters
     ----------
     formation : Formation
@@ -930,7 +1332,7 @@ def simulate(formation: Formation, q0s, goal, t_final: float, *,
     obstacles : sequence of CircularObstacle
         Kept clear of by the trajectory layer: state constraints on the desired place of every
         vehicle (:func:`formation_slots`); what counts in the end is the vehicles' measured
-        distance to the obstacles, :meth:`FormationRun.obstacle_distance`..
+        distance to the obstacles, :meth:`FormationRun.obstacle_distance`.
     forbidden_zones : mapping, optional
         ``{vehicle: (D, d)}`` for (7.26), see :func:`formation_laws`.
     reference_start : (3,) array, optional
@@ -952,9 +1354,15 @@ def simulate(formation: Formation, q0s, goal, t_final: float, *,
     progress : callable, optional
         ``progress(k, steps)`` after each trajectory-layer interval.
 
-    Every vehicle, the reference included, is simulated with the nonlinear model (7.6)-(7.8).
-    Each vehicle applies ``u = u_trajectory + du``, where ``u_trajectory`` is the reference
-    vehicle's control and ``du`` its own formation correction.
+    Returns
+    -------
+    FormationRun
+
+    Raises
+    ------
+    ValueError
+        For a malformed argument, an obstacle that covers a start or the goal, or a prebuilt
+        ``laws`` or ``trajectory_layer`` that contradicts the arguments beside it.
     """
     if not isinstance(formation, Formation):
         raise ValueError("formation must be a Formation")
@@ -998,82 +1406,87 @@ def simulate(formation: Formation, q0s, goal, t_final: float, *,
     if reference.shape != (3,):
         raise ValueError("reference_start must be one pose (x, y, theta)")
 
-    names = (formation.reference,) + formation.order
-    state = np.array([reference] + [poses[v] for v in formation.order])
+    order = formation.order
+    state = np.array([reference] + [poses[v] for v in order])   # reference first, then order
+    vehicle_model = trajectory_layer.model                         # (7.6)-(7.8), every vehicle
     h = formation_layer.h
-    record_q = [state.copy()]
-    errors = {v: [] for v in formation.order}
-    u_traj, u_form, inside, online, lookups = ([], [], [], [], [])
-    solve_times, statuses, fallback = [], [], []
-    follower = PlanFollower(trajectory_layer.fallback)  # the failure rule of run_mpc
+    follower = PlanFollower(trajectory_layer.fallback_law)  # the failure rule of run_mpc
     # Sigma of the goal, widened by IPOPT's tolerance: with a control weight the reference
     # settles on Sigma's boundary (|p| = 0.05 + 1e-7).
     sigma = TargetSet()
     target = TargetSet(radius=sigma.radius + 1e-6, heading=sigma.heading + 1e-6)
     arrival_time = math.inf
-    regions = {}  # the region each vehicle's lookup found last, tried first at the next step
+    solves = Recorder("solve_time", "status", "fallback")
+    samples = Recorder("q", "u_reference", "du", "inside", "online", "lookup", "error")
+    regions: dict = {}  # the region each vehicle's lookup found last, tried first at the next step
     for k in range(steps):
-        if stop_at_goal and (math.isfinite(arrival_time)
-                             or target.contains(trajectory_layer.to_goal_frame(state[0]))):
+        arrived = stop_at_goal and (math.isfinite(arrival_time) or target.contains(
+            trajectory_layer.to_goal_frame(state[0])))
+        if arrived:                              # the reference stops in Sigma of the goal
             arrival_time = min(arrival_time, k * trajectory.delta)
-            plan = Plan(u=np.zeros((1, 2)), control_horizon=1, q=state[:1], cost=0.0,
-                        status="arrived", success=True, iterations=0, solve_time=0.0)
+            u_reference = np.zeros(2)
+            solves.add(solve_time=0.0, status="arrived", fallback=False)
         else:
             plan = trajectory_layer.solve(k * trajectory.delta, state[0], follower.previous)
-        solve_times.append(plan.solve_time)
-        statuses.append(plan.status)
-        u_reference = np.zeros(2) if plan.status == "arrived" else follower.control(plan, state[0])
-        u_reference = np.clip(u_reference, -trajectory.bound, trajectory.bound)
-        fallback.append(not plan.success)
+            u_reference = np.clip(follower.control(plan, state[0]), -trajectory.bound,
+                                  trajectory.bound)
+            solves.add(solve_time=plan.solve_time, status=plan.status, fallback=not plan.success)
         for _ in range(per_step):
-            current = dict(zip(names, state, strict=True))
-            e_now = _formation_errors(formation, state[0], current)
-            controls = np.empty((len(names), 2))
-            controls[0] = u_reference
-            row_form, row_inside, row_online, row_time = [], [], [], []
-            for index, vehicle in enumerate(formation.order, start=1):
-                e = e_now[vehicle]
-                errors[vehicle].append(e)
-                start = time.perf_counter()
-                du, ok, regions[vehicle] = laws[vehicle].lookup(e, hint=regions.get(vehicle))
-                row_time.append(time.perf_counter() - start)
-                difference = math.nan
-                if check_online:
-                    solution = solve_online(laws[vehicle].qp, e)
-                    if solution.success and ok:
-                        difference = float(np.max(np.abs(solution.U[:2] - du)))
-                controls[index] = u_reference + du
-                row_form.append(du)
-                row_inside.append(ok)
-                row_online.append(difference)
-            u_traj.append(u_reference)
-            u_form.append(row_form)
-            inside.append(row_inside)
-            online.append(row_online)
-            lookups.append(row_time)
-            for _ in range(int(plant_substeps)):
-                state = rk4_step(lambda x, c=controls: _wheel_rhs(x, c), state, h / plant_substeps)
-            record_q.append(state.copy())
+            layer = _formation_layer_step(formation, laws, state, regions, check_online)
+            samples.add(q=state.copy(), u_reference=u_reference, **layer)
+            controls = u_reference + np.vstack([np.zeros(2), layer["du"]])
+            for _ in range(plant_substeps):
+                state = rk4_step(lambda x, c=controls: vehicle_model.f(x.T, c.T).T, state,
+                                 h / plant_substeps)
         if progress is not None:
             progress(k + 1, steps)
-    final = dict(zip(names, state, strict=True))
-    for vehicle, e in _formation_errors(formation, state[0], final).items():
-        errors[vehicle].append(e)
-    record_q = np.array(record_q)
-    u_traj = np.array(u_traj)
-    u_form, inside = np.array(u_form), np.array(inside)
-    online, lookups = np.array(online), np.array(lookups)
-    vehicles = {}
-    for index, vehicle in enumerate(formation.order, start=1):
-        column = index - 1
-        vehicles[vehicle] = VehicleRun(
-            name=vehicle, t=h * np.arange(len(record_q)), q=record_q[:, index], u_trajectory=u_traj,
-            u_formation=u_form[:, column], u=u_traj + u_form[:, column],
-            error=np.array(errors[vehicle]), inside=inside[:, column],
-            online_difference=online[:, column], lookup_times=lookups[:, column])
+    final_errors = _formation_errors(formation, state[0], dict(zip((formation.reference,) + order,
+                                                                    state, strict=True)))
+    q_all = np.vstack([samples.array("q"), state[None]])
+    t = h * np.arange(len(q_all))
+    u_reference = samples.array("u_reference")
+    du, inside = samples.array("du"), samples.array("inside", dtype=bool)
+    online, lookups = samples.array("online", dtype=float), samples.array("lookup")
+    errors = np.concatenate([samples.array("error"), np.array([[final_errors[v] for v in order]])])
+    vehicles = {
+        vehicle: VehicleRun(
+            name=vehicle, t=t, q=q_all[:, i + 1], u_trajectory=u_reference,
+            u_formation=du[:, i], u=u_reference + du[:, i], error=errors[:, i],
+            inside=inside[:, i], online_difference=online[:, i], lookup_times=lookups[:, i])
+        for i, vehicle in enumerate(order)}
     return FormationRun(
-        t=h * np.arange(len(record_q)), reference=record_q[:, 0], u_reference=u_traj,
-        vehicles={v: vehicles[v] for v in formation.vehicles}, solve_times=np.array(solve_times),
-        statuses=tuple(statuses), fallback=np.array(fallback), laws=laws, formation=formation,
+        t=t, reference=q_all[:, 0], u_reference=u_reference,
+        vehicles={v: vehicles[v] for v in formation.vehicles},
+        solve_times=solves.array("solve_time"), statuses=solves.items("status"),
+        fallback=solves.array("fallback", dtype=bool), laws=laws, formation=formation,
         goal=goal, obstacles=tuple(obstacles), wheel_limit=trajectory.wheel_limit,
         arrival_time=arrival_time)
+
+
+def _formation_layer_step(formation: Formation, laws: dict, state, regions: dict,
+                          check_online: bool) -> dict:
+    """One sample of the formation layer: every vehicle's error, looked-up correction, whether
+    the error lay in the law's domain, the difference to the online QP and the lookup time.
+
+    ``state`` holds the reference and then the vehicles in ``formation.order``; ``regions``
+    (updated) the region each vehicle's lookup found last.
+    """
+    order = formation.order
+    errors = _formation_errors(formation, state[0],
+                               dict(zip((formation.reference,) + order, state, strict=True)))
+    rows: dict[str, list] = {"du": [], "inside": [], "online": [], "lookup": [], "error": []}
+    for vehicle in order:
+        e = errors[vehicle]
+        start = time.perf_counter()
+        du, ok, regions[vehicle] = laws[vehicle].lookup(e, hint=regions.get(vehicle))
+        rows["lookup"].append(time.perf_counter() - start)
+        difference = math.nan
+        if check_online:
+            solution = solve_online(laws[vehicle].qp, e)
+            if solution.success and ok:
+                difference = float(np.max(np.abs(solution.U[:2] - du)))
+        rows["du"].append(du)
+        rows["inside"].append(ok)
+        rows["online"].append(difference)
+        rows["error"].append(e)
+    return {name: np.array(values) for name, values in rows.items()}

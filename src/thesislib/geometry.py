@@ -24,6 +24,16 @@ def wrap_angle(angle):
     """Wrap angles to the half-open interval ``(-pi, pi]``.
 
     ``wrap_angle(pi) == pi`` and ``wrap_angle(-pi) == pi``; works elementwise on arrays.
+
+    Parameters
+    ----------
+    angle : float or array_like
+        Angles (rad).
+
+    Returns
+    -------
+    float or numpy.ndarray
+        The wrapped angles, of the shape of ``angle``.
     """
     angle = real_array(angle, "angle")
     wrapped = np.pi - np.mod(np.pi - angle, 2.0 * np.pi)
@@ -31,7 +41,18 @@ def wrap_angle(angle):
 
 
 def heading_to(origin, target):
-    """Heading (rad, in ``(-pi, pi]``) of the vector from ``origin`` to ``target`` (2-D points)."""
+    """Heading of the vector from ``origin`` to ``target``.
+
+    Parameters
+    ----------
+    origin, target : array_like, shape (2,)
+        Two points of the plane.
+
+    Returns
+    -------
+    float
+        The angle (rad, in ``(-pi, pi]``) of ``target - origin`` from the x axis.
+    """
     origin = _point(origin, "origin")
     target = _point(target, "target")
     d = target - origin
@@ -39,14 +60,40 @@ def heading_to(origin, target):
 
 
 def rotation_matrix(theta: float) -> np.ndarray:
-    """The 2x2 rotation by ``theta`` (rad), anticlockwise."""
+    """The 2x2 rotation by ``theta``, anticlockwise.
+
+    Parameters
+    ----------
+    theta : float
+        Rotation angle (rad).
+
+    Returns
+    -------
+    numpy.ndarray, shape (2, 2)
+        ``[[cos, -sin], [sin, cos]]``.
+    """
     theta = real_number(theta, "theta")
     c, s = np.cos(theta), np.sin(theta)
     return np.array([[c, -s], [s, c]])
 
 
 def rotate(points, theta: float, centre=(0.0, 0.0)) -> np.ndarray:
-    """Rotate 2-D points (array_like, shape (2,) or (K, 2)) by ``theta`` about ``centre``."""
+    """Rotate 2-D points by ``theta`` about ``centre``.
+
+    Parameters
+    ----------
+    points : array_like, shape (2,) or (K, 2)
+        Points of the plane.
+    theta : float
+        Rotation angle (rad), anticlockwise.
+    centre : array_like, shape (2,), default (0, 0)
+        The fixed point of the rotation.
+
+    Returns
+    -------
+    numpy.ndarray
+        The rotated points, of the shape of ``points``.
+    """
     points = real_array(points, "points")
     if points.ndim not in (1, 2) or points.shape[-1] != 2:
         raise ValueError(f"points must have shape (2,) or (K, 2); got {points.shape}")
@@ -56,7 +103,17 @@ def rotate(points, theta: float, centre=(0.0, 0.0)) -> np.ndarray:
 
 @dataclass(frozen=True)
 class ClosestPoint:
-    """Closest point of a path to a query point: parameter, location and distance."""
+    """Closest point of a path to a query point, the result of :func:`closest_point`.
+
+    Attributes
+    ----------
+    tau : float
+        The path parameter of the closest point.
+    point : numpy.ndarray, shape (2,)
+        The closest point of the path.
+    distance : float
+        Its distance (m) from the query point.
+    """
 
     tau: float
     point: np.ndarray
@@ -81,6 +138,17 @@ def closest_point(
         The parameter interval ``[tau_min, tau_max]``.
     samples : int
         Number of samples of the coarse search (at least 3).
+
+    Returns
+    -------
+    ClosestPoint
+        The parameter, the point and its distance.
+
+    Raises
+    ------
+    ValueError
+        If ``path`` is not callable, ``tau_bounds`` is not an increasing pair or ``samples``
+        is below 3.
     """
     if not callable(path):
         raise ValueError("path must be callable: path(tau) -> (x, y)")

@@ -130,7 +130,25 @@ def generic_rank(fields, q, samples: int = 6, seed: int = 0, box: float = 1.3) -
     every other free symbol) drawn uniformly from ``[-box, box]``; points where a field is not
     finite are skipped.  Each field is scaled to unit length before the numerical rank is
     taken (the span does not depend on the fields' lengths, so a field of size ``1e-9`` counts
-    as much as one of size 1).  Returns the largest rank found.
+    as much as one of size 1).
+
+    Parameters
+    ----------
+    fields : sequence of sympy.Matrix
+        Vector fields, each an ``(n, 1)`` column in the coordinates ``q``.
+    q : sympy.Matrix or sequence of sympy.Symbol
+        The ``n`` coordinates.
+    samples : int, default 6
+        Number of random points.
+    seed : int, default 0
+        Seed of the random points.
+    box : float, default 1.3
+        Half-width of the sampling box.
+
+    Returns
+    -------
+    int
+        The largest rank found over the sample.
 
     Raises
     ------
@@ -172,10 +190,22 @@ def _generic_matrix_rank(matrix, symbols, samples=6, seed=0, box=1.3) -> int:
 
 
 def rank_at(fields, q, point) -> int:
-    """Exact rank of the distribution spanned by ``fields`` at the configuration ``point``.
+    """Exact rank of the distribution spanned by ``fields`` at one configuration.
 
-    ``point`` maps each coordinate (and any other free symbol) to a value, or is a sequence
-    of values for ``q``.
+    Parameters
+    ----------
+    fields : sequence of sympy.Matrix
+        Vector fields, each an ``(n, 1)`` column in the coordinates ``q``.
+    q : sympy.Matrix or sequence of sympy.Symbol
+        The ``n`` coordinates.
+    point : dict or sequence
+        Maps each coordinate (and any other free symbol) to a value, or is a sequence of
+        values for ``q``.
+
+    Returns
+    -------
+    int
+        The rank of the matrix of fields evaluated exactly at ``point``.
     """
     coordinates = _coordinates(q)
     fields = _fields(fields, len(coordinates))
@@ -251,7 +281,33 @@ def accessibility_distribution(fields, q, max_degree: int = 10):
 
 
 def accessibility_rank(fields, q) -> int:
-    """Generic dimension of the accessibility distribution ``Delta_C`` (condition (2.15))."""
+    """Generic dimension of the accessibility distribution ``Delta_C`` (condition (2.15)).
+
+    The fields and their iterated Lie brackets are added until the generic rank stops
+    growing (the filtration (2.14) has then converged).
+
+    Parameters
+    ----------
+    fields : sequence of sympy.Matrix
+        Vector fields, each an ``(n, 1)`` column in the coordinates ``q``.
+    q : sympy.Matrix or sequence of sympy.Symbol
+        The ``n`` coordinates.
+
+    Returns
+    -------
+    int
+        ``dim Delta_C``; it equals ``n`` exactly when the system is accessible (2.15).
+
+    Examples
+    --------
+    The car-like robot (2.21) is accessible: its two fields and their brackets span all four
+    directions.
+
+    >>> from thesislib.models import car_like
+    >>> car = car_like()
+    >>> accessibility_rank(car.input_fields(), car.symbols()[0])
+    4
+    """
     basis, _ = accessibility_distribution(fields, q)
     return len(basis)
 
@@ -262,7 +318,18 @@ def accessibility_rank(fields, q) -> int:
 
 
 def controllability_matrix(A, B):
-    """Kalman's matrix ``[B, AB, ..., A^{n-1} B]`` for NumPy arrays or SymPy matrices."""
+    """Kalman's matrix ``[B, AB, ..., A^{n-1} B]``.
+
+    Parameters
+    ----------
+    A : array_like or sympy.Matrix, shape (n, n)
+    B : array_like or sympy.Matrix, shape (n, m)
+
+    Returns
+    -------
+    numpy.ndarray or sympy.Matrix, shape (n, n m)
+        Of the type of ``A``.
+    """
     symbolic = isinstance(A, sp.MatrixBase) or isinstance(B, sp.MatrixBase)
     if symbolic:
         A, B = sp.Matrix(A), sp.Matrix(B)
@@ -288,6 +355,16 @@ def kalman_rank(A, B) -> int:
     Numerical arrays use an SVD rank.  Symbolic matrices are reduced exactly when they hold no
     free symbols, and otherwise get the generic rank over their free symbols (substitute
     values first to ask about particular ones, e.g. ``v_d = w_d = 0``).
+
+    Parameters
+    ----------
+    A : array_like or sympy.Matrix, shape (n, n)
+    B : array_like or sympy.Matrix, shape (n, m)
+
+    Returns
+    -------
+    int
+        The rank; ``(A, B)`` is controllable exactly when it is ``n``.
     """
     C = controllability_matrix(A, B)
     if isinstance(C, sp.MatrixBase):
@@ -318,7 +395,17 @@ def pfaffian_obstruction(a, q) -> list:
 
         a_i (d_j a_k - d_k a_j) + a_j (d_k a_i - d_i a_k) + a_k (d_i a_j - d_j a_i) = 0.
 
-    Returns the simplified left-hand sides (an empty list when ``n < 3``).
+    Parameters
+    ----------
+    a : sympy.Matrix or sequence of sympy.Expr
+        The ``n`` coefficients of the form ``a(q) . dq``.
+    q : sympy.Matrix or sequence of sympy.Symbol
+        The ``n`` coordinates.
+
+    Returns
+    -------
+    list of sympy.Expr
+        The simplified left-hand sides, one per triple (an empty list when ``n < 3``).
     """
     coordinates = _coordinates(q)
     a = _covector(a, len(coordinates))
@@ -335,15 +422,42 @@ def pfaffian_obstruction(a, q) -> list:
 
 
 def pfaffian_integrable(a, q) -> bool:
-    """Whether the single Pfaffian constraint ``a(q) . q' = 0`` (2.6) is integrable."""
+    """Whether the single Pfaffian constraint ``a(q) . q' = 0`` (2.6) is integrable.
+
+    Parameters
+    ----------
+    a : sympy.Matrix or sequence of sympy.Expr
+        The ``n`` coefficients of the form ``a(q) . dq``.
+    q : sympy.Matrix or sequence of sympy.Symbol
+        The ``n`` coordinates.
+
+    Returns
+    -------
+    bool
+        True when every Frobenius obstruction (:func:`pfaffian_obstruction`) vanishes.
+    """
     return all(term == 0 for term in pfaffian_obstruction(a, q))
 
 
 def holonomy_conditions(a, q, gamma=None) -> list[sp.Eq]:
     """The holonomy conditions (2.8) for an unknown integrating factor ``gamma(q)``.
 
-    ``d(gamma a_k)/dq_j = d(gamma a_j)/dq_k`` for ``j < k``.  Without ``gamma``, an undefined
-    function ``gamma(q)`` is used, so the returned equations are the PDEs of the thesis.
+    ``d(gamma a_k)/dq_j = d(gamma a_j)/dq_k`` for ``j < k``.
+
+    Parameters
+    ----------
+    a : sympy.Matrix or sequence of sympy.Expr
+        The ``n`` coefficients of the form ``a(q) . dq``.
+    q : sympy.Matrix or sequence of sympy.Symbol
+        The ``n`` coordinates.
+    gamma : sympy.Expr, optional
+        The integrating factor; by default an undefined function ``gamma(q)``, so the
+        returned equations are the PDEs of the thesis.
+
+    Returns
+    -------
+    list of sympy.Eq
+        One equation per pair ``j < k``.
     """
     coordinates = _coordinates(q)
     a = _covector(a, len(coordinates))
@@ -358,7 +472,20 @@ def holonomy_conditions(a, q, gamma=None) -> list[sp.Eq]:
 
 
 def exact_potential(omega, q):
-    """A potential ``h`` with ``grad h = omega`` if ``omega`` is exact, else ``None``."""
+    """A potential ``h`` with ``grad h = omega``, if ``omega`` is exact.
+
+    Parameters
+    ----------
+    omega : sequence of sympy.Expr
+        The ``n`` components of a one-form.
+    q : sympy.Matrix or sequence of sympy.Symbol
+        The ``n`` coordinates.
+
+    Returns
+    -------
+    sympy.Expr or None
+        The potential, or ``None`` if ``omega`` is not exact.
+    """
     coordinates = _coordinates(q)
     omega = _covector(omega, len(coordinates), "omega")
     for j, k in itertools.combinations(range(len(coordinates)), 2):
@@ -378,8 +505,19 @@ def integrate_pfaffian(a, q):
 
     Tries ``gamma = 1``, ``gamma = 1 / a_i`` and ``gamma = 1 / (a_i a_j)`` over the non-zero
     components and returns the first ``(gamma, h)`` with ``gamma a = grad h``;
-    ``h(q) = const`` is then the holonomic
-    constraint.  Returns ``None`` if the form is integrable but none of these factors works.
+    ``h(q) = const`` is then the holonomic constraint.
+
+    Parameters
+    ----------
+    a : sympy.Matrix or sequence of sympy.Expr
+        The ``n`` coefficients of the form ``a(q) . dq``.
+    q : sympy.Matrix or sequence of sympy.Symbol
+        The ``n`` coordinates.
+
+    Returns
+    -------
+    tuple of sympy.Expr or None
+        ``(gamma, h)``, or ``None`` if the form is integrable but none of these factors works.
 
     Raises
     ------
@@ -401,9 +539,20 @@ def integrate_pfaffian(a, q):
 
 
 def constraint_fields(A, q) -> list[sp.Matrix]:
-    """A basis ``g_1, ..., g_{n-k}`` of the null space of the constraint matrix ``A^T(q)`` (2.11).
+    """A basis ``g_1, ..., g_{n-k}`` of the null space of the constraint matrix (2.11).
 
-    ``A`` holds one Pfaffian constraint per row (``A^T(q) q' = 0`` in the thesis' notation).
+    Parameters
+    ----------
+    A : sympy.Matrix, shape (k, n)
+        One Pfaffian constraint per row.
+    q : sympy.Matrix or sequence of sympy.Symbol
+        The ``n`` coordinates.
+        (``A^T(q) q' = 0`` in the thesis' notation.)
+
+    Returns
+    -------
+    list of sympy.Matrix
+        The admissible velocity fields, each an ``(n, 1)`` column.
     """
     coordinates = _coordinates(q)
     A = sp.Matrix(A)
@@ -416,8 +565,20 @@ def integrable_combinations(A, q) -> list[sp.Matrix]:
     """Constant combinations ``lambda^T A`` of two or more constraints that are integrable.
 
     Looks for ``lambda = (1, c_2, ..., c_k)`` with constants ``c_i`` that make the Frobenius
-    obstruction of ``lambda^T A`` vanish identically in ``q``, and returns each such
-    ``lambda`` (single constraints are tested with :func:`pfaffian_integrable`).
+    obstruction of ``lambda^T A`` vanish identically in ``q`` (single constraints are tested
+    with :func:`pfaffian_integrable`).
+
+    Parameters
+    ----------
+    A : sympy.Matrix, shape (k, n)
+        One Pfaffian constraint per row.
+    q : sympy.Matrix or sequence of sympy.Symbol
+        The ``n`` coordinates.
+
+    Returns
+    -------
+    list of sympy.Matrix
+        Each combination ``lambda`` found, a ``(k, 1)`` column.
     """
     coordinates = _coordinates(q)
     A = sp.Matrix(A)
@@ -436,7 +597,7 @@ def integrable_combinations(A, q) -> list[sp.Matrix]:
     # The obstruction must vanish for every q: impose it at seeded rational configurations,
     # solve for the constants, then keep only candidates that pass the exact test.
     rng = np.random.default_rng(0)
-    equations = []
+    equations: list[sp.Expr] = []
     for _ in range(3):
         point = {s: sp.Rational(int(rng.integers(-9, 10)), 7) for s in coordinates}
         equations.extend(sp.expand(e.subs(point)) for e in numerators)
@@ -454,9 +615,22 @@ def integrable_combinations(A, q) -> list[sp.Matrix]:
 class ConstraintClassification:
     """Outcome of the controllability test of Section 2.2.1 for ``k`` Pfaffian constraints.
 
-    ``kind`` is "completely nonholonomic" (``dim Delta_C = n``), "partially nonholonomic"
-    (``m < dim Delta_C < n``) or "holonomic" (``dim Delta_C = m``);
-    ``integrable_combinations = n - dim Delta_C`` independent combinations are integrable.
+    Attributes
+    ----------
+    kind : str
+        "completely nonholonomic" (``dim Delta_C = n``), "partially nonholonomic"
+        (``m < dim Delta_C < n``) or "holonomic" (``dim Delta_C = m``).
+    n : int
+        Number of coordinates.
+    m : int
+        Number of admissible velocity fields, ``n - k``.
+    accessible_dimension : int
+        ``dim Delta_C``.
+    nonholonomy_degree : int
+        The nonholonomy degree ``kappa`` of :func:`accessibility_distribution` (1 when no
+        bracket adds a direction).
+    integrable_combinations : int
+        ``n - dim Delta_C``: the number of independent integrable combinations.
     """
 
     kind: str
@@ -470,8 +644,19 @@ class ConstraintClassification:
 def classify_constraints(A, q, fields=None) -> ConstraintClassification:
     """Classify Pfaffian constraints ``A(q) q' = 0`` through their kinematic model (2.11).
 
-    ``fields`` may give the basis ``g_j`` of the admissible velocities; by default the null
-    space of ``A`` is used.
+    Parameters
+    ----------
+    A : sympy.Matrix, shape (k, n)
+        One Pfaffian constraint per row.
+    q : sympy.Matrix or sequence of sympy.Symbol
+        The ``n`` coordinates.
+    fields : sequence of sympy.Matrix, optional
+        The basis ``g_j`` of the admissible velocities; by default the null space of ``A``
+        (:func:`constraint_fields`).
+
+    Returns
+    -------
+    ConstraintClassification
     """
     coordinates = _coordinates(q)
     n = len(coordinates)

@@ -1,8 +1,8 @@
 """The linear quadratic regulator of Section 3.6: continuous, infinite-horizon and sampled-data.
 
-Conventions
------------
-The continuous finite-horizon problem is
+Cost conventions
+----------------
+The continuous finite-horizon problem is::
 
     minimise  1/2 int_0^T (q' Q q + u' R u) dt + 1/2 q(T)' M q(T),   q' = A q + B u,
 
@@ -32,6 +32,7 @@ __all__ = [
     "care",
     "lqr_cost",
     "simulate_lqr",
+    "zero_order_hold",
     "SampledDataLQ",
     "sampled_data_matrices",
     "remove_cross_term",
@@ -40,11 +41,30 @@ __all__ = [
 
 
 def check_lq(A, B, Q=None, R=None, q_name: str = "Q", r_name: str = "R"):
-    """Validate and convert the data of an LQ problem; raises ``ValueError`` naming the culprit.
+    """Validate and convert the data of an LQ problem.
 
     ``A`` must be square, ``B`` must have as many rows as ``A``, ``Q`` symmetric positive
-    semidefinite and ``R`` symmetric positive definite; ``q_name`` and ``r_name`` are the
-    names the messages use for them (a terminal weight checked as ``Q`` is called ``P``).
+    semidefinite and ``R`` symmetric positive definite.
+
+    Parameters
+    ----------
+    A : array_like, shape (n, n)
+    B : array_like, shape (n, m) or (n,)
+    Q : array_like, shape (n, n), optional
+    R : array_like, shape (m, m), optional
+    q_name, r_name : str, default "Q" and "R"
+        The names the messages use for ``Q`` and ``R`` (a terminal weight checked as ``Q`` is
+        called ``P``).
+
+    Returns
+    -------
+    tuple of numpy.ndarray
+        ``(A, B)`` followed by ``Q`` and ``R`` when given, as 2-D float arrays.
+
+    Raises
+    ------
+    ValueError
+        Naming the matrix that fails a requirement.
     """
     A = np.atleast_2d(real_array(A, "A", finite=False))
     B = real_array(B, "B", finite=False)
@@ -92,10 +112,25 @@ def riccati_ode(A, B, Q, R, M, T: float, t_eval=None, rtol: float = 1e-10, atol:
 
     ``-dP/dt = P A + A' P - P B R^{-1} B' P + Q``.
 
+    Parameters
+    ----------
+    A, B, Q, R : array_like
+        The LQ problem (3.20)-(3.21).
+    M : array_like, shape (n, n)
+        Terminal weight, symmetric positive semidefinite.
+    T : float
+        Horizon (s).
+    t_eval : array_like, optional
+        Times in ``[0, T]`` at which to return ``P``; by default the solver's own steps.
+    rtol, atol : float
+        Tolerances of ``scipy.integrate.solve_ivp``.
+
     Returns
     -------
-    t : (K,) array, increasing
-    P : (K, n, n) array, ``P[k] = P(t[k])``
+    t : numpy.ndarray, shape (K,)
+        Increasing times.
+    P : numpy.ndarray, shape (K, n, n)
+        ``P[k] = P(t[k])``, symmetrised.
     """
     A, B, Q, R = check_lq(A, B, Q, R)
     M = np.atleast_2d(real_array(M, "M", finite=False))
@@ -131,7 +166,16 @@ def riccati_ode(A, B, Q, R, M, T: float, t_eval=None, rtol: float = 1e-10, atol:
 def care(A, B, Q, R):
     """Stabilising solution of the algebraic Riccati equation (3.32) and the gain of (3.31).
 
-    Returns ``P`` and ``K`` with ``u = -K q``, ``K = R^{-1} B' P`` (python-control's ``care``).
+    Parameters
+    ----------
+    A, B, Q, R : array_like
+        The LQ problem; ``(A, B)`` stabilisable.
+
+    Returns
+    -------
+    P : numpy.ndarray, shape (n, n)
+    K : numpy.ndarray, shape (m, n)
+        ``u = -K q`` with ``K = R^{-1} B' P`` (python-control's ``care``).
     """
     A, B, Q, R = check_lq(A, B, Q, R)
     P, _, K = control.care(A, B, Q, R)
@@ -139,7 +183,19 @@ def care(A, B, Q, R):
 
 
 def lqr_cost(P0, q0) -> float:
-    """Optimal cost ``1/2 q0' P(0) q0`` of (3.26)/(3.33)."""
+    """Optimal cost ``1/2 q0' P(0) q0`` of (3.26)/(3.33).
+
+    Parameters
+    ----------
+    P0 : array_like, shape (n, n)
+        ``P(0)``.
+    q0 : array_like, shape (n,)
+        Initial state.
+
+    Returns
+    -------
+    float
+    """
     q0 = np.asarray(q0, dtype=float)
     return 0.5 * float(q0 @ np.asarray(P0) @ q0)
 
@@ -147,8 +203,22 @@ def lqr_cost(P0, q0) -> float:
 def simulate_lqr(A, B, Q, R, q0, t, gains):
     """Simulate ``u = -K(t) q`` and integrate ``1/2 (q'Qq + u'Ru)`` along the closed loop.
 
-    ``gains`` is an array ``(K, m, n)`` of gains at the times ``t`` (linearly interpolated) or
-    one constant ``(m, n)`` gain.  Returns the states ``(K, n)`` and the running cost integral.
+    Parameters
+    ----------
+    A, B, Q, R : array_like
+        The LQ problem.
+    q0 : array_like, shape (n,)
+        Initial state.
+    t : array_like, shape (K,)
+        Increasing output times (s).
+    gains : array_like, shape (K, m, n) or (m, n)
+        Gains at the times ``t`` (linearly interpolated between them) or one constant gain.
+
+    Returns
+    -------
+    states : numpy.ndarray, shape (K, n)
+    cost : float
+        The running cost integrated over ``[t[0], t[-1]]``.
     """
     A, B, Q, R = check_lq(A, B, Q, R)
     t = np.asarray(t, dtype=float)
@@ -171,12 +241,55 @@ def simulate_lqr(A, B, Q, R, q0, t, gains):
     return solution.y[:n].T, float(solution.y[n, -1])
 
 
+def zero_order_hold(A, B, h: float):
+    """Exact zero-order-hold discretisation: ``A_d = e^{A h}``, ``B_d = int_0^h e^{A s} ds B``,
+    from one matrix exponential of ``[[A, B], [0, 0]] h``.
+
+    This is what (3.36)-(3.37) compute and what (7.14) stands for (the printed (7.14) is
+    ``I + A h`` without the identity); the path-following MPC (6.19) and the formation layer
+    (7.13) both discretise with it.
+
+    Parameters
+    ----------
+    A : array_like, shape (n, n)
+    B : array_like, shape (n,) or (n, m)
+    h : float
+        The hold time (s).
+
+    Returns
+    -------
+    (numpy.ndarray, numpy.ndarray)
+        ``A_d`` of shape ``(n, n)`` and ``B_d`` of shape ``(n, m)``.
+    """
+    A, B = np.atleast_2d(real_array(A, "A")), real_array(B, "B")
+    if B.ndim == 1:
+        B = B[:, None]
+    n = A.shape[0]
+    if A.shape != (n, n) or B.ndim != 2 or B.shape[0] != n:
+        raise ValueError(f"A must be square and B must have {n} rows; got {A.shape}, {B.shape}")
+    h = positive_number(h, "h")
+    m = B.shape[1]
+    block = np.zeros((n + m, n + m))
+    block[:n, :n], block[:n, n:] = A, B
+    E = expm(block * h)
+    return E[:n, :n], E[:n, n:]
+
+
 @dataclass(frozen=True)
 class SampledDataLQ:
     """Exact discretisation of the LQ problem for inputs held over ``h`` (3.34)-(3.38).
 
     ``q_{k+1} = Ad q_k + Bd u_k`` with ``Ad = e^{Ah}`` (3.36) and ``Bd = Z(h) B`` (3.37); the
     cost over one interval is ``q'Qk q + 2 q'Mk u + u'Rk u``.
+
+    Attributes
+    ----------
+    h : float
+        Sampling period (s).
+    Ad, Bd : numpy.ndarray
+        Discrete dynamics.
+    Qk, Rk, Mk : numpy.ndarray
+        Weights of the interval cost (3.38).
     """
 
     h: float
@@ -194,6 +307,17 @@ def sampled_data_matrices(A, B, Q, R, h: float) -> SampledDataLQ:
     ``expm([[-Fa', Qa], [0, Fa]] h) = [[., G12], [0, G22]]`` gives ``G22 = e^{Fa h}`` (hence
     ``Ad`` and ``Bd``) and ``G22' G12 = int_0^h e^{Fa' t} Qa e^{Fa t} dt``, the block matrix
     ``[[Qk, Mk], [Mk', Rk]]``.
+
+    Parameters
+    ----------
+    A, B, Q, R : array_like
+        The continuous LQ problem.
+    h : float
+        Sampling period (s).
+
+    Returns
+    -------
+    SampledDataLQ
     """
     A, B, Q, R = check_lq(A, B, Q, R)
     h = positive_number(h, "h")
@@ -220,7 +344,19 @@ def remove_cross_term(data: SampledDataLQ):
 
     With ``u = v - Rk^{-1} Mk' q`` the stage cost becomes ``q' Q~ q + v' Rk v`` and the
     dynamics ``q+ = A~ q + Bd v``, with ``A~ = Ad - Bd Rk^{-1} Mk'`` and
-    ``Q~ = Qk - Mk Rk^{-1} Mk'``.  Returns ``(A~, Q~, L)`` with ``u = v - L q``.
+    ``Q~ = Qk - Mk Rk^{-1} Mk'``.
+
+    Parameters
+    ----------
+    data : SampledDataLQ
+        The discretised problem.
+
+    Returns
+    -------
+    A_tilde : numpy.ndarray, shape (n, n)
+    Q_tilde : numpy.ndarray, shape (n, n)
+    L : numpy.ndarray, shape (m, n)
+        ``u = v - L q``.
     """
     L = np.linalg.solve(data.Rk, data.Mk.T)
     A_tilde = data.Ad - data.Bd @ L
@@ -232,8 +368,22 @@ def sampled_data_lqr(A, B, Q, R, h: float):
     """Optimal sampled-data LQR: gain ``K`` (``u_k = -K q_k``) and the matrix Pi of (3.41).
 
     Solves the Riccati equation (3.41) of the problem without cross term, then maps the gain
-    back: ``K = (Rk + Bd' Pi Bd)^{-1} Bd' Pi A~ + Rk^{-1} Mk'``.  The optimal cost of the
-    continuous cost with held inputs is ``q0' Pi q0``.
+    back: ``K = (Rk + Bd' Pi Bd)^{-1} Bd' Pi A~ + Rk^{-1} Mk'``.
+
+    Parameters
+    ----------
+    A, B, Q, R : array_like
+        The continuous LQ problem.
+    h : float
+        Sampling period (s).
+
+    Returns
+    -------
+    K : numpy.ndarray, shape (m, n)
+    Pi : numpy.ndarray, shape (n, n)
+        The optimal cost of the continuous cost with held inputs is ``q0' Pi q0``.
+    data : SampledDataLQ
+        The discretised problem.
     """
     data = sampled_data_matrices(A, B, Q, R, h)
     A_tilde, Q_tilde, L = remove_cross_term(data)

@@ -5,8 +5,8 @@ only ``ops.cos``, ``ops.sin`` and ``ops.tan``.  Handing it the ``numpy``, ``casa
 ``sympy`` module gives the NumPy, CasADi and SymPy forms of the same definition, so the
 simulator, the optimisers and the symbolic analysis cannot drift apart.
 
-Conventions
------------
+Model conventions
+-----------------
 * A state trajectory is an array of shape ``(N + 1, n)``: one row per time instant.
 * A control sequence is an array of shape ``(N, m)``: row ``k`` is held on ``[t_k, t_{k+1})``.
 """
@@ -14,6 +14,7 @@ Conventions
 from __future__ import annotations
 
 import functools
+import math
 from collections.abc import Callable, Sequence
 from dataclasses import dataclass, field
 from types import ModuleType
@@ -31,6 +32,8 @@ __all__ = [
     "car_curvature",
     "wheel_speed_robot",
     "double_integrator",
+    "Trajectory",
+    "FeedbackRun",
     "simulate",
     "unicycle_exact",
     "simulate_feedback",
@@ -76,8 +79,18 @@ class KinematicModel:
             raise ValueError(f"angles must be indices of states; got {self.angles!r}")
 
     def wrap(self, q) -> np.ndarray:
-        """A copy of the state ``q`` (shape ``(n,)`` or ``(K, n)``) with its angles wrapped to
-        ``(-pi, pi]``."""
+        """A copy of the state with its angles wrapped to ``(-pi, pi]``.
+
+        Parameters
+        ----------
+        q : array_like, shape (n,) or (K, n)
+            States.
+
+        Returns
+        -------
+        numpy.ndarray
+            The states, of the shape of ``q``, with the entries in ``angles`` wrapped.
+        """
         q = np.array(q, dtype=float)
         for i in self.angles:
             q[..., i] = np.pi - np.mod(np.pi - q[..., i], 2.0 * np.pi)
@@ -121,24 +134,58 @@ class KinematicModel:
 
     # -- CasADi --------------------------------------------------------------------------
     def f_casadi(self, q, u):
-        """``f(q, u)`` as a CasADi column built from CasADi symbols or matrices ``q``, ``u``."""
+        """``f(q, u)`` as a CasADi column.
+
+        Parameters
+        ----------
+        q : casadi.MX or casadi.SX or casadi.DM, n entries
+        u : casadi.MX or casadi.SX or casadi.DM, m entries
+
+        Returns
+        -------
+        casadi.MX or casadi.SX or casadi.DM, shape (n, 1)
+        """
         q_parts = [q[i] for i in range(self.n)]
         u_parts = [u[j] for j in range(self.m)]
         return ca.vertcat(*self._evaluate(q_parts, u_parts, ca))
 
     def casadi_function(self) -> ca.Function:
-        """A CasADi ``Function`` ``f(q, u) -> q_dot`` (built once per model and cached)."""
+        """A CasADi ``Function`` ``f(q, u) -> q_dot``, built once per model and cached.
+
+        Returns
+        -------
+        casadi.Function
+        """
         return _casadi_function(self)
 
     # -- SymPy ---------------------------------------------------------------------------
     def symbols(self) -> tuple[sp.Matrix, sp.Matrix]:
-        """Real SymPy symbols for the state and the control, as column matrices."""
+        """Real SymPy symbols for the state and the control, named after ``state_names`` and
+        ``control_names``.
+
+        Returns
+        -------
+        q : sympy.Matrix, shape (n, 1)
+        u : sympy.Matrix, shape (m, 1)
+        """
         q = sp.Matrix([sp.Symbol(name, real=True) for name in self.state_names])
         u = sp.Matrix([sp.Symbol(name, real=True) for name in self.control_names])
         return q, u
 
     def f_sympy(self, q: sp.Matrix | None = None, u: sp.Matrix | None = None) -> sp.Matrix:
-        """``f(q, u)`` as a SymPy column matrix (default symbols from :meth:`symbols`)."""
+        """``f(q, u)`` as a SymPy column matrix.
+
+        Parameters
+        ----------
+        q : sympy.Matrix, optional
+            State symbols or expressions; default those of :meth:`symbols`.
+        u : sympy.Matrix, optional
+            Control symbols or expressions; default those of :meth:`symbols`.
+
+        Returns
+        -------
+        sympy.Matrix, shape (n, 1)
+        """
         q_default, u_default = self.symbols()
         q = q_default if q is None else sp.Matrix(q)
         u = u_default if u is None else sp.Matrix(u)
@@ -146,6 +193,16 @@ class KinematicModel:
 
     def input_fields(self, q: sp.Matrix | None = None) -> list[sp.Matrix]:
         """Control vector fields ``g_j(q) = df/du_j`` of a driftless control-affine model (2.11).
+
+        Parameters
+        ----------
+        q : sympy.Matrix, optional
+            State symbols; default those of :meth:`symbols`.
+
+        Returns
+        -------
+        list of sympy.Matrix
+            One ``(n, 1)`` field per control.
 
         Raises
         ------
@@ -228,7 +285,7 @@ unicycle = KinematicModel(
     angles=(2,),
 )
 
-#: Car with curvature input (2.19): q = (x, y, theta), u = (v, c), turning radius 1/|c|.
+#: Car with curvature input (2.19): q = (x, y, theta), u = (v, c), turning radius ``1 / |c|``.
 car_curvature = KinematicModel(
     name="car with curvature input",
     state_names=("x", "y", "theta"),
@@ -255,6 +312,21 @@ def car_like(wheelbase: float = 1.0) -> KinematicModel:
 
     ``theta' = v tan(phi) / L``; the thesis takes ``L = 1``.  The model is singular at
     ``phi = +-pi/2``.
+
+    Parameters
+    ----------
+    wheelbase : float, default 1.0
+        Distance ``L`` (m) between the rear and the front axle; must be positive.
+
+    Returns
+    -------
+    KinematicModel
+        The model, with the heading ``theta`` marked as an angle.
+
+    Raises
+    ------
+    ValueError
+        If ``wheelbase`` is not a positive finite number.
     """
     wheelbase = positive_number(wheelbase, "wheelbase")
     return KinematicModel(
@@ -273,6 +345,23 @@ def wheel_speed_robot(speed_gain: float = 1.0, turn_gain: float = 1.0) -> Kinema
 
     ``x' = a (u1 + u2) cos(theta)``, ``y' = a (u1 + u2) sin(theta)``, ``theta' = b (u1 - u2)``.
     The defaults ``a = b = 1`` are (7.6)-(7.8); Section 2.2.1 has ``a = 1/2`` and ``b = 1/L``.
+
+    Parameters
+    ----------
+    speed_gain : float, default 1.0
+        The factor ``a`` from the wheel speeds to the forward speed.
+    turn_gain : float, default 1.0
+        The factor ``b`` from the wheel-speed difference to the turn rate.
+
+    Returns
+    -------
+    KinematicModel
+        The model, with the heading ``theta`` marked as an angle.
+
+    Raises
+    ------
+    ValueError
+        If a gain is not a positive finite number.
     """
     speed_gain = positive_number(speed_gain, "speed_gain")
     turn_gain = positive_number(turn_gain, "turn_gain")
@@ -297,6 +386,20 @@ def rk4_step(rhs, x, h):
 
     Plain arithmetic, so ``x`` may be a NumPy array or a CasADi expression; every integrator
     of the library (simulation, transcription, prediction, plant) is this step.
+
+    Parameters
+    ----------
+    rhs : callable
+        ``rhs(x)`` returns the time derivative at ``x`` (same type and shape as ``x``).
+    x : numpy.ndarray or casadi.MX or casadi.SX
+        The state at the start of the step.
+    h : float or casadi expression
+        The step length (s).
+
+    Returns
+    -------
+    same type as ``x``
+        The state after the step.
     """
     k1 = rhs(x)
     k2 = rhs(x + h / 2 * k1)
@@ -305,7 +408,67 @@ def rk4_step(rhs, x, h):
     return x + h / 6 * (k1 + 2 * k2 + 2 * k3 + k4)
 
 
-def simulate(model: KinematicModel, q0, controls, dt: float, substeps: int = 10):
+@dataclass(frozen=True)
+class Trajectory:
+    """A simulated trajectory, the result of :func:`simulate`.
+
+    Attributes
+    ----------
+    t : numpy.ndarray, shape (N + 1,)
+        Sample times (s).
+    q : numpy.ndarray, shape (N + 1, n)
+        States at the sample times.
+    """
+
+    t: np.ndarray
+    q: np.ndarray
+
+    @property
+    def final(self) -> np.ndarray:
+        """The last state."""
+        return self.q[-1]
+
+    def first_entry(self, target) -> float:
+        """First time at which the state lies in ``target`` and stays there until the end.
+
+        Parameters
+        ----------
+        target : object
+            Anything with a ``contains(q) -> bool`` method (a :class:`~thesislib.feedback.TargetSet`,
+            a terminal set).
+
+        Returns
+        -------
+        float
+            The time (s); ``inf`` if the trajectory does not end inside ``target``.
+        """
+        if not callable(getattr(target, "contains", None)):
+            raise ValueError("target must have a contains(q) method")
+        inside = np.array([target.contains(q) for q in self.q])
+        if inside.all():
+            return float(self.t[0])
+        k = int(np.flatnonzero(~inside)[-1]) + 1
+        return float(self.t[k]) if k < len(self.t) else math.inf
+
+
+@dataclass(frozen=True)
+class FeedbackRun(Trajectory):
+    """A closed loop of :func:`simulate_feedback`: a :class:`Trajectory` with its controls.
+
+    Attributes
+    ----------
+    t : numpy.ndarray, shape (N + 1,)
+        Sample times (s).
+    q : numpy.ndarray, shape (N + 1, n)
+        States at the sample times.
+    u : numpy.ndarray, shape (N, m)
+        The control applied on each step ``[t[k], t[k + 1])``.
+    """
+
+    u: np.ndarray = field(kw_only=True)
+
+
+def simulate(model: KinematicModel, q0, controls, dt: float, substeps: int = 10) -> Trajectory:
     """Simulate ``model`` under piecewise-constant controls with fixed-step RK4.
 
     Parameters
@@ -322,9 +485,20 @@ def simulate(model: KinematicModel, q0, controls, dt: float, substeps: int = 10)
 
     Returns
     -------
-    t : numpy.ndarray, shape (N + 1,)
-    q : numpy.ndarray, shape (N + 1, n)
+    Trajectory
+        ``t`` of shape ``(N + 1,)`` and ``q`` of shape ``(N + 1, n)``.
+
+    Examples
+    --------
+    Two seconds of the unicycle at ``v = 1``, ``w = 0.5`` match the closed form:
+
+    >>> import numpy as np
+    >>> run = simulate(unicycle, [0.0, 0.0, 0.0], np.tile([1.0, 0.5], (20, 1)), dt=0.1)
+    >>> bool(np.allclose(run.final, unicycle_exact([0.0, 0.0, 0.0], 1.0, 0.5, [2.0])[0]))
+    True
     """
+    if not isinstance(model, KinematicModel):
+        raise ValueError(f"model must be a KinematicModel; got {model!r}")
     q0 = _as_finite(q0, "q0", model.n)
     if q0.ndim != 1:
         raise ValueError(f"q0 must have shape ({model.n},); got {q0.shape}")
@@ -339,15 +513,28 @@ def simulate(model: KinematicModel, q0, controls, dt: float, substeps: int = 10)
         for _ in range(substeps):
             state = rk4_step(lambda x, u=u: model.f(x, u), state, h)
         q[k + 1] = state
-    t = dt * np.arange(controls.shape[0] + 1)
-    return t, q
+    return Trajectory(dt * np.arange(controls.shape[0] + 1), q)
 
 
 def unicycle_exact(q0, v: float, w: float, t) -> np.ndarray:
     """Closed-form solution of the unicycle (2.17) for constant ``v`` and ``w``.
 
-    Returns the states at the times ``t`` (array_like, shape (K,)) as an array (K, 3): a
-    circular arc of radius ``v / w``, or a straight segment when ``w = 0``.
+    Parameters
+    ----------
+    q0 : array_like, shape (3,)
+        Initial pose ``(x, y, theta)``.
+    v : float
+        Forward speed (m/s).
+    w : float
+        Turn rate (rad/s).
+    t : array_like, shape (K,)
+        Times (s) at which to evaluate the solution.
+
+    Returns
+    -------
+    numpy.ndarray, shape (K, 3)
+        The poses at the times ``t``: a circular arc of radius ``v / w``, or a straight
+        segment when ``w = 0``.  The heading is not wrapped.
     """
     x0, y0, th0 = _as_finite(q0, "q0", 3)
     v, w = real_array([v, w], "v and w", shape=(2,))
@@ -381,11 +568,12 @@ def simulate_feedback(model: KinematicModel, q0, feedback, t_final: float, dt: f
 
     Returns
     -------
-    t : numpy.ndarray, shape (N + 1,)
-    q : numpy.ndarray, shape (N + 1, n)
-    u : numpy.ndarray, shape (N, m)
-        The control applied on each step (at its start, for a continuous feedback).
+    FeedbackRun
+        ``t`` (N + 1,), ``q`` (N + 1, n) and ``u`` (N, m), the control applied on each step
+        (at its start, for a continuous feedback).
     """
+    if not isinstance(model, KinematicModel):
+        raise ValueError(f"model must be a KinematicModel; got {model!r}")
     q0 = _as_finite(q0, "q0", model.n)
     if not callable(feedback):
         raise ValueError("feedback must be callable: feedback(t, q) -> u")
@@ -407,15 +595,17 @@ def simulate_feedback(model: KinematicModel, q0, feedback, t_final: float, dt: f
         if hold is not None:
             if k % hold == 0:
                 held = control(t, state)
-            rhs = lambda _t, x, u=held: model.f(x, u)  # noqa: E731
+            def rhs(_t, x, u=held):
+                return model.f(x, u)
             u_log[k] = held
         else:
-            rhs = lambda _t, x: model.f(x, control(_t, x))  # noqa: E731
+            def rhs(_t, x, u=None):
+                return model.f(x, control(_t, x))
             u_log[k] = control(t, state)
         # time rides along as an extra state, so each RK4 stage sees its own time
         augmented = rk4_step(lambda z, rhs=rhs: np.r_[rhs(z[-1], z[:-1]), 1.0],
                              np.r_[state, t], dt)
         state = augmented[:-1]
         q[k + 1] = state
-    return dt * np.arange(steps + 1), q, u_log
+    return FeedbackRun(t=dt * np.arange(steps + 1), q=q, u=u_log)
 

@@ -1,21 +1,32 @@
-"""The sampled-data receding-horizon loop (4.2) and two optimisers for it.
+"""The sampled-data receding-horizon loop (4.2), for any vehicle model, and its optimisers.
 
 At each sampling instant ``t_i = i delta`` the loop measures the plant, asks an *optimiser*
 for an open-loop plan over the prediction horizon ``Tp``, applies the plan's first control on
 ``[t_i, t_i + delta)``, and simulates the plant with its own integrator (independent of the
 optimiser's discretisation).  If a solve fails, the loop applies what remains of the last
-successful plan, whose tail beyond the control horizon is k_aux, and records that it did.
+successful plan, then the optimiser's fallback law, and records that it did.
 
-Optimisers share one method, ``solve(t, q, previous) -> Plan``:
+The pieces:
 
-* :class:`SampledDataMPC` - problem (4.2) transcribed by multiple shooting on the sampling
-  grid: free piecewise-constant controls on ``[t, t + Tc]``, the sampled k_aux on
-  ``[t + Tc, t + Tp]``, running cost L, terminal cost W, terminal set S as a constraint and
-  control bounds; built once in CasADi and solved by IPOPT, warm-started from the shifted
-  previous plan.
-* :class:`BangBangMPC` - the bang-bang feedbacks (5.20)-(5.21): one parameter matrix
-  ``Lambda_i`` per sampling interval of the control horizon, chosen derivative-free by SciPy's
-  Nelder-Mead (the thesis used Matlab's fminsearch, the same method).
+* :class:`Optimizer` - the protocol :func:`run_mpc` (and the formation loop) rely on: a
+  sampling time ``delta``, the ``model``, ``solve(t, q, previous) -> Plan``, a
+  ``fallback_law(q)`` and the ``running_cost(q, u, ops)``.
+* :class:`SampledDataMPC` - problem (4.2) for any :class:`~thesislib.models.KinematicModel`,
+  transcribed by multiple shooting on the sampling grid and built once in CasADi: free
+  piecewise-constant controls on ``[t, t + Tc]``, a tail law on ``[t + Tc, t + Tp]``, running
+  cost L, terminal cost W, terminal set S and state constraints, control bounds.
+* Small factories for the usual pieces: :func:`quadratic_cost`,
+  :func:`quadratic_terminal_cost`, :class:`BoxTerminalSet` (and the unicycle's
+  :class:`HeadingTerminalSet`).
+* :class:`BangBangMPC` - the unicycle's bang-bang feedbacks (5.20)-(5.21), chosen by
+  Nelder-Mead.
+* :func:`stabilizer` and :func:`stabilize` - the unicycle's point-stabilising MPC of Section
+  6.2 (:class:`StabilizingDesign`), the only place where the unicycle is a default.
+
+Every user-supplied function follows one convention: laws and costs take ``ops``, the module
+(``numpy`` or ``casadi``) to compute with, so that one definition serves the simulation and the
+optimisation problem: ``law(q, ops)``, ``running_cost(q, u, ops)``, ``terminal_cost(q, ops)``
+and ``state_constraint(q, ops) <= 0``.
 """
 
 from __future__ import annotations
@@ -23,7 +34,9 @@ from __future__ import annotations
 import math
 import numbers
 import time
+from collections.abc import Callable
 from dataclasses import dataclass, field
+from typing import Any, Protocol, runtime_checkable
 
 import casadi as ca
 import numpy as np
@@ -36,19 +49,20 @@ from ._validate import (
     positive_number,
     real_array,
     real_number,
+    short,
     steps_of,
 )
 from .feedback import (
     BangBangFeedback,
     KAuxParameters,
     TargetSet,
-    k_aux,
-    k_aux_casadi,
+    k_aux_law,
     k_aux_scalar,
 )
 from .geometry import wrap_angle
 from .models import KinematicModel, rk4_step, unicycle
-from .ocp import running_cost, terminal_cost, timed_solve
+from .ocp import NLPConstraints, terminal_cost, timed_solve
+from .ocp import running_cost as thesis_running_cost
 
 #: The thesis' horizon T = pi / w_max = pi (5.4)/(6.7) rounded *up* to the sampling grid of
 #: delta = 0.1 s, so that a half turn at w_max = 1 still fits in the horizon.
@@ -56,23 +70,45 @@ DEFAULT_TP = 3.2
 
 __all__ = [
     "DEFAULT_TP",
+    "horizon_steps",
+    "TerminalSet",
+    "BoxTerminalSet",
     "HeadingTerminalSet",
     "StabilizingDesign",
     "THESIS_DESIGN",
+    "quadratic_cost",
+    "quadratic_terminal_cost",
     "Plan",
-    "PlanFollower",
+    "Optimizer",
     "MPCResult",
     "SampledDataMPC",
     "BangBangMPC",
+    "PlanFollower",
+    "Recorder",
     "run_mpc",
-    "horizon_steps",
     "stabilize",
     "stabilizer",
 ]
 
 
 def horizon_steps(delta: float, Tc: float, Tp: float) -> tuple[int, int]:
-    """``(Nc, Np)`` with ``Tc = Nc delta`` and ``Tp = Np delta``; checks ``delta <= Tc <= Tp``."""
+    """``(Nc, Np)`` with ``Tc = Nc delta`` and ``Tp = Np delta``; checks ``delta <= Tc <= Tp``.
+
+    Parameters
+    ----------
+    delta, Tc, Tp : float
+        Sampling time, control horizon and prediction horizon (s).
+
+    Returns
+    -------
+    (int, int)
+        The numbers of sampling intervals in the two horizons.
+
+    Raises
+    ------
+    ValueError
+        If a horizon is not a positive multiple of ``delta`` or ``Tc > Tp``.
+    """
     delta = positive_number(delta, "delta")
     Tc, Tp = positive_number(Tc, "Tc"), positive_number(Tp, "Tp")
     if Tc > Tp + 1e-12:
@@ -81,18 +117,262 @@ def horizon_steps(delta: float, Tc: float, Tp: float) -> tuple[int, int]:
     return steps_of(Tc, delta, "Tc", "delta"), Np
 
 
+# ---------------------------------------------------------------------------------------------
+# Terminal sets and costs
+# ---------------------------------------------------------------------------------------------
+
+
+@runtime_checkable
+class TerminalSet(Protocol):
+    """What :class:`SampledDataMPC` needs of a terminal set S.
+
+    ``constraint(q)`` is a CasADi expression (scalar or vector) that is ``<= 0`` exactly on S;
+    ``violation(q)`` is zero in S and positive outside; ``contains(q)`` says whether ``q`` is in
+    S.
+    """
+
+    def constraint(self, q):
+        """A CasADi expression (scalar or vector) that is ``<= 0`` exactly on S.
+
+        Parameters
+        ----------
+        q : array_like or casadi expression, shape (n,)
+            State.
+
+        Returns
+        -------
+        casadi.MX or casadi.SX
+        """
+        ...
+
+    def violation(self, q) -> float:
+        """Zero in S, positive outside.
+
+        Parameters
+        ----------
+        q : array_like, shape (n,)
+            State.
+
+        Returns
+        -------
+        float
+        """
+        ...
+
+    def contains(self, q) -> bool:
+        """Whether ``q`` lies in S.
+
+        Parameters
+        ----------
+        q : array_like, shape (n,)
+            State.
+
+        Returns
+        -------
+        bool
+        """
+        ...
+
+
+@dataclass(frozen=True)
+class BoxTerminalSet:
+    """A box terminal set ``|q_i - centre_i| <= half_widths_i`` (``inf`` leaves a state free).
+
+    Parameters
+    ----------
+    centre : sequence of float
+        The centre of the box, one entry per state.
+    half_widths : sequence of float
+        Positive half-widths, ``inf`` for an unconstrained state.
+    angles : tuple of int
+        States that are angles: their difference to the centre is wrapped to ``(-pi, pi]``.
+    """
+
+    centre: tuple
+    half_widths: tuple
+    angles: tuple = ()
+
+    def __post_init__(self):
+        centre = real_array(self.centre, "centre", ndim=1)
+        widths = real_array(self.half_widths, "half_widths", shape=(len(centre),), finite=False)
+        if np.any(widths <= 0):
+            raise ValueError(f"half_widths must be positive; got {self.half_widths}")
+        if any(not (isinstance(i, int) and 0 <= i < len(centre)) for i in self.angles):
+            raise ValueError(f"angles must be indices of states; got {self.angles!r}")
+        object.__setattr__(self, "centre", tuple(centre.tolist()))
+        object.__setattr__(self, "half_widths", tuple(widths.tolist()))
+        object.__setattr__(self, "angles", tuple(self.angles))
+
+    def _offsets(self, q, ops):
+        out = []
+        for i, (c, w) in enumerate(zip(self.centre, self.half_widths, strict=True)):
+            if math.isinf(w):
+                continue
+            d = q[i] - c
+            if i in self.angles:
+                d = ca.atan2(ca.sin(d), ca.cos(d)) if ops is ca else wrap_angle(float(d))
+            out.append((d, w))
+        return out
+
+    def constraint(self, q):
+        """``(d_i / w_i)^2 - 1 <= 0`` for every bounded state, ``d = q - centre``.
+
+        Parameters
+        ----------
+        q : array_like or casadi expression, shape (n,)
+            State.
+
+        Returns
+        -------
+        casadi.MX or casadi.SX
+            One entry per bounded state.
+        """
+        rows = [(d / w) ** 2 - 1 for d, w in self._offsets(q, ca)]
+        return ca.vertcat(*rows) if rows else ca.DM.zeros(1)
+
+    def violation(self, q) -> float:
+        """The largest ``|d_i| - w_i`` over the bounded states (zero inside).
+
+        Parameters
+        ----------
+        q : array_like, shape (n,)
+            State; angles are wrapped before the test.
+
+        Returns
+        -------
+        float
+        """
+        q = np.asarray(q, dtype=float)
+        worst = max((abs(d) - w for d, w in self._offsets(q, np)), default=0.0)
+        return max(0.0, float(worst))
+
+    def contains(self, q) -> bool:
+        """Whether ``q`` lies in the box.
+
+        Parameters
+        ----------
+        q : array_like, shape (n,)
+            State; angles are wrapped before the test.
+
+        Returns
+        -------
+        bool
+        """
+        return self.violation(q) <= 0.0
+
+
+def quadratic_cost(Q, R, q_ref=None, u_ref=None, angles=()) -> Callable:
+    """A running cost ``(q - q_ref)' Q (q - q_ref) + (u - u_ref)' R (u - u_ref)``.
+
+    Parameters
+    ----------
+    Q : array_like, shape (n, n)
+        Symmetric positive semidefinite state weight.
+    R : array_like, shape (m, m)
+        Symmetric positive semidefinite control weight.
+    q_ref, u_ref : array_like, optional
+        The references (default zero).
+    angles : tuple of int
+        States that are angles: their error is wrapped (``atan2(sin, cos)``) so that a turn by
+        ``2 pi`` costs nothing.
+
+    Returns
+    -------
+    callable
+        ``cost(q, u, ops)`` in the library's ``ops`` convention.
+
+    Examples
+    --------
+    >>> import numpy as np
+    >>> L = quadratic_cost(np.eye(3), 0.1 * np.eye(2))
+    >>> float(L(np.array([1.0, 0.0, 0.0]), np.array([0.0, 1.0]), np))
+    1.1
+    """
+    Q, R = _weight(Q, "Q"), _weight(R, "R")
+    q_ref = np.zeros(len(Q)) if q_ref is None else real_array(q_ref, "q_ref", shape=(len(Q),))
+    u_ref = np.zeros(len(R)) if u_ref is None else real_array(u_ref, "u_ref", shape=(len(R),))
+
+    def cost(q, u, ops=np):
+        return _quadratic(Q, [_error(q, i, q_ref[i], i in angles, ops) for i in range(len(Q))]) + \
+            _quadratic(R, [u[j] - u_ref[j] for j in range(len(R))])
+
+    return cost
+
+
+def quadratic_terminal_cost(P, q_ref=None, angles=()) -> Callable:
+    """A terminal cost ``(q - q_ref)' P (q - q_ref)``, ``cost(q, ops)``; see
+    :func:`quadratic_cost`.
+
+    Parameters
+    ----------
+    P : array_like, shape (n, n)
+        Symmetric positive semidefinite weight.
+    q_ref : array_like, optional
+        The reference (default zero).
+    angles : tuple of int
+        States that are angles (their error is wrapped).
+
+    Returns
+    -------
+    callable
+        ``cost(q, ops)``.
+    """
+    P = _weight(P, "P")
+    q_ref = np.zeros(len(P)) if q_ref is None else real_array(q_ref, "q_ref", shape=(len(P),))
+
+    def cost(q, ops=np):
+        return _quadratic(P, [_error(q, i, q_ref[i], i in angles, ops) for i in range(len(P))])
+
+    return cost
+
+
+def _weight(W, name):
+    W = np.atleast_2d(real_array(W, name))
+    if W.ndim != 2 or W.shape[0] != W.shape[1]:
+        raise ValueError(f"{name} must be a square matrix; got shape {W.shape}")
+    if not np.allclose(W, W.T):
+        raise ValueError(f"{name} must be symmetric")
+    if np.min(np.linalg.eigvalsh(W)) < -1e-12:
+        raise ValueError(f"{name} must be positive semidefinite")
+    return W
+
+
+def _error(q, i, ref, angle, ops):
+    d = q[i] - ref
+    if angle:
+        return ca.atan2(ca.sin(d), ca.cos(d)) if ops is ca else np.arctan2(np.sin(d), np.cos(d))
+    return d
+
+
+def _quadratic(W, d):
+    total = 0
+    for i in range(len(d)):
+        for j in range(len(d)):
+            if W[i, j] != 0:
+                total = total + W[i, j] * d[i] * d[j]
+    return total
+
+
 @dataclass(frozen=True)
 class HeadingTerminalSet:
-    """Terminal set S of (6.6) in the form (7.21): heading towards the origin, or in Sigma.
+    """Terminal set S of (6.6) in the form (7.21) for the unicycle: heading towards the origin,
+    or in Sigma.
 
     ``q`` is in S if its heading is within ``tolerance`` of phi(x, y), the heading that points
     at the origin, or if ``q`` lies in the target set Sigma, or if ``(x, y) = (0, 0)``.  The
     printed (6.6) lost the heading condition; (7.21) writes it with bounds
     ``phi_m(x, y) <= theta <= phi_M(x, y)``, here ``phi -+ tolerance``.
 
-    ``ball_radius`` > 0 adds every state with ``||(x, y)|| <= ball_radius`` whatever its
-    heading: the ball where k_aux turns on the spot, which the thesis' S leaves out (so that
-    k_aux leaves S there at once; see :mod:`thesislib.stability`).
+    Parameters
+    ----------
+    tolerance : float
+        Half-width of the heading condition (rad), in ``(0, pi)``.
+    target : TargetSet
+        Sigma.
+    ball_radius : float
+        ``> 0`` adds every state with ``||(x, y)|| <= ball_radius`` whatever its heading: the
+        ball where k_aux turns on the spot, which the thesis' S leaves out (so that k_aux leaves
+        S there at once; see :mod:`thesislib.stability`).
     """
 
     tolerance: float = 0.1
@@ -108,7 +388,17 @@ class HeadingTerminalSet:
             raise ValueError(f"target must be a TargetSet; got {self.target!r}")
 
     def violation(self, q) -> float:
-        """Zero inside S, positive outside: the least violation of its parts."""
+        """Zero inside S, positive outside: the least violation of its parts.
+
+        Parameters
+        ----------
+        q : array_like, shape (3,)
+            Pose.
+
+        Returns
+        -------
+        float
+        """
         x, y, theta = (float(v) for v in q)
         r = math.hypot(x, y)
         if r == 0.0:
@@ -122,7 +412,17 @@ class HeadingTerminalSet:
         return max(0.0, least)
 
     def contains(self, q) -> bool:
-        """Whether ``q`` lies in S."""
+        """Whether ``q`` lies in S.
+
+        Parameters
+        ----------
+        q : array_like, shape (3,)
+            Pose.
+
+        Returns
+        -------
+        bool
+        """
         return self.violation(q) <= 0.0
 
     def constraint(self, q):
@@ -131,6 +431,15 @@ class HeadingTerminalSet:
         Facing the origin within the tolerance means ``p . d <= 0`` and
         ``(p . d)^2 >= cos^2(tolerance) |p|^2`` for the position ``p`` and the heading
         direction ``d``; both are polynomial in ``(x, y)``, so no square root appears.
+
+        Parameters
+        ----------
+        q : casadi.MX or casadi.SX, 3 entries
+            Pose.
+
+        Returns
+        -------
+        casadi.MX or casadi.SX
         """
         x, y, theta = q[0], q[1], q[2]
         along = x * ca.cos(theta) + y * ca.sin(theta)
@@ -145,8 +454,8 @@ class HeadingTerminalSet:
 
 @dataclass(frozen=True)
 class StabilizingDesign:
-    """The design parameters of the point-stabilising MPC (Section 6.2) that the stability
-    conditions SC1-SC5 are about.
+    """The design parameters of the unicycle's point-stabilising MPC (Section 6.2) that the
+    stability conditions SC1-SC5 are about.
 
     Parameters
     ----------
@@ -197,7 +506,21 @@ class StabilizingDesign:
                                   ball_radius=ball)
 
     def terminal_cost(self, q, ops=np, smoothing: float = 0.0):
-        """``terminal_weight * W(q)`` (with this design's corner)."""
+        """``terminal_weight * W(q)`` with this design's corner.
+
+        Parameters
+        ----------
+        q : array_like or casadi expression, shape (3,)
+            Pose.
+        ops : module, default numpy
+            ``numpy`` or ``casadi``.
+        smoothing : float, default 0.0
+            See :func:`~thesislib.ocp.terminal_cost`.
+
+        Returns
+        -------
+        float or casadi expression
+        """
         return self.terminal_weight * terminal_cost(q, ops, smoothing, self.corner)
 
 
@@ -205,15 +528,36 @@ class StabilizingDesign:
 THESIS_DESIGN = StabilizingDesign()
 
 
+# ---------------------------------------------------------------------------------------------
+# Plans, the optimiser protocol and results
+# ---------------------------------------------------------------------------------------------
+
+
 @dataclass(frozen=True)
 class Plan:
     """An open-loop plan from one sampling instant.
 
-    ``u`` holds the predicted controls of every sampling interval of the prediction horizon,
-    ``(Np, m)``: the optimised ones on the control horizon (the first ``control_horizon``
-    rows), then the tail law along the predicted states.  ``q`` holds the predicted states at
-    the sampling instants, ``(Np + 1, n)``.  ``warm`` is what the optimiser needs to
-    warm-start its next solve.
+    Attributes
+    ----------
+    u : (Np, m) array
+        The predicted controls of every sampling interval of the prediction horizon: the
+        optimised ones on the control horizon (the first ``control_horizon`` rows), then the
+        tail law along the predicted states.
+    control_horizon : int
+        ``Nc``.
+    q : (Np + 1, n) array
+        The predicted states at the sampling instants.
+    cost : float
+        The optimal value of the open-loop problem.
+    status : str
+        The solver's own status text.
+    success : bool
+        Whether the plan is a solution (only successful plans are applied).
+    iterations : int
+    solve_time : float
+        Wall time of the solve (s).
+    warm : object
+        What the optimiser needs to warm-start its next solve.
     """
 
     u: np.ndarray
@@ -225,6 +569,87 @@ class Plan:
     iterations: int
     solve_time: float
     warm: object = field(default=None, repr=False)
+
+
+@runtime_checkable
+class Optimizer(Protocol):
+    """What :func:`run_mpc` and the formation loop need of an optimiser.
+
+    Attributes
+    ----------
+    delta : float
+        Sampling time (s).
+    model : KinematicModel
+        The prediction model (also the default plant).
+    """
+
+    delta: float
+    model: KinematicModel
+
+    def solve(self, t: float, q, previous: Plan | None) -> Plan:
+        """The plan from the measured state ``q`` at time ``t``.
+
+        Parameters
+        ----------
+        t : float
+            Time (s) of the sampling instant.
+        q : numpy.ndarray, shape (n,)
+            Measured state.
+        previous : Plan or None
+            The last accepted plan, for a warm start.
+
+        Returns
+        -------
+        Plan
+        """
+        ...
+
+    def fallback_law(self, q) -> np.ndarray:
+        """The control applied past the last accepted plan.
+
+        Parameters
+        ----------
+        q : numpy.ndarray, shape (n,)
+            Measured state.
+
+        Returns
+        -------
+        numpy.ndarray, shape (m,)
+        """
+        ...
+
+    def running_cost(self, q, u, ops):
+        """The running cost L, for the closed-loop cost.
+
+        Parameters
+        ----------
+        q : array_like or casadi expression, shape (n,)
+        u : array_like or casadi expression, shape (m,)
+        ops : module
+            ``numpy`` or ``casadi``.
+
+        Returns
+        -------
+        float or casadi expression
+        """
+        ...
+
+
+def _as_casadi(expression):
+    """A constraint given as a sequence of CasADi scalars, as one column."""
+    if isinstance(expression, list | tuple):
+        return ca.vertcat(*expression)
+    return expression
+
+
+def _check_optimizer(optimizer) -> None:
+    missing = [name for name in ("delta", "model", "solve", "fallback_law", "running_cost")
+               if not hasattr(optimizer, name)]
+    if missing:
+        raise ValueError(f"optimizer must follow the Optimizer protocol (delta, model, solve, "
+                         f"fallback_law, running_cost); {short(optimizer)} lacks {missing}")
+    if not isinstance(optimizer.model, KinematicModel):
+        raise ValueError("optimizer.model must be a KinematicModel")
 
 
 @dataclass(frozen=True)
@@ -244,7 +669,8 @@ class MPCResult:
     statuses : tuple of str
         The optimiser's status at each call.
     fallback : (K,) bool array
-        True where the optimiser failed and the loop applied the previous plan's tail.
+        True where the optimiser failed and the loop applied the previous plan's tail (or the
+        optimiser's fallback law).
     iterations : (K,) int array
     predicted_costs : (K,) array
         Optimal cost of each open-loop problem (NaN where it failed).
@@ -254,7 +680,7 @@ class MPCResult:
     predicted_controls : tuple of arrays
         The controls of each accepted plan, ``(Np, m)`` (free controls, then the tail law).
     closed_loop_cost : float
-        ``int_0^{t_final} L(q(t)) dt`` along the simulated plant.
+        ``int_0^{t_final} L(q(t), u(t)) dt`` along the simulated plant.
     fine_t, fine_q : arrays
         The plant trajectory at the plant integrator's resolution.
     interval_costs : (K,) array
@@ -272,13 +698,28 @@ class MPCResult:
     predictions: tuple = field(repr=False)
     predicted_controls: tuple = field(default=(), repr=False)
     closed_loop_cost: float = 0.0
-    fine_t: np.ndarray = field(default=None, repr=False)
-    fine_q: np.ndarray = field(default=None, repr=False)
-    interval_costs: np.ndarray = field(default=None, repr=False)
+    fine_t: np.ndarray | None = field(default=None, repr=False)
+    fine_q: np.ndarray | None = field(default=None, repr=False)
+    interval_costs: np.ndarray | None = field(default=None, repr=False)
 
-    def first_entry(self, target: TargetSet = TargetSet(), stay: bool = True) -> float:
+    def first_entry(self, target, stay: bool = True) -> float:
         """First sampling instant from which the state is in ``target`` (and stays, if
-        ``stay``); ``inf`` if it never is."""
+        ``stay``); ``inf`` if it never is.
+
+        Parameters
+        ----------
+        target : object with ``contains(q)``
+            A target set: the unicycle's :class:`~thesislib.feedback.TargetSet` Sigma, a
+            :class:`BoxTerminalSet`, the optimiser's own ``terminal_set``, ...
+        stay : bool
+            Require the state to stay in ``target`` until the end of the run.
+
+        Returns
+        -------
+        float
+        """
+        if not callable(getattr(target, "contains", None)):
+            raise ValueError(f"target must have a contains(q) method; got {short(target)}")
         inside = np.array([target.contains(q) for q in self.q])
         if stay:
             outside = np.flatnonzero(~inside)
@@ -291,77 +732,154 @@ class MPCResult:
 
 
 # ---------------------------------------------------------------------------------------------
-# Gradient-based optimiser: problem (4.2) by multiple shooting
+# Gradient-based optimiser: problem (4.2) by multiple shooting, for any model
 # ---------------------------------------------------------------------------------------------
 
 
 class SampledDataMPC:
-    """The open-loop problem (4.2) for the unicycle, built once and solved with IPOPT.
+    """The open-loop problem (4.2) for any kinematic model, built once and solved with IPOPT.
 
     Parameters
     ----------
+    model : KinematicModel
+        The prediction model ``q' = f(q, u)``.
+    running_cost : callable
+        ``running_cost(q, u, ops)``, the L of (4.2) (e.g. :func:`quadratic_cost`).
     delta : float
         Inter-sample time (s).
-    Tc, Tp : float
-        Control and prediction horizons, multiples of ``delta`` with ``Tc <= Tp``; k_aux
-        acts on ``[t + Tc, t + Tp]``.  ``Tc`` defaults to ``Tp``, ``Tp`` to
-        :data:`DEFAULT_TP`.
-    terminal_set : HeadingTerminalSet or None
-        Imposed on ``q(t + Tp)`` as a constraint; ``None`` drops it.
-    use_terminal_cost : bool
-        Whether W (6.9) is added at ``t + Tp`` (False gives the unconstrained scheme of
-        Section 4.3.2 when ``terminal_set`` is None as well).
-    u_min, u_max : sequence of float
-        Control bounds.
+    Tp : float
+        Prediction horizon (s), a multiple of ``delta``.
+    Tc : float, optional
+        Control horizon (s), a multiple of ``delta`` with ``Tc <= Tp``; default ``Tp``.  The
+        ``tail`` law acts on ``[t + Tc, t + Tp]``.
+    terminal_cost : callable, optional
+        ``terminal_cost(q, ops)``, the W of (4.2) (e.g. :func:`quadratic_terminal_cost`).
+    terminal_set : TerminalSet, optional
+        S, imposed on ``q(t + Tp)`` as a constraint (e.g. :class:`BoxTerminalSet`).
+    tail : callable, optional
+        The law on ``[t + Tc, t + Tp]``, ``tail(q, ops)`` (e.g.
+        :func:`thesislib.feedback.k_aux_law`); required when ``Tc < Tp``.
+    fallback : callable, optional
+        The NumPy law ``fallback(q)`` that :func:`run_mpc` applies past the last accepted plan
+        (and that builds the cold-start guess); default the tail, or, without a tail, the
+        control closest to zero within the bounds.
+    u_min, u_max : sequence of float, optional
+        Control bounds (default unbounded).
     substeps : int
         RK4 steps per sampling interval inside the optimiser.
-    ipopt_options : dict, optional
-    running_cost : callable, optional
-        ``running_cost(q, u, ops)`` with ``ops`` numpy or casadi; default L of (6.8).
-    terminal_cost : callable, optional
-        ``terminal_cost(q, ops)``; default W of (6.9).
-    tail : (callable, callable), optional
-        The law on ``[t + Tc, t + Tp]`` as ``(casadi_form(q), numpy_form(q))``; default k_aux.
-        It is also what :func:`run_mpc` falls back to past the last plan.
     state_constraint : callable, optional
-        ``state_constraint(q)`` of a symbolic CasADi state, a scalar or vector expression that
-        must be ``<= 0``; imposed at every predicted sampling instant ``t + delta, ...,
-        t + Tp`` (the state constraint ``q in Q`` of (7.2), e.g. keeping clear of an obstacle).
+        ``state_constraint(q, ops)``: a scalar, a sequence of scalars or a vector that must be
+        ``<= 0`` entrywise; imposed at every predicted sampling instant ``t + delta, ...,
+        t + Tp`` (the state constraint ``q in Q`` of (7.2), e.g. keeping clear of an
+        obstacle).  :meth:`constraint_violation` evaluates it on measured states.
+    ipopt_options : dict, optional
+        Extra IPOPT options (``{"max_iter": 50}``, ...).
+
+    Raises
+    ------
+    ValueError
+        For bad arguments, and a control horizon shorter than the prediction horizon without a
+        tail law.
+
+    Examples
+    --------
+    The double integrator driven to rest with a quadratic cost and bounded force:
+
+    >>> import numpy as np
+    >>> from thesislib import models
+    >>> controller = SampledDataMPC(models.double_integrator, quadratic_cost(np.eye(2), np.eye(1)),
+    ...                             delta=0.1, Tp=2.0, u_min=(-1.0,), u_max=(1.0,))
+    >>> run = run_mpc(controller, [1.0, 0.0], 5.0)
+    >>> bool(np.linalg.norm(run.q[-1]) < 0.05)
+    True
     """
 
-    def __init__(self, delta: float = 0.1, Tc: float | None = None, Tp: float = DEFAULT_TP,
-                 terminal_set: HeadingTerminalSet | None = HeadingTerminalSet(),
-                 use_terminal_cost: bool = True, u_min=(-1.0, -1.0), u_max=(1.0, 1.0),
-                 model: KinematicModel = unicycle, substeps: int = 2,
-                 kaux_parameters: KAuxParameters = KAuxParameters(),
-                 ipopt_options: dict | None = None, running_cost=None, terminal_cost=None,
-                 tail=None, state_constraint=None):
-        if state_constraint is not None and not callable(state_constraint):
-            raise ValueError("state_constraint must be callable (a CasADi expression of q)")
-        self.state_constraint = state_constraint
-        self.running_cost = running_cost or _default_running_cost
-        self.terminal_cost = terminal_cost or _default_terminal_cost
-        if tail is None:
-            tail = (lambda q: k_aux_casadi(q, kaux_parameters),
-                    lambda q: k_aux(q, kaux_parameters))
-        self.tail_casadi, self.fallback = tail
+    def __init__(self, model: KinematicModel, running_cost: Callable, *, delta: float, Tp: float,
+                 Tc: float | None = None, terminal_cost: Callable | None = None,
+                 terminal_set: TerminalSet | None = None, tail: Callable | None = None,
+                 fallback: Callable | None = None, u_min=None, u_max=None, substeps: int = 2,
+                 state_constraint: Callable | None = None, ipopt_options: dict | None = None):
+        if not isinstance(model, KinematicModel):
+            raise ValueError(f"model must be a KinematicModel; got {short(model)}")
+        if not callable(running_cost):
+            raise ValueError("running_cost must be callable: running_cost(q, u, ops)")
+        for name, value in (("terminal_cost", terminal_cost), ("tail", tail),
+                            ("fallback", fallback), ("state_constraint", state_constraint)):
+            callable_or_none(value, name)
+        if terminal_set is not None and not isinstance(terminal_set, TerminalSet):
+            raise ValueError("terminal_set must have constraint(q), violation(q) and contains(q)")
         Tc = Tp if Tc is None else Tc
         self.Nc, self.Np = horizon_steps(delta, Tc, Tp)
-        substeps = positive_integer(substeps, "substeps")
-        if not isinstance(model, KinematicModel):
-            raise ValueError(f"model must be a KinematicModel; got {model!r}")
-        self.delta, self.model, self.substeps = float(delta), model, substeps
-        self.u_min = real_array(u_min, "u_min", finite=False)
-        self.u_max = real_array(u_max, "u_max", finite=False)
-        if self.u_min.shape != (model.m,) or self.u_max.shape != (model.m,):
-            raise ValueError(f"u_min and u_max must have {model.m} entries each")
+        if tail is None and self.Nc < self.Np:
+            raise ValueError(f"Tc={Tc} is shorter than Tp={Tp}: give the tail law that acts on "
+                             "[t + Tc, t + Tp] (tail=law(q, ops))")
+        self.delta, self.model = float(delta), model
+        self.substeps = positive_integer(substeps, "substeps")
+        n_bounds = {"u_min": -np.inf, "u_max": np.inf}
+        bounds = {}
+        for name, value in (("u_min", u_min), ("u_max", u_max)):
+            array = (np.full(model.m, n_bounds[name]) if value is None
+                     else real_array(value, name, finite=False).ravel())
+            if array.shape != (model.m,):
+                raise ValueError(f"u_min and u_max must have {model.m} entries each")
+            bounds[name] = array
+        self.u_min, self.u_max = bounds["u_min"], bounds["u_max"]
         if np.any(self.u_min > self.u_max):
             raise ValueError(f"u_min {self.u_min} must not exceed u_max {self.u_max}")
-        self.terminal_set, self.use_terminal_cost = terminal_set, use_terminal_cost
-        self.kaux_parameters = kaux_parameters
-        self._build(ipopt_options or {})
+        self.running_cost, self.terminal_cost = running_cost, terminal_cost
+        self.terminal_set, self.tail, self.state_constraint = terminal_set, tail, state_constraint
+        self._fallback = fallback
+        self._build(dict(ipopt_options or {}))
 
+    # -- laws ------------------------------------------------------------------------------
+    def fallback_law(self, q) -> np.ndarray:
+        """The control past the last accepted plan, and the cold-start guess.
+
+        It is the ``fallback`` given, else the tail law, else the control closest to zero
+        within the bounds.
+
+        Parameters
+        ----------
+        q : numpy.ndarray, shape (n,)
+            Measured state.
+
+        Returns
+        -------
+        numpy.ndarray, shape (m,)
+        """
+        if self._fallback is not None:
+            return np.asarray(self._fallback(q), dtype=float).ravel()
+        if self.tail is not None:
+            return np.asarray(self.tail(q, np), dtype=float).ravel()
+        return np.clip(np.zeros(self.model.m), self.u_min, self.u_max)
+
+    def constraint_violation(self, q) -> float:
+        """How far a state violates the state constraint.
+
+        Parameters
+        ----------
+        q : array_like, shape (n,)
+            State (measured, or of the plant between sampling instants).
+
+        Returns
+        -------
+        float
+            The largest entry of ``state_constraint(q, numpy)``, or 0 where every entry is
+            ``<= 0`` (and without a state constraint).
+        """
+        q = real_array(q, "q", shape=(self.model.n,))
+        if self.state_constraint is None:
+            return 0.0
+        values = np.asarray(self.state_constraint(q, np), dtype=float).ravel()
+        return float(max(0.0, np.max(values))) if values.size else 0.0
+
+    def _tail_numpy(self, q) -> np.ndarray:
+        assert self.tail is not None  # only called when the horizons need a tail
+        return np.asarray(self.tail(q, np), dtype=float).ravel()
+
+    # -- building --------------------------------------------------------------------------
     def _interval(self) -> ca.Function:
+        """One sampling interval of ``[f; L]`` by ``substeps`` RK4 steps (held control)."""
         n, m = self.model.n, self.model.m
         x = ca.SX.sym("x", n + 1)
         u = ca.SX.sym("u", m)
@@ -382,47 +900,59 @@ class SampledDataMPC:
         q_t = ca.SX.sym("q_t", n)
         X = ca.SX.sym("X", n + 1, Np + 1)
         U = ca.SX.sym("U", m, Nc)
-        g = [X[:, 0] - ca.vertcat(q_t, 0)]
+        constraints = NLPConstraints()
+        constraints.equal(X[:, 0] - ca.vertcat(q_t, 0))
+        tail = self.tail
         for i in range(Np):
-            u_i = U[:, i] if i < Nc else self.tail_casadi(X[:n, i])
-            g.append(X[:, i + 1] - self._step(X[:, i], u_i))
-        lbg = [0.0] * ((n + 1) * (Np + 1))
-        ubg = list(lbg)
+            if i < Nc:
+                u_i = U[:, i]
+            else:
+                assert tail is not None  # Nc < Np only with a tail (checked in __init__)
+                u_i = ca.vertcat(tail(X[:n, i], ca))
+            constraints.equal(X[:, i + 1] - self._step(X[:, i], u_i))
         if self.state_constraint is not None:
             for i in range(1, Np + 1):
-                c = ca.vec(ca.SX(self.state_constraint(X[:n, i])))
-                g.append(c)
-                lbg.extend([-np.inf] * c.numel())
-                ubg.extend([0.0] * c.numel())
+                constraints.at_most(_as_casadi(self.state_constraint(X[:n, i], ca)))
         if self.terminal_set is not None:
-            g.append(self.terminal_set.constraint(X[:n, Np]))
-            lbg.append(-np.inf)
-            ubg.append(0.0)
+            constraints.at_most(self.terminal_set.constraint(X[:n, Np]))
         objective = X[n, Np]
-        if self.use_terminal_cost:
+        if self.terminal_cost is not None:
             objective = objective + self.terminal_cost(X[:n, Np], ca)
         w = ca.vertcat(ca.vec(X), ca.vec(U))
-        options = {"print_time": False, "ipopt.print_level": 0, "ipopt.sb": "yes",
+        options: dict[str, Any] = {"print_time": False, "ipopt.print_level": 0, "ipopt.sb": "yes",
                    "ipopt.max_iter": 200, "ipopt.tol": 1e-7, "ipopt.constr_viol_tol": 1e-8,
                    "ipopt.warm_start_init_point": "yes",
                    # the adaptive barrier update halves the iterations of warm-started solves
                    "ipopt.mu_strategy": "adaptive"}
         options.update({f"ipopt.{k}": v for k, v in ipopt_options.items()})
         self._solver = ca.nlpsol("mpc", "ipopt", {"x": w, "p": q_t, "f": objective,
-                                                  "g": ca.vertcat(*g)}, options)
+                                                  "g": constraints.g}, options)
         n_x = (n + 1) * (Np + 1)
         self._lbx = np.r_[-np.inf * np.ones(n_x), np.tile(self.u_min, Nc)]
         self._ubx = np.r_[np.inf * np.ones(n_x), np.tile(self.u_max, Nc)]
-        self._lbg, self._ubg = np.array(lbg), np.array(ubg)
+        self._lbg, self._ubg = constraints.lbg, constraints.ubg
         self._n_x = n_x
 
+    # -- solving ---------------------------------------------------------------------------
     def rollout(self, q, controls) -> np.ndarray:
-        """Predicted augmented states ``(Np + 1, n + 1)`` for controls on the control horizon,
-        followed by the sampled k_aux."""
+        """Predict the augmented states for controls on the control horizon, then the tail law.
+
+        Parameters
+        ----------
+        q : array_like, shape (n,)
+            Initial state.
+        controls : array_like, shape (Nc, m)
+            The controls of the control horizon.
+
+        Returns
+        -------
+        numpy.ndarray, shape (Np + 1, n + 1)
+            States at the sampling instants, the accumulated running cost in the last column.
+        """
         states = np.empty((self.Np + 1, self.model.n + 1))
         states[0] = np.r_[q, 0.0]
         for i in range(self.Np):
-            u_i = controls[i] if i < self.Nc else self.fallback(states[i, : self.model.n])
+            u_i = controls[i] if i < self.Nc else self._tail_numpy(states[i, : self.model.n])
             states[i + 1] = np.asarray(self._step(states[i], u_i)).ravel()
         return states
 
@@ -434,23 +964,38 @@ class SampledDataMPC:
             nxt = previous.u[previous.control_horizon] if previous.control_horizon < len(
                 previous.u) else free[-1]
             controls = np.vstack([free[1:], nxt[None, :]])
-            old = previous.warm[: self._n_x].reshape(self.Np + 1, self.model.n + 1)
-            last_u = controls[-1] if self.Nc == self.Np else self.fallback(old[-1, : self.model.n])
+            old = np.asarray(previous.warm)[: self._n_x].reshape(self.Np + 1, self.model.n + 1)
+            last_u = controls[-1] if self.Nc == self.Np else self._tail_numpy(old[-1, : self.model.n])
             states = np.vstack([old[1:], np.asarray(self._step(old[-1], last_u)).ravel()])
             states[:, -1] -= states[0, -1]
             states[0, : self.model.n] = q
             return np.r_[states.ravel(), controls.ravel()]
-        # Cold start: the tail law applied along its own prediction, interval by interval.
-        controls = np.array([np.clip(self.fallback(q), self.u_min, self.u_max)] * self.Nc)
+        # Cold start: the fallback law applied along its own prediction, interval by interval.
+        controls = np.array([np.clip(self.fallback_law(q), self.u_min, self.u_max)] * self.Nc)
         states = self.rollout(q, controls)
         for i in range(self.Nc):
-            controls[i] = np.clip(self.fallback(states[i, : self.model.n]), self.u_min,
+            controls[i] = np.clip(self.fallback_law(states[i, : self.model.n]), self.u_min,
                                   self.u_max)
             states = self.rollout(q, controls)
         return np.r_[states.ravel(), controls.ravel()]
 
     def solve(self, t: float, q, previous: Plan | None = None) -> Plan:
-        """Solve (4.2) from the measured state ``q`` at time ``t`` (angles wrapped)."""
+        """Solve (4.2) from the measured state ``q`` at time ``t`` (angles wrapped).
+
+        Parameters
+        ----------
+        t : float
+            The sampling instant (s); the problem is time-invariant, so it only labels it.
+        q : array_like, shape (n,)
+            The measured state.
+        previous : Plan, optional
+            The last accepted plan, to warm-start from its shifted solution.
+
+        Returns
+        -------
+        Plan
+            ``success`` says whether IPOPT found a solution.
+        """
         q = self.model.wrap(real_array(q, "q", shape=(self.model.n,)))
         w0 = self._initial_guess(q, previous)
         solution, stats, solve_time = timed_solve(self._solver, w0, q, self._lbx, self._ubx,
@@ -458,12 +1003,13 @@ class SampledDataMPC:
         w = np.asarray(solution["x"]).ravel()
         states = w[: self._n_x].reshape(self.Np + 1, self.model.n + 1)
         free = w[self._n_x:].reshape(self.Nc, self.model.m)
-        tail = [self.fallback(states[i, : self.model.n]) for i in range(self.Nc, self.Np)]
+        tail = [self._tail_numpy(states[i, : self.model.n]) for i in range(self.Nc, self.Np)]
         controls = np.vstack([free] + ([np.array(tail)] if tail else []))
         return Plan(u=controls, control_horizon=self.Nc, q=states[:, : self.model.n],
                     cost=float(solution["f"]),
                     status=str(stats["return_status"]), success=bool(stats["success"]),
                     iterations=int(stats["iter_count"]), solve_time=solve_time, warm=w)
+
 
 
 # ---------------------------------------------------------------------------------------------
@@ -472,7 +1018,8 @@ class SampledDataMPC:
 
 
 class BangBangMPC:
-    """Receding-horizon choice of the switching-surface parameters Lambda_1..Lambda_Nc.
+    """Receding-horizon choice of the switching-surface parameters Lambda_1..Lambda_Nc, for the
+    unicycle (5.1).
 
     On the i-th sampling interval of the control horizon the control is
     ``k_{Lambda_i}(q(t_i))`` (5.20); beyond it, k_aux (5.21).  The predicted cost
@@ -490,10 +1037,17 @@ class BangBangMPC:
         Weight of the terminal-set violation.
     max_evaluations : int
         Budget of cost evaluations per solve.
+    kaux_parameters : KAuxParameters
+        The k_aux of the tail (5.21) and of the fallback law.
+    quadrature_points : int
+        Points of Simpson's rule for the running cost over each interval (3 or 5).
     tail : {"k_aux", "bang_bang"}
         The law on ``[t + Tc, t + Tp]``: k_aux as in (5.21), or the bang-bang feedback with
         ``Lambda = 0`` (a bang-bang version of k_aux that turns at full rate).
     """
+
+    #: The vehicle these feedbacks are defined for (2 x 4 switching parameters).
+    model = unicycle
 
     def __init__(self, feedback: BangBangFeedback = BangBangFeedback(), delta: float = 0.1,
                  Tc: float = 0.2, Tp: float = DEFAULT_TP,
@@ -503,21 +1057,72 @@ class BangBangMPC:
                  tail: str = "k_aux"):
         if tail not in ("k_aux", "bang_bang"):
             raise ValueError(f"tail must be 'k_aux' or 'bang_bang'; got {tail!r}")
+        if not isinstance(feedback, BangBangFeedback):
+            raise ValueError(f"feedback must be a BangBangFeedback; got {short(feedback)}")
+        if not isinstance(terminal_set, HeadingTerminalSet):
+            raise ValueError(f"terminal_set must be a HeadingTerminalSet; got {short(terminal_set)}")
         self.tail = tail
         self.Nc, self.Np = horizon_steps(delta, Tc, Tp)
         max_evaluations = positive_integer(max_evaluations, "max_evaluations")
         if quadrature_points not in (3, 5):
             raise ValueError("quadrature_points must be 3 or 5 (Simpson's rule)")
         self.feedback, self.delta, self.terminal_set = feedback, float(delta), terminal_set
-        self.penalty, self.max_evaluations = float(penalty), int(max_evaluations)
+        self.penalty, self.max_evaluations = positive_number(penalty, "penalty"), max_evaluations
         self.kaux_parameters = kaux_parameters
         taus = np.linspace(0.0, self.delta, quadrature_points)
         weights = np.ones(quadrature_points)
         weights[1:-1:2], weights[2:-1:2] = 4.0, 2.0
         self._taus, self._weights = taus, weights * (taus[1] - taus[0]) / 3.0
 
+    def running_cost(self, q, u, ops=np):
+        """L (5.5) = x^2 + y^2 + theta^2, the cost the predictions integrate.
+
+        Parameters
+        ----------
+        q : array_like or casadi expression, shape (3,)
+        u : ignored
+            The control (L does not weigh it).
+        ops : module, default numpy
+            ``numpy`` or ``casadi``.
+
+        Returns
+        -------
+        float or casadi expression
+        """
+        return thesis_running_cost(q, u, ops)
+
+    def fallback_law(self, q) -> np.ndarray:
+        """k_aux (5.2): what the loop applies past the last plan.
+
+        Parameters
+        ----------
+        q : numpy.ndarray, shape (3,)
+            Measured pose.
+
+        Returns
+        -------
+        numpy.ndarray, shape (2,)
+        """
+        x, y, theta = (float(v) for v in q)
+        return np.array(k_aux_scalar(x, y, theta, self.kaux_parameters))
+
     def predict(self, q, Lambdas):
-        """Predicted states ``(Np + 1, 3)``, controls ``(Np, 2)`` and predicted cost."""
+        """Predict the closed loop of the bang-bang feedback over the horizon.
+
+        Parameters
+        ----------
+        q : array_like, shape (3,)
+            Initial pose.
+        Lambdas : array_like, shape (Nc, 2, 4)
+            The switching-surface parameters of each control interval.
+
+        Returns
+        -------
+        states : numpy.ndarray, shape (Np + 1, 3)
+        controls : numpy.ndarray, shape (Np, 2)
+        cost : float
+            The predicted cost.
+        """
         Lambdas = np.asarray(Lambdas, dtype=float).reshape(self.Nc, 2, 4)
         x, y, theta = (float(v) for v in q)
         states, controls, cost = [(x, y, theta)], [], 0.0
@@ -538,15 +1143,43 @@ class BangBangMPC:
         return np.array(states), np.array(controls), cost
 
     def objective(self, q, Lambdas) -> float:
-        """Predicted cost plus the terminal-set penalty."""
+        """Predicted cost plus the terminal-set penalty.
+
+        Parameters
+        ----------
+        q : array_like, shape (3,)
+            Initial pose.
+        Lambdas : array_like, shape (Nc, 2, 4)
+            The switching-surface parameters.
+
+        Returns
+        -------
+        float
+        """
         states, _, cost = self.predict(q, Lambdas)
         return cost + self.penalty * self.terminal_set.violation(states[-1])
 
     def solve(self, t: float, q, previous: Plan | None = None) -> Plan:
-        """Choose Lambda_1..Lambda_Nc from the measured state ``q`` (heading wrapped)."""
+        """Choose Lambda_1..Lambda_Nc from the measured state ``q`` (heading wrapped).
+
+        Parameters
+        ----------
+        t : float
+            The sampling instant (s).
+        q : array_like, shape (3,)
+            The measured configuration.
+        previous : Plan, optional
+            The last accepted plan; its parameters, shifted, start the search.
+
+        Returns
+        -------
+        Plan
+            ``success`` says whether the prediction reaches the terminal set.
+        """
         q = unicycle.wrap(real_array(q, "q", shape=(3,)))
         if previous is not None and previous.warm is not None:
-            start_point = np.vstack([previous.warm[1:], previous.warm[-1:]])
+            warm = np.asarray(previous.warm)
+            start_point = np.vstack([warm[1:], warm[-1:]])
         else:
             start_point = np.zeros((self.Nc, 2, 4))
         x0 = start_point.ravel()
@@ -569,15 +1202,9 @@ class BangBangMPC:
                     warm=Lambdas)
 
 
+
+
 _ZERO_LAMBDA = ((0.0, 0.0, 0.0, 0.0), (0.0, 0.0, 0.0, 0.0))
-
-
-def _default_running_cost(q, u, ops):
-    return running_cost(q, u, ops)
-
-
-def _default_terminal_cost(q, ops):
-    return terminal_cost(q, ops, 1e-10)
 
 
 def _arc(x, y, theta, v, w, tau):
@@ -600,16 +1227,41 @@ class PlanFollower:
     A successful plan's first control is applied and the plan is remembered; after a failure
     the loop applies what remains of the last accepted plan (its free controls, then its tail
     law), and past that plan's horizon ``fallback_law(q)`` at the measured state.
-    ``previous`` is the last accepted plan, for warm starts.
+
+    Parameters
+    ----------
+    fallback_law : callable
+        ``fallback_law(q) -> u`` (NumPy).
+
+    Attributes
+    ----------
+    previous : Plan or None
+        The last accepted plan, for warm starts.
+    since_success : int
+        Sampling intervals since it was accepted.
     """
 
     def __init__(self, fallback_law):
+        if not callable(fallback_law):
+            raise ValueError("fallback_law must be callable: fallback_law(q) -> u")
         self.fallback_law = fallback_law
         self.previous: Plan | None = None
         self.since_success = 0
 
     def control(self, plan: Plan, q) -> np.ndarray:
-        """The control to apply on the coming sampling interval."""
+        """The control to apply on the coming sampling interval.
+
+        Parameters
+        ----------
+        plan : Plan
+            The plan just computed from the measured state ``q``.
+        q : array_like
+            The measured state.
+
+        Returns
+        -------
+        numpy.ndarray
+        """
         if plan.success:
             self.previous, self.since_success = plan, 0
             return np.asarray(plan.u[0], dtype=float)
@@ -619,79 +1271,153 @@ class PlanFollower:
         return np.asarray(self.fallback_law(q), dtype=float)
 
 
-def run_mpc(optimizer, q0, t_final: float, plant: KinematicModel | None = None,
-            plant_substeps: int = 20, kaux_parameters: KAuxParameters = KAuxParameters(),
-            disturbance=None, progress=None, stop=None) -> MPCResult:
+class Recorder:
+    """One record per step of a loop, kept column by column and returned as arrays.
+
+    Parameters
+    ----------
+    *names : str
+        The fields every record holds.
+
+    Examples
+    --------
+    >>> record = Recorder("t", "u")
+    >>> record.add(t=0.0, u=[1.0, 2.0])
+    >>> record.add(t=0.1, u=[0.5, 0.5])
+    >>> record.array("u").shape
+    (2, 2)
+    """
+
+    def __init__(self, *names: str):
+        if not names or any(not isinstance(n, str) or not n for n in names):
+            raise ValueError("names must be non-empty field names")
+        self._columns: dict[str, list] = {name: [] for name in names}
+
+    def add(self, **values) -> None:
+        """Append one record; every field must be given, and no other.
+
+        Parameters
+        ----------
+        **values
+            One value per field.
+
+        Raises
+        ------
+        ValueError
+            If a field is missing or unknown.
+        """
+        if set(values) != set(self._columns):
+            raise ValueError(f"a record needs exactly the fields {sorted(self._columns)}; got "
+                             f"{sorted(values)}")
+        for name, value in values.items():
+            self._columns[name].append(value)
+
+    def array(self, name: str, dtype=None) -> np.ndarray:
+        """The field ``name`` over all records, stacked into an array.
+
+        Parameters
+        ----------
+        name : str
+            A field.
+        dtype : numpy.dtype, optional
+
+        Returns
+        -------
+        numpy.ndarray
+        """
+        return np.array(self._column(name), dtype=dtype)
+
+    def items(self, name: str) -> tuple:
+        """The field ``name`` over all records, as a tuple (for ragged values).
+
+        Parameters
+        ----------
+        name : str
+            A field.
+
+        Returns
+        -------
+        tuple
+        """
+        return tuple(self._column(name))
+
+    def _column(self, name: str) -> list:
+        if name not in self._columns:
+            raise ValueError(f"unknown field {name!r}; the fields are {sorted(self._columns)}")
+        return self._columns[name]
+
+    def __len__(self) -> int:
+        return len(next(iter(self._columns.values())))
+
+
+def run_mpc(optimizer: Optimizer, q0, t_final: float, plant: KinematicModel | None = None,
+            plant_substeps: int = 20, disturbance=None, progress=None, stop=None) -> MPCResult:
     """Closed loop of the sampled-data MPC (4.2) with the optimiser ``optimizer``.
 
     Parameters
     ----------
-    optimizer
-        An object with ``delta`` and ``solve(t, q, previous) -> Plan``, built once.
+    optimizer : Optimizer
+        Built once: :class:`SampledDataMPC`, :class:`BangBangMPC`, :func:`stabilizer`, or any
+        object with the members of :class:`Optimizer`.
     q0 : array_like, shape (n,)
+        Initial state (angles wrapped to ``(-pi, pi]``).
     t_final : float
         Length of the run (s), a multiple of ``optimizer.delta``.
     plant : KinematicModel, optional
-        The simulated plant; by default the optimiser's ``model`` (or the unicycle).
+        The simulated plant; by default the optimiser's ``model``.
     plant_substeps : int
         RK4 steps per sampling interval of the plant simulation.
     disturbance : callable, optional
-        ``disturbance(i, q, u) -> (q_next_offset)`` added to the state after each interval.
+        ``disturbance(i, q, u) -> offset``, a finite ``(n,)`` array added to the state after
+        each interval.
     progress : callable, optional
         Called as ``progress(i, steps)`` after each sampling interval.
     stop : callable, optional
         ``stop(q) -> bool`` checked at each sampling instant after the first; the run ends
         early (shorter arrays) when it returns True.
+
+    Returns
+    -------
+    MPCResult
+
+    Raises
+    ------
+    ValueError
+        For bad arguments, an optimiser that lacks a member of the protocol, or a disturbance
+        that returns a non-finite offset.
     """
-    if not (hasattr(optimizer, "delta") and callable(getattr(optimizer, "solve", None))):
-        raise ValueError(f"optimizer must have a delta and a solve(t, q, previous) method; "
-                         f"got {optimizer!r}")
+    _check_optimizer(optimizer)
     delta = positive_number(optimizer.delta, "optimizer.delta")
-    plant = plant or getattr(optimizer, "model", unicycle)
+    plant = plant or optimizer.model
     if not isinstance(plant, KinematicModel):
-        raise ValueError(f"plant must be a KinematicModel; got {plant!r}")
-    cost_of = getattr(optimizer, "running_cost", _default_running_cost)
-    fallback_law = getattr(optimizer, "fallback", lambda state: k_aux(state, kaux_parameters))
+        raise ValueError(f"plant must be a KinematicModel; got {short(plant)}")
     q = plant.wrap(real_array(q0, "q0", shape=(plant.n,)))
     steps = steps_of(t_final, delta, "t_final", "delta")
     plant_substeps = positive_integer(plant_substeps, "plant_substeps")
     for name, value in (("disturbance", disturbance), ("progress", progress), ("stop", stop)):
         callable_or_none(value, name)
-    states = [q.copy()]
-    applied, times, statuses, fallback, iterations, costs, predictions = ([] for _ in range(7))
-    plan_controls = []
-    fine_t, fine_q = [0.0], [q.copy()]
-    closed_loop_cost, interval_costs = 0.0, []
-    follower = PlanFollower(fallback_law)
+    follower = PlanFollower(optimizer.fallback_law)
     h = delta / plant_substeps
-    plant_interval = _plant_interval(plant, cost_of, h, int(plant_substeps))
+    plant_interval = _plant_interval(plant, optimizer.running_cost, h, plant_substeps)
+    steps_record = Recorder("u", "solve_time", "status", "fallback", "iterations",
+                            "predicted_cost", "interval_cost", "path")
+    plans = Recorder("states", "controls")
+    states = [q.copy()]
     for i in range(steps):
-        t_i = i * delta
-        plan = optimizer.solve(t_i, q, follower.previous)
-        times.append(plan.solve_time)
-        statuses.append(plan.status)
-        iterations.append(plan.iterations)
+        plan = optimizer.solve(i * delta, q, follower.previous)
         u = follower.control(plan, q)
-        fallback.append(not plan.success)
-        if plan.success:
-            costs.append(plan.cost)
-            predictions.append(plan.q)
-            plan_controls.append(np.asarray(plan.u))
-        else:
-            costs.append(np.nan)
-        applied.append(u)
         path, interval_cost = plant_interval(q, u)
         path = np.asarray(path).T
-        interval_cost = float(interval_cost)
-        fine_t.extend(t_i + h * np.arange(1, plant_substeps + 1))
-        fine_q.extend(path)
+        steps_record.add(u=u, solve_time=plan.solve_time, status=plan.status,
+                         fallback=not plan.success, iterations=plan.iterations,
+                         predicted_cost=plan.cost if plan.success else np.nan,
+                         interval_cost=float(interval_cost), path=path)
+        if plan.success:
+            plans.add(states=plan.q, controls=np.asarray(plan.u))
         q = path[-1].copy()
-        interval_costs.append(interval_cost)
-        closed_loop_cost += interval_cost
         if disturbance is not None:
-            offset = disturbance(i, q, u)
             try:
-                offset = real_array(offset, "disturbance(i, q, u)", shape=(plant.n,))
+                offset = real_array(disturbance(i, q, u), "disturbance(i, q, u)", shape=(plant.n,))
             except ValueError as error:
                 raise ValueError(f"{error} (returned at step {i})") from None
             q = q + offset
@@ -701,13 +1427,20 @@ def run_mpc(optimizer, q0, t_final: float, plant: KinematicModel | None = None,
             progress(i + 1, steps)
         if stop is not None and stop(q):
             break
+    done = len(steps_record)
+    within = h * np.arange(1, plant_substeps + 1)
+    fine_t = np.r_[0.0, (within + delta * np.arange(done)[:, None]).ravel()]
+    interval_costs = steps_record.array("interval_cost")
     return MPCResult(
-        t=delta * np.arange(len(states)), q=np.array(states), u=np.array(applied),
-        solve_times=np.array(times), statuses=tuple(statuses), fallback=np.array(fallback),
-        iterations=np.array(iterations), predicted_costs=np.array(costs),
-        predictions=tuple(predictions), predicted_controls=tuple(plan_controls),
-        closed_loop_cost=closed_loop_cost,
-        fine_t=np.array(fine_t), fine_q=np.array(fine_q), interval_costs=np.array(interval_costs),
+        t=delta * np.arange(len(states)), q=np.array(states), u=steps_record.array("u"),
+        solve_times=steps_record.array("solve_time"), statuses=steps_record.items("status"),
+        fallback=steps_record.array("fallback", dtype=bool),
+        iterations=steps_record.array("iterations"),
+        predicted_costs=steps_record.array("predicted_cost", dtype=float),
+        predictions=plans.items("states"), predicted_controls=plans.items("controls"),
+        closed_loop_cost=float(interval_costs.sum()), fine_t=fine_t,
+        fine_q=np.vstack([states[0][None, :]] + list(steps_record.items("path"))),
+        interval_costs=interval_costs,
     )
 
 
@@ -743,9 +1476,15 @@ def stabilize(q0, t_final: float = 20.0, delta: float | None = None, Tp: float |
     ------
     ValueError
         For a bad ``q0`` or option, or an option that contradicts the prebuilt ``optimizer``.
+
+    Examples
+    --------
+    >>> run = stabilize([0.0, 1.0, 1.5707963], t_final=6.0)
+    >>> 4.0 < run.first_entry(TargetSet()) < 6.0
+    True
     """
     q0 = unicycle.wrap(real_array(q0, "q0", shape=(3,)))
-    given = {name: value for name, value in (("delta", delta), ("Tp", Tp), ("Tc", Tc),
+    given: dict[str, Any] = {name: value for name, value in (("delta", delta), ("Tp", Tp), ("Tc", Tc),
                                              ("u_bound", u_bound), ("substeps", substeps),
                                              ("design", design)) if value is not None}
     if optimizer is None:
@@ -759,7 +1498,10 @@ def stabilize(q0, t_final: float = 20.0, delta: float | None = None, Tp: float |
 def stabilizer(delta: float = 0.1, Tp: float = DEFAULT_TP, Tc: float | None = None,
                u_bound: float = 1.0, substeps: int = 2,
                design: StabilizingDesign = THESIS_DESIGN) -> SampledDataMPC:
-    """The optimiser of :func:`stabilize`, built once.
+    """The unicycle's point-stabilising optimiser of :func:`stabilize` (Section 6.2), built once.
+
+    L (6.8), ``terminal_weight * W`` (6.9), S (6.6)/(7.21) and k_aux (6.5) as tail and
+    fallback, from ``design``; the unicycle (6.1) with ``|v|, |w| <= u_bound``.
 
     Parameters
     ----------
@@ -775,8 +1517,8 @@ def stabilizer(delta: float = 0.1, Tp: float = DEFAULT_TP, Tc: float | None = No
     Returns
     -------
     SampledDataMPC
-        With ``build_options`` recording the arguments, so that :func:`stabilize` can check
-        options given beside it.
+        With ``design`` and ``build_options`` recording the arguments, so that
+        :func:`stabilize` can check options given beside it.
     """
     if not (isinstance(u_bound, numbers.Real) and np.isfinite(u_bound) and u_bound > 0):
         raise ValueError(f"u_bound must be a positive number; got {u_bound!r}")
@@ -786,11 +1528,13 @@ def stabilizer(delta: float = 0.1, Tp: float = DEFAULT_TP, Tc: float | None = No
     def weighted_terminal_cost(q, ops):
         return design.terminal_cost(q, ops, 1e-10)
 
+    law = k_aux_law(design.kaux)
     optimizer = SampledDataMPC(
-        delta=delta, Tc=Tc, Tp=Tp, terminal_set=design.terminal_set,
-        u_min=(-u_bound, -u_bound), u_max=(u_bound, u_bound), substeps=substeps,
-        terminal_cost=weighted_terminal_cost, use_terminal_cost=design.terminal_weight > 0,
-        kaux_parameters=design.kaux)
+        unicycle, thesis_running_cost, delta=delta, Tc=Tc, Tp=Tp,
+        terminal_set=design.terminal_set,
+        terminal_cost=weighted_terminal_cost if design.terminal_weight > 0 else None,
+        tail=law, u_min=(-u_bound, -u_bound), u_max=(u_bound, u_bound), substeps=substeps)
+    optimizer.design = design
     optimizer.build_options = {"delta": float(delta), "Tp": float(Tp),
                                "Tc": float(Tp if Tc is None else Tc), "u_bound": float(u_bound),
                                "substeps": int(substeps), "design": design}

@@ -1,6 +1,6 @@
 """Direct methods for the optimal control test problem of Chapter 5.
 
-The Bolza problem (5.7) on the unicycle (5.1),
+The Bolza problem (5.7) on the unicycle (5.1)::
 
     minimise  int_0^T L(q, u) dt + W(q(T))   subject to  q' = f(q, u),  q(0) = q0,  u in U,
 
@@ -30,6 +30,7 @@ import functools
 import math
 import time
 from dataclasses import dataclass, field
+from typing import Any
 
 import casadi as ca
 import numpy as np
@@ -49,6 +50,8 @@ __all__ = [
     "polynomial_controls",
     "fit_polynomial",
     "continuous_cost",
+    "NLPConstraints",
+    "timed_solve",
 ]
 
 #: Initial state of the test problem of Section 5.3.1.
@@ -63,22 +66,50 @@ _DEFAULT_FORMULATION = {
 
 
 def running_cost(q, u=None, ops=np):
-    """Running cost L(q) = x^2 + y^2 + theta^2 (5.5)/(6.8); ``ops`` is numpy or casadi."""
+    """Running cost L(q) = x^2 + y^2 + theta^2 (5.5)/(6.8).
+
+    Parameters
+    ----------
+    q : array_like or casadi expression, shape (3,)
+        Pose of the unicycle.
+    u : ignored
+        The control (the thesis' cost does not weigh it); accepted so that the function fits
+        the ``L(q, u)`` signature of :class:`~thesislib.mpc.SampledDataMPC`.
+    ops : module, default numpy
+        ``numpy`` or ``casadi``: the module whose arithmetic evaluates the cost.
+
+    Returns
+    -------
+    float or casadi expression
+    """
     return q[0] ** 2 + q[1] ** 2 + q[2] ** 2
 
 
 def terminal_cost(q, ops=np, smoothing: float = 0.0, corner: float = 0.0):
-    """Terminal cost W(q) = (r^3 + |theta|^3) / 3 + r theta^2, r = ||(x, y)|| (5.6)/(6.9).
+    """Terminal cost ``W(q) = (r^3 + |theta|^3) / 3 + r theta^2``, ``r = ||(x, y)||`` (5.6)/(6.9).
 
-    ``smoothing`` > 0 replaces ``r`` by ``sqrt(x^2 + y^2 + smoothing)``, which keeps the
-    Hessian bounded at ``r = 0`` inside a gradient-based optimiser.
+    As printed, ``r theta^2`` has the gradient ``theta^2 (x, y) / r`` in the position, with
+    no limit at ``r = 0`` when ``theta != 0``: W is not differentiable there (condition SC3
+    fails, see :mod:`thesislib.stability`); with ``corner > 0`` it is continuously
+    differentiable everywhere.
 
-    ``corner`` = eta > 0 replaces the factor ``r`` of ``r theta^2`` by
-    ``rho(r) = sqrt(r^2 + eta^2) - eta``, which equals ``r - eta + O(eta^2 / r)`` away from the
-    origin and ``r^2 / (2 eta)`` near it.  As printed, ``r theta^2`` has the gradient
-    ``theta^2 (x, y) / r`` in the position, with no limit at ``r = 0`` when ``theta != 0``:
-    W is not differentiable there (condition SC3 fails, see :mod:`thesislib.stability`);
-    with ``eta > 0`` it is continuously differentiable everywhere.
+    Parameters
+    ----------
+    q : array_like or casadi expression, shape (3,)
+        Pose of the unicycle.
+    ops : module, default numpy
+        ``numpy`` or ``casadi``.
+    smoothing : float, default 0.0
+        If positive, ``r`` is replaced by ``sqrt(x^2 + y^2 + smoothing)``, which keeps the
+        Hessian bounded at ``r = 0`` inside a gradient-based optimiser.
+    corner : float, default 0.0
+        If ``eta > 0``, the factor ``r`` of ``r theta^2`` is replaced by
+        ``rho(r) = sqrt(r^2 + eta^2) - eta``, which equals ``r - eta + O(eta^2 / r)`` away from
+        the origin and ``r^2 / (2 eta)`` near it.
+
+    Returns
+    -------
+    float or casadi expression
     """
     if not (np.isfinite(corner) and corner >= 0):
         raise ValueError(f"corner must be a non-negative number; got {corner}")
@@ -90,29 +121,38 @@ def terminal_cost(q, ops=np, smoothing: float = 0.0, corner: float = 0.0):
 
 @dataclass(frozen=True)
 class OCPResult:
-    """Solution of a direct method.
+    """Solution of a direct method, the result of :meth:`DirectMethod.solve`.
 
     Attributes
     ----------
-    t : (N + 1,) array
+    parameterization : str
+        ``"piecewise_constant"``, ``"polynomial"`` or ``"affine_feedback"``.
+    formulation : str
+        ``"simultaneous"`` or ``"single_shooting"``.
+    integrator : str
+        ``"euler"`` or ``"rk4"``.
+    t : numpy.ndarray, shape (N + 1,)
         Grid times (s).
-    q : (N + 1, n) array
+    q : numpy.ndarray, shape (N + 1, n)
         States at the grid times.
-    u : (N, m) array
+    u : numpy.ndarray, shape (N, m)
         Control applied on each grid interval.
     cost : float
-        ``z_N + W(q_N)`` of the discretised problem.
+        ``z_N + W(q_N)`` of the discretised problem; NaN if the solver returned no finite point.
     guess_cost : float
         The same cost for the initial guess the solver started from.
     status : str
-        IPOPT's return status; ``success`` says whether it is a solution.
+        IPOPT's return status.
+    success : bool
+        Whether IPOPT reports a solution and the point is finite.
     iterations : int
+        IPOPT iterations.
     solve_time : float
         Wall time of the solver call (s).
     defect : float
         Largest violation of the discrete dynamics when the returned controls are replayed
         from ``q0`` through the same integrator.
-    parameters : array
+    parameters : numpy.ndarray
         The optimised control parameters (``u_k``, ``alpha`` or ``(K, F)``), flattened.
     """
 
@@ -138,7 +178,21 @@ class OCPResult:
 
 
 def polynomial_controls(coefficients, t, horizon: float) -> np.ndarray:
-    """Evaluate ``u(t) = sum_i alpha_i (t / horizon)^i`` (5.13); coefficients shape (m, M + 1)."""
+    """Evaluate the polynomial controls ``u(t) = sum_i alpha_i (t / horizon)^i`` (5.13).
+
+    Parameters
+    ----------
+    coefficients : array_like, shape (m, M + 1)
+        ``alpha_i`` of each control, lowest degree first.
+    t : array_like, shape (K,)
+        Times (s).
+    horizon : float
+        The scale of the monomials (``T``, or 1 for the raw basis of (5.13)).
+
+    Returns
+    -------
+    numpy.ndarray, shape (K, m)
+    """
     coefficients = np.atleast_2d(np.asarray(coefficients, dtype=float))
     s = np.asarray(t, dtype=float) / horizon
     powers = s[:, None] ** np.arange(coefficients.shape[1])[None, :]
@@ -146,7 +200,23 @@ def polynomial_controls(coefficients, t, horizon: float) -> np.ndarray:
 
 
 def fit_polynomial(t, u, degree: int, horizon: float) -> np.ndarray:
-    """Least-squares coefficients (m, degree + 1) of :func:`polynomial_controls` fitting ``u``."""
+    """Least-squares coefficients of :func:`polynomial_controls` fitting sampled controls.
+
+    Parameters
+    ----------
+    t : array_like, shape (K,)
+        Sample times (s).
+    u : array_like, shape (K, m)
+        Controls at those times.
+    degree : int
+        Polynomial degree ``M``.
+    horizon : float
+        Scale of the monomials.
+
+    Returns
+    -------
+    numpy.ndarray, shape (m, degree + 1)
+    """
     s = np.asarray(t, dtype=float) / horizon
     u = np.asarray(u, dtype=float).reshape(len(s), -1)
     basis = s[:, None] ** np.arange(degree + 1)[None, :]
@@ -267,25 +337,19 @@ class DirectMethod:
             w = ca.vertcat(ca.vec(X), P)
         else:
             w = P
-        g, lbg, ubg = [], [], []
+        constraints = NLPConstraints()
         state = X[:, 0] if simultaneous else ca.vertcat(q0, 0)
         if simultaneous:
-            g.append(X[:, 0] - ca.vertcat(q0, 0))
-            lbg += [0.0] * (n + 1)
-            ubg += [0.0] * (n + 1)
+            constraints.equal(X[:, 0] - ca.vertcat(q0, 0))
         controls = []
         for k in range(N):
             u_k = self._control(P, k, state[:n])
             controls.append(u_k)
-            if self.parameterization != "piecewise_constant":
-                g.append(u_k)
-                lbg += list(self.u_min)
-                ubg += list(self.u_max)
+            if self.parameterization != "piecewise_constant":   # bounds at the grid points
+                constraints.between(u_k, self.u_min, self.u_max)
             x_next = self._step(state, u_k)
             if simultaneous:
-                g.append(X[:, k + 1] - x_next)
-                lbg += [0.0] * (n + 1)
-                ubg += [0.0] * (n + 1)
+                constraints.equal(X[:, k + 1] - x_next)
                 state = X[:, k + 1]
             else:
                 state = x_next
@@ -293,13 +357,13 @@ class DirectMethod:
         self._trajectory = ca.Function("trajectory", [w, q0], [
             X if simultaneous else self._replay_symbolic(P, q0), ca.horzcat(*controls)])
         self._replay_parameters = ca.Function("replay", [P, q0], [self._replay_symbolic(P, q0)])
-        nlp = {"x": w, "p": q0, "f": objective, "g": ca.vertcat(*g)}
-        options = {"print_time": False, "ipopt.print_level": 0, "ipopt.sb": "yes",
-                   "ipopt.tol": 1e-10, "ipopt.constr_viol_tol": 1e-10,
+        nlp = {"x": w, "p": q0, "f": objective, "g": constraints.g}
+        options: dict[str, Any] = {"print_time": False, "ipopt.print_level": 0,
+                                   "ipopt.sb": "yes", "ipopt.tol": 1e-10, "ipopt.constr_viol_tol": 1e-10,
                    "ipopt.max_iter": 3000}
         options.update({f"ipopt.{k}": v for k, v in ipopt_options.items()})
         self._solver = ca.nlpsol("direct", "ipopt", nlp, options)
-        self._lbg, self._ubg = np.array(lbg), np.array(ubg)
+        self._lbg, self._ubg = constraints.lbg, constraints.ubg
         lbx = -np.inf * np.ones(w.shape[0])
         ubx = np.inf * np.ones(w.shape[0])
         if self.parameterization == "piecewise_constant":
@@ -307,13 +371,13 @@ class DirectMethod:
             lbx[offset:] = np.tile(self.u_min, N)
             ubx[offset:] = np.tile(self.u_max, N)
         self._lbx, self._ubx = lbx, ubx
-        self._nlp_size = (int(w.shape[0]), int(sum(1 for _ in lbg)))
+        self._nlp_size = (int(w.shape[0]), len(constraints))
         # The raw NLP functions, for other solvers (see benchmarks/bench_direct_methods.py).
         self.nlp_functions = {
             "f": ca.Function("f", [w, q0], [objective]),
             "grad_f": ca.Function("grad_f", [w, q0], [ca.gradient(objective, w)]),
-            "g": ca.Function("g", [w, q0], [ca.vertcat(*g)]),
-            "jac_g": ca.Function("jac_g", [w, q0], [ca.jacobian(ca.vertcat(*g), w)]),
+            "g": ca.Function("g", [w, q0], [constraints.g]),
+            "jac_g": ca.Function("jac_g", [w, q0], [ca.jacobian(constraints.g, w)]),
         }
 
     def _replay_symbolic(self, P, q0):
@@ -338,7 +402,20 @@ class DirectMethod:
     # Initial guess, replay and solve
     # ------------------------------------------------------------------------------------
     def replay(self, q0, controls) -> np.ndarray:
-        """States ``(N + 1, n + 1)`` (with ``z``) under a control sequence ``(N, m)``."""
+        """Replay a control sequence through this transcription's integrator.
+
+        Parameters
+        ----------
+        q0 : array_like, shape (n,)
+            Initial state.
+        controls : array_like, shape (N, m)
+            One control per grid interval.
+
+        Returns
+        -------
+        numpy.ndarray, shape (N + 1, n + 1)
+            The states at the grid times, the running cost ``z`` in the last column.
+        """
         states = np.empty((self.N + 1, self.model.n + 1))
         states[0] = np.r_[q0, 0.0]
         for k in range(self.N):
@@ -346,7 +423,18 @@ class DirectMethod:
         return states
 
     def kaux_guess(self, q0):
-        """Controls ``(N, m)`` and states of k_aux applied at the grid points (5.10)/(5.12)."""
+        """The initial guess of the thesis: k_aux applied at the grid points (5.10)/(5.12).
+
+        Parameters
+        ----------
+        q0 : array_like, shape (n,)
+            Initial state.
+
+        Returns
+        -------
+        controls : numpy.ndarray, shape (N, m)
+        states : numpy.ndarray, shape (N + 1, n)
+        """
         states = np.empty((self.N + 1, self.model.n + 1))
         states[0] = np.r_[q0, 0.0]
         controls = np.empty((self.N, self.model.m))
@@ -357,7 +445,18 @@ class DirectMethod:
         return controls, states
 
     def guess_parameters(self, q0) -> np.ndarray:
-        """Control parameters fitted to the k_aux guess, as the thesis initialises them."""
+        """Control parameters fitted to the k_aux guess, as the thesis initialises them.
+
+        Parameters
+        ----------
+        q0 : array_like, shape (n,)
+            Initial state.
+
+        Returns
+        -------
+        numpy.ndarray
+            The parameters (``u_k``, ``alpha`` or ``(K, F)``), flattened.
+        """
         controls, states = self.kaux_guess(q0)
         if self.parameterization == "piecewise_constant":
             return controls.ravel()
@@ -382,24 +481,57 @@ class DirectMethod:
         return np.asarray(self._replay_parameters(parameters, q0)).T
 
     def controls(self, q0, parameters) -> np.ndarray:
-        """The grid controls ``(N, m)`` that control parameters produce from ``q0``."""
+        """The grid controls that control parameters produce from ``q0``.
+
+        Parameters
+        ----------
+        q0 : array_like, shape (n,)
+            Initial state (the affine feedback needs it).
+        parameters : array_like
+            Control parameters, flattened.
+
+        Returns
+        -------
+        numpy.ndarray, shape (N, m)
+        """
         q0 = _initial_state(q0, self.model.n)
         parameters = np.asarray(parameters, dtype=float).ravel()
         _, U = self._trajectory(self._decision_vector(q0, parameters), q0)
         return np.asarray(U).T
 
     def objective(self, q0, parameters) -> float:
-        """Cost ``z_N + W(q_N)`` of control parameters under this transcription."""
+        """Cost ``z_N + W(q_N)`` of control parameters under this transcription.
+
+        Parameters
+        ----------
+        q0 : array_like, shape (n,)
+            Initial state.
+        parameters : array_like
+            Control parameters, flattened.
+
+        Returns
+        -------
+        float
+        """
         q0 = _initial_state(q0, self.model.n)
         states = self._states_from_parameters(q0, np.asarray(parameters, dtype=float))
         return float(states[-1, -1] + terminal_cost(states[-1, :3], np, self.smoothing))
 
     def solve(self, q0, initial_parameters=None) -> OCPResult:
-        """Solve from ``q0`` (angles wrapped to ``(-pi, pi]``); the default initial guess is the
-        k_aux guess of the thesis.
+        """Solve from ``q0``.
 
-        ``cost`` is NaN when the solver did not return a finite point (``success`` is then
-        False).
+        Parameters
+        ----------
+        q0 : array_like, shape (n,)
+            Initial state; angles are wrapped to ``(-pi, pi]``.
+        initial_parameters : array_like, optional
+            Initial guess of the control parameters; default the k_aux guess of the thesis.
+
+        Returns
+        -------
+        OCPResult
+            ``cost`` is NaN when the solver did not return a finite point (``success`` is then
+            False).
         """
         q0 = _initial_state(q0, self.model.n, self.model)
         parameters0 = (self.guess_parameters(q0) if initial_parameters is None
@@ -430,13 +562,42 @@ class DirectMethod:
 def continuous_cost(q0, t, controls, substeps: int = 50, model: KinematicModel = unicycle):
     """Cost of piecewise-constant controls on the *continuous* problem (5.7).
 
-    The controls ``(N, m)`` are held on the intervals of the grid ``t`` and the plant is
-    integrated with ``substeps`` RK4 steps per interval, so results on different grids and
-    integrators can be compared on the same footing.
+    The controls are held on the intervals of the grid ``t`` and the plant is integrated with
+    ``substeps`` RK4 steps per interval, so results on different grids and integrators can be
+    compared on the same footing.
+
+    Parameters
+    ----------
+    q0 : array_like, shape (n,)
+        Initial state.
+    t : array_like, shape (N + 1,)
+        Grid times (s), increasing.
+    controls : array_like, shape (N, m)
+        The control on each interval.
+    substeps : int, default 50
+        RK4 steps per interval.
+    model : KinematicModel, default unicycle
+        The plant.
+
+    Returns
+    -------
+    float
+        ``integral of L(q) dt + W(q(T))`` with (5.5) and (5.6); not finite if the
+        integration diverges.
+
+    Raises
+    ------
+    ValueError
+        If ``t`` is not increasing or ``controls`` does not have one row per interval.
     """
+    if not isinstance(model, KinematicModel):
+        raise ValueError(f"model must be a KinematicModel; got {model!r}")
     q0 = _initial_state(q0, model.n)
-    t = np.asarray(t, dtype=float)
-    controls = np.asarray(controls, dtype=float)
+    t = real_array(t, "t")
+    if t.ndim != 1 or t.size < 2 or np.any(np.diff(t) <= 0):
+        raise ValueError("t must be an increasing 1-D grid of at least two times")
+    controls = real_array(controls, "controls", shape=(t.size - 1, model.m))
+    substeps = positive_integer(substeps, "substeps")
     total, q = 0.0, q0.copy()
     for k, u in enumerate(controls):
         h = (t[k + 1] - t[k]) / substeps
@@ -448,8 +609,92 @@ def continuous_cost(q0, t, controls, substeps: int = 50, model: KinematicModel =
     return float(total + terminal_cost(q))
 
 
+class NLPConstraints:
+    """The constraints ``lbg <= g <= ubg`` of a CasADi NLP, gathered block by block.
+
+    Both transcriptions of the library (the direct methods here and the MPC of
+    :mod:`thesislib.mpc`) build their NLPs with it.
+    """
+
+    def __init__(self):
+        self._g, self._lower, self._upper = [], [], []
+
+    def equal(self, expression) -> None:
+        """Add ``expression == 0``.
+
+        Parameters
+        ----------
+        expression : casadi.MX or casadi.SX
+            Any shape; every entry is constrained.
+        """
+        self.between(expression, 0.0, 0.0)
+
+    def at_most(self, expression, bound=0.0) -> None:
+        """Add ``expression <= bound``.
+
+        Parameters
+        ----------
+        expression : casadi.MX or casadi.SX
+            Any shape; every entry is constrained.
+        bound : float or array_like, default 0.0
+            A scalar or one bound per entry.
+        """
+        self.between(expression, -np.inf, bound)
+
+    def between(self, expression, lower, upper) -> None:
+        """Add ``lower <= expression <= upper``.
+
+        Parameters
+        ----------
+        expression : casadi.MX or casadi.SX
+            Any shape; every entry is constrained.
+        lower, upper : float or array_like
+            Scalars or one bound per entry.
+        """
+        expression = ca.vec(expression if isinstance(expression, ca.MX) else ca.SX(expression))
+        size = expression.numel()
+        self._g.append(expression)
+        self._lower.extend(np.broadcast_to(np.asarray(lower, dtype=float), (size,)).tolist())
+        self._upper.extend(np.broadcast_to(np.asarray(upper, dtype=float), (size,)).tolist())
+
+    @property
+    def g(self):
+        """All constraint expressions, stacked."""
+        return ca.vertcat(*self._g) if self._g else ca.SX(0, 1)
+
+    @property
+    def lbg(self) -> np.ndarray:
+        """Lower bounds of all constraints added, in order."""
+        return np.array(self._lower)
+
+    @property
+    def ubg(self) -> np.ndarray:
+        """Upper bounds of all constraints added, in order."""
+        return np.array(self._upper)
+
+    def __len__(self) -> int:
+        return len(self._lower)
+
+
 def timed_solve(solver, x0, p, lbx, ubx, lbg, ubg):
-    """Call a CasADi ``nlpsol`` once: ``(solution, stats, wall time in s)``."""
+    """Call a CasADi ``nlpsol`` once and time it.
+
+    Parameters
+    ----------
+    solver : casadi.Function
+        A solver made by ``casadi.nlpsol``.
+    x0, p, lbx, ubx, lbg, ubg : array_like
+        Initial guess, parameters and bounds, passed on unchanged.
+
+    Returns
+    -------
+    solution : dict
+        The solver's outputs (``x``, ``f``, ``g``, ``lam_x``, ``lam_g``, ...).
+    stats : dict
+        ``solver.stats()`` of the call (``return_status``, ``success``, ``iter_count``, ...).
+    wall_time : float
+        Wall time of the call (s).
+    """
     start = time.perf_counter()
     solution = solver(x0=x0, p=p, lbx=lbx, ubx=ubx, lbg=lbg, ubg=ubg)
     return solution, solver.stats(), time.perf_counter() - start
@@ -472,6 +717,36 @@ def solve_direct(parameterization: str, q0=TEST_PROBLEM_Q0, T: float = 20.0, N: 
 
     The transcription is built once per distinct set of options and cached, so repeated calls
     only solve.
+
+    Parameters
+    ----------
+    parameterization : {"piecewise_constant", "polynomial", "affine_feedback"}
+        The control parameterisation of Section 5.2.
+    q0 : array_like, shape (3,), default (0, 1, pi/2)
+        Initial pose of the test problem.
+    T : float, default 20.0
+        Horizon (s).
+    N : int, default 100
+        Number of grid intervals.
+    integrator : {"euler", "rk4"}
+        Discretisation of the dynamics.
+    formulation : {"simultaneous", "single_shooting"}, optional
+        Defaults as in :class:`DirectMethod`.
+    degree : int, default 3
+        Polynomial degree ``M`` of (5.13).
+    u_min, u_max : sequence of float, default (-1, -1) and (1, 1)
+        Control bounds.
+    initial_parameters : array_like, optional
+        Initial guess of the control parameters; by default the k_aux guess of the thesis.
+
+    Returns
+    -------
+    OCPResult
+
+    Raises
+    ------
+    ValueError
+        On an unknown option or a malformed argument.
     """
     q0 = _initial_state(q0, unicycle.n, unicycle)
     if parameterization not in PARAMETERIZATIONS:

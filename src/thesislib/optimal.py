@@ -16,6 +16,7 @@ from __future__ import annotations
 import math
 import time
 from dataclasses import dataclass
+from typing import Any
 
 import casadi as ca
 import numpy as np
@@ -39,7 +40,19 @@ def _check(q0, v0, qf, name_value_pairs=()):
 
 @dataclass(frozen=True)
 class BangBangSolution:
-    """Minimum-time solution: ``u = u_first`` on ``[0, t_switch)``, ``-u_first`` until ``T``."""
+    """Minimum-time solution: ``u = u_first`` on ``[0, t_switch)``, ``-u_first`` until ``T``.
+
+    Attributes
+    ----------
+    T : float
+        Minimum time (s).
+    t_switch : float
+        Switching time (s).
+    u_first : float
+        The control of the first arc, ``+-u_max``.
+    q0, v0 : float
+        Initial position and velocity.
+    """
 
     T: float
     t_switch: float
@@ -48,12 +61,33 @@ class BangBangSolution:
     v0: float
 
     def control(self, t):
-        """The optimal control at the times ``t``."""
+        """The optimal control at the times ``t``.
+
+        Parameters
+        ----------
+        t : float or array_like
+            Times (s).
+
+        Returns
+        -------
+        numpy.ndarray
+            ``+-u_max``, of the shape of ``t``.
+        """
         t = np.asarray(t, dtype=float)
         return np.where(t < self.t_switch, self.u_first, -self.u_first)
 
     def state(self, t):
-        """Position and velocity at the times ``t``, shape (K, 2)."""
+        """Position and velocity at the times ``t``.
+
+        Parameters
+        ----------
+        t : float or array_like, shape (K,)
+            Times (s).
+
+        Returns
+        -------
+        numpy.ndarray, shape (K, 2)
+        """
         t = np.atleast_1d(np.asarray(t, dtype=float))
         a, ts = self.u_first, self.t_switch
         first = t < ts
@@ -73,6 +107,19 @@ def min_time_double_integrator(q0: float, v0: float, qf: float, u_max: float = 1
     second arc with ``-a`` ends at rest exactly when ``e_s = -v_s^2 / (2a)``; energy along
     the first arc gives ``v_s^2 = v0^2 / 2 - a e0``.  Of the two signs, the one with
     non-negative arc durations is optimal.
+
+    Parameters
+    ----------
+    q0, v0 : float
+        Initial position (m) and velocity (m/s).
+    qf : float
+        Final position (m); the final velocity is 0.
+    u_max : float, default 1.0
+        Bound on ``|u|``.
+
+    Returns
+    -------
+    BangBangSolution
     """
     _check(q0, v0, qf, (("u_max", u_max),))
     u_max = positive_number(u_max, "u_max")
@@ -97,7 +144,17 @@ def min_time_double_integrator(q0: float, v0: float, qf: float, u_max: float = 1
 
 @dataclass(frozen=True)
 class MinEnergySolution:
-    """Minimum-energy solution ``u(t) = c1 + c2 t`` on ``[0, T]``."""
+    """Minimum-energy solution ``u(t) = c1 + c2 t`` on ``[0, T]``.
+
+    Attributes
+    ----------
+    T : float
+        The fixed final time (s).
+    c1, c2 : float
+        Coefficients of the affine control.
+    q0, v0 : float
+        Initial position and velocity.
+    """
 
     T: float
     c1: float
@@ -106,11 +163,32 @@ class MinEnergySolution:
     v0: float
 
     def control(self, t):
-        """The optimal control at the times ``t``."""
+        """The optimal control at the times ``t``.
+
+        Parameters
+        ----------
+        t : float or array_like
+            Times (s).
+
+        Returns
+        -------
+        numpy.ndarray
+            ``c1 + c2 t``, of the shape of ``t``.
+        """
         return self.c1 + self.c2 * np.asarray(t, dtype=float)
 
     def state(self, t):
-        """Position and velocity at the times ``t``, shape (K, 2)."""
+        """Position and velocity at the times ``t``.
+
+        Parameters
+        ----------
+        t : float or array_like, shape (K,)
+            Times (s).
+
+        Returns
+        -------
+        numpy.ndarray, shape (K, 2)
+        """
         t = np.atleast_1d(np.asarray(t, dtype=float))
         v = self.v0 + self.c1 * t + self.c2 * t**2 / 2
         q = self.q0 + self.v0 * t + self.c1 * t**2 / 2 + self.c2 * t**3 / 6
@@ -128,6 +206,19 @@ def min_energy_double_integrator(q0: float, v0: float, qf: float, T: float) -> M
 
     The maximum principle gives ``u = p2`` with ``p2`` affine in ``t``; the two terminal
     conditions fix its two coefficients.
+
+    Parameters
+    ----------
+    q0, v0 : float
+        Initial position (m) and velocity (m/s).
+    qf : float
+        Final position (m); the final velocity is 0.
+    T : float
+        Final time (s).
+
+    Returns
+    -------
+    MinEnergySolution
     """
     _check(q0, v0, qf, (("T", T),))
     T = positive_number(T, "T")
@@ -139,7 +230,27 @@ def min_energy_double_integrator(q0: float, v0: float, qf: float, T: float) -> M
 
 @dataclass(frozen=True)
 class DirectSolution:
-    """Direct-method solution: grid ``t`` (N + 1), states (N + 1, 2), controls (N,)."""
+    """Direct-method solution of Example 4, the result of :func:`double_integrator_direct`.
+
+    Attributes
+    ----------
+    t : numpy.ndarray, shape (N + 1,)
+        Grid times (s).
+    x : numpy.ndarray, shape (N + 1, 2)
+        Position and velocity at the grid times.
+    u : numpy.ndarray, shape (N,)
+        Control on each interval.
+    T : float
+        Final time (s): optimised for ``"min_time"``, given for ``"min_energy"``.
+    objective : float
+        The optimal value of the discretised problem.
+    status : str
+        IPOPT's return status.
+    success : bool
+        Whether IPOPT reports a solution.
+    solve_time : float
+        Wall time of the solver call (s).
+    """
 
     t: np.ndarray
     x: np.ndarray
@@ -155,9 +266,27 @@ def double_integrator_direct(kind: str, q0: float, v0: float, qf: float, u_max: 
                              T: float | None = None, N: int = 100) -> DirectSolution:
     """Solve Example 4 by a direct method with ``N`` piecewise-constant controls.
 
-    ``kind="min_time"`` makes the final time a decision variable; ``kind="min_energy"``
-    needs ``T``.  The dynamics are discretised exactly (zero-order hold), so the grid states
-    are those of the continuous system under the returned controls.
+    The dynamics are discretised exactly (zero-order hold), so the grid states are those of
+    the continuous system under the returned controls.
+
+    Parameters
+    ----------
+    kind : {"min_time", "min_energy"}
+        ``"min_time"`` makes the final time a decision variable; ``"min_energy"`` needs ``T``.
+    q0, v0 : float
+        Initial position (m) and velocity (m/s).
+    qf : float
+        Final position (m); the final velocity is 0.
+    u_max : float, default 1.0
+        Bound on ``|u|`` (both kinds).
+    T : float, optional
+        Final time (s) of ``"min_energy"``.
+    N : int, default 100
+        Number of grid intervals.
+
+    Returns
+    -------
+    DirectSolution
     """
     if kind not in ("min_time", "min_energy"):
         raise ValueError(f"kind must be 'min_time' or 'min_energy'; got {kind!r}")
@@ -169,9 +298,10 @@ def double_integrator_direct(kind: str, q0: float, v0: float, qf: float, u_max: 
         T = positive_number(T, "T")
     opti = ca.Opti()
     U = opti.variable(N)
-    horizon = opti.variable() if kind == "min_time" else T
+    # An MX decision variable for the minimum time, the given float otherwise.
+    horizon: Any = opti.variable() if kind == "min_time" else T
     h = horizon / N
-    x = ca.vertcat(q0, v0)
+    x: Any = ca.vertcat(q0, v0)
     states = [x]
     for k in range(N):
         x = ca.vertcat(x[0] + h * x[1] + h**2 / 2 * U[k], x[1] + h * U[k])
@@ -195,7 +325,7 @@ def double_integrator_direct(kind: str, q0: float, v0: float, qf: float, u_max: 
         success, value = False, opti.debug.value
         status = opti.stats()["return_status"]
     solve_time = time.perf_counter() - start
-    T_value = float(value(horizon)) if kind == "min_time" else float(T)
+    T_value = float(value(horizon)) if kind == "min_time" else float(horizon)
     X = np.array([np.ravel(value(s)) for s in states])
     u = np.ravel(value(U))
     objective = T_value if kind == "min_time" else float(T_value / N * np.sum(u**2))

@@ -27,7 +27,6 @@ from dataclasses import dataclass, field
 import control
 import daqp
 import numpy as np
-from scipy.linalg import expm
 from scipy.optimize import minimize_scalar
 
 from ._validate import (
@@ -41,8 +40,10 @@ from ._validate import (
 )
 from ._validate import seed as seed_value
 from .geometry import closest_point, wrap_angle
+from .lqr import zero_order_hold
 from .models import rk4_step
-from .tracking import tracking_error
+from .mpc import Recorder
+from .tracking import linearized_error_model, tracking_error
 
 __all__ = [
     "Path",
@@ -58,8 +59,15 @@ __all__ = [
 class Path:
     """A planar path ``tau -> (x_d(tau), y_d(tau))`` on ``tau_range``.
 
-    ``function`` must accept an array of parameters and return an array ``(2, K)``;
-    ``derivative`` and ``second_derivative`` likewise (central differences when omitted).
+    Attributes
+    ----------
+    function : callable
+        ``function(tau)`` accepts an array of parameters and returns an array ``(2, K)``.
+    tau_range : (float, float)
+        The parameter interval, increasing.
+    derivative, second_derivative : callable, optional
+        ``d/dtau`` and ``d^2/dtau^2`` of ``function``, with the same signature; central
+        differences when omitted.
     """
 
     function: Callable
@@ -87,11 +95,31 @@ class Path:
                                      f"got {probe.shape}")
 
     def point(self, tau) -> np.ndarray:
-        """Path points ``(2, K)`` at the parameters ``tau``."""
+        """Path points at the parameters ``tau``.
+
+        Parameters
+        ----------
+        tau : float or array_like, shape (K,)
+            Path parameters.
+
+        Returns
+        -------
+        numpy.ndarray, shape (2, K)
+        """
         return np.asarray(self.function(np.atleast_1d(np.asarray(tau, dtype=float))), dtype=float)
 
     def d1(self, tau) -> np.ndarray:
-        """First derivative ``(2, K)`` with respect to ``tau``."""
+        """First derivative with respect to ``tau``.
+
+        Parameters
+        ----------
+        tau : float or array_like, shape (K,)
+            Path parameters.
+
+        Returns
+        -------
+        numpy.ndarray, shape (2, K)
+        """
         tau = np.atleast_1d(np.asarray(tau, dtype=float))
         if self.derivative is not None:
             return np.asarray(self.derivative(tau), dtype=float)
@@ -99,7 +127,17 @@ class Path:
         return (self.point(tau + h) - self.point(tau - h)) / (2 * h)
 
     def d2(self, tau) -> np.ndarray:
-        """Second derivative ``(2, K)`` with respect to ``tau``."""
+        """Second derivative with respect to ``tau``.
+
+        Parameters
+        ----------
+        tau : float or array_like, shape (K,)
+            Path parameters.
+
+        Returns
+        -------
+        numpy.ndarray, shape (2, K)
+        """
         tau = np.atleast_1d(np.asarray(tau, dtype=float))
         if self.second_derivative is not None:
             return np.asarray(self.second_derivative(tau), dtype=float)
@@ -107,10 +145,25 @@ class Path:
         return (self.point(tau + h) - 2 * self.point(tau) + self.point(tau - h)) / h**2
 
     def reference(self, tau, nu: float):
-        """Reference vehicle at ``tau`` moving at ``d tau / dt = nu``: ``(x, y, theta, v, w)``.
+        """The reference vehicle at ``tau`` moving at ``d tau / dt = nu``.
 
-        Raises ``ValueError`` where the path is not regular (its derivative vanishes, so it has
-        no heading) or returns non-finite values.
+        Parameters
+        ----------
+        tau : float or array_like, shape (K,)
+            Path parameters.
+        nu : float
+            Path speed.
+
+        Returns
+        -------
+        x, y, theta, v, w : numpy.ndarray, shape (K,)
+            Position, heading, forward speed and turn rate of the reference.
+
+        Raises
+        ------
+        ValueError
+            Where the path is not regular (its derivative vanishes, so it has no heading) or
+            returns non-finite values.
         """
         p, d, dd = self.point(tau), self.d1(tau), self.d2(tau)
         for name, value in (("path(tau)", p), ("its derivative", d), ("its second derivative", dd)):
@@ -131,8 +184,13 @@ _INFEASIBLE_COST = 1e12
 
 
 def figure_eight() -> Path:
-    """The eight-shaped path of Section 6.3.4: ``(sin(tau/10), sin(tau/20))``, ``tau`` in
-    ``[0, 38 pi]``."""
+    """The eight-shaped path of Section 6.3.4.
+
+    Returns
+    -------
+    Path
+        ``(sin(tau/10), sin(tau/20))`` for ``tau`` in ``[0, 38 pi]``, with exact derivatives.
+    """
     return Path(
         function=lambda t: np.vstack([np.sin(t / 10), np.sin(t / 20)]),
         tau_range=(0.0, 38 * np.pi),
@@ -146,8 +204,14 @@ class NoiseModel:
     """The noisy plant of Section 6.3.4, seeded.
 
     ``x' = (1 + e1) v cos(theta) + e4``, ``y' = (1 + e2) v sin(theta) + e5``,
-    ``theta' = (1 + e3) w``; each ``e_i`` is white noise held over one sampling interval with
-    the variance ``variances[i]`` (the thesis: "between 0.01 and 0.05").
+    ``theta' = (1 + e3) w``; each ``e_i`` is white noise held over one sampling interval.
+
+    Attributes
+    ----------
+    variances : tuple of 5 float, default (0.05, 0.05, 0.05, 0.01, 0.01)
+        Variance of each ``e_i`` (the thesis: "between 0.01 and 0.05").
+    seed : int, default 0
+        Seed of the noise.
     """
 
     variances: tuple[float, float, float, float, float] = (0.05, 0.05, 0.05, 0.01, 0.01)
@@ -163,12 +227,28 @@ class NoiseModel:
 
 @dataclass(frozen=True)
 class PathFollowingResult:
-    """A closed-loop path-following run.
+    """A closed-loop path-following run, the result of :func:`follow`.
 
-    ``t`` (K + 1,), ``q`` (K + 1, 3) robot states at the sampling instants, ``u`` (K, 2) the
-    applied ``(v, w)``, ``reference`` (K, 3) the reference state chosen at each instant,
-    ``tau`` (K,) its path parameter, ``nu`` (K,) the path speed used, ``distance`` (K + 1,)
-    the distance from the robot to the path, ``solve_times`` and ``statuses`` of the QPs.
+    Attributes
+    ----------
+    t : numpy.ndarray, shape (K + 1,)
+        Sampling instants (s).
+    q : numpy.ndarray, shape (K + 1, 3)
+        Robot poses at the sampling instants.
+    u : numpy.ndarray, shape (K, 2)
+        The applied ``(v, w)``.
+    reference : numpy.ndarray, shape (K, 3)
+        The reference pose chosen at each instant.
+    tau : numpy.ndarray, shape (K,)
+        Its path parameter.
+    nu : numpy.ndarray, shape (K,)
+        The path speed used.
+    distance : numpy.ndarray, shape (K + 1,)
+        Distance (m) from the robot to the path.
+    solve_times : numpy.ndarray, shape (K,)
+        Wall time (s) of each QP.
+    statuses : tuple of str
+        The QP solver's status of each step.
     """
 
     t: np.ndarray
@@ -182,7 +262,18 @@ class PathFollowingResult:
     statuses: tuple = field(repr=False)
 
     def distance_after(self, t_start: float):
-        """RMS and maximum distance to the path from ``t_start`` on."""
+        """RMS and maximum distance to the path from ``t_start`` on.
+
+        Parameters
+        ----------
+        t_start : float
+            Start of the window (s).
+
+        Returns
+        -------
+        rms : float
+        maximum : float
+        """
         d = self.distance[self.t >= t_start]
         return float(np.sqrt(np.mean(d**2))), float(np.max(d))
 
@@ -240,20 +331,37 @@ class PathFollowingMPC:
         self.u_max, self.v_max, self.w_max, self.nu = u_max, v_max, w_max, nu
         self.speed_bounds, self.speed_weight = speed_bounds, speed_weight
         self.search_window = search_window
-        self._B = np.array([[1.0, 0.0], [0.0, 0.0], [0.0, 1.0]])
+        self._B = linearized_error_model(1.0, 0.0)[1]     # the input matrix of (2.44)
 
     def _discrete(self, v_r, w_r):
-        """Exact ZOH discretisation of (6.19) frozen on one interval (Van Loan's trick)."""
-        A = np.array([[0.0, w_r, 0.0], [-w_r, 0.0, v_r], [0.0, 0.0, 0.0]])
-        block = np.zeros((5, 5))
-        block[:3, :3], block[:3, 3:] = A, self._B
-        G = expm(block * self.delta)
-        return G[:3, :3], G[:3, 3:], A
+        """(6.19) frozen on one interval - the error model (2.44) at ``(v_r, w_r)`` - and its
+        exact zero-order hold over ``delta``: ``(A_d, B_d, A)``."""
+        A, B = linearized_error_model(v_r, w_r)
+        Ad, Bd = zero_order_hold(A, B, self.delta)
+        return Ad, Bd, A
 
     def plan(self, q, tau0: float, nu: float):
         """Solve the QP from the robot state ``q`` with the reference starting at ``tau0``.
 
-        Returns ``(u sequence (horizon, 2), optimal cost, reference (horizon + 1, 5), status)``.
+        Parameters
+        ----------
+        q : array_like, shape (3,)
+            Robot pose.
+        tau0 : float
+            Path parameter of the reference at the current instant.
+        nu : float
+            Path speed.
+
+        Returns
+        -------
+        controls : numpy.ndarray, shape (horizon, 2)
+            The planned ``(u1, u2)``.
+        cost : float
+            The optimal cost.
+        reference : numpy.ndarray, shape (horizon + 1, 5)
+            The reference ``(x, y, theta, v, w)`` along the horizon.
+        status : str
+            The QP solver's status.
         """
         N, n = self.horizon, 3
         taus = tau0 + nu * self.delta * np.arange(N + 1)
@@ -307,8 +415,22 @@ class PathFollowingMPC:
         return np.asarray(x).reshape(N, 2), cost, reference, status
 
     def closest(self, q, tau_previous: float | None) -> float:
-        """``tau0``: the closest point of the path to the robot (Figure 6.5), searched globally
-        at the first call and then within ``search_window`` of the previous value."""
+        """``tau0``: the closest point of the path to the robot (Figure 6.5).
+
+        Searched globally at the first call and then within ``search_window`` of the previous
+        value.
+
+        Parameters
+        ----------
+        q : array_like, shape (3,)
+            Robot pose.
+        tau_previous : float or None
+            The previous ``tau0``; None at the first call.
+
+        Returns
+        -------
+        float
+        """
         lo, hi = self.path.tau_range
         if tau_previous is not None:
             lo = max(lo, tau_previous - self.search_window)
@@ -316,7 +438,27 @@ class PathFollowingMPC:
         return closest_point(self.path.point, np.asarray(q)[:2], (lo, hi), samples=401).tau
 
     def step(self, q, tau_previous: float | None):
-        """One sampling instant: choose ``tau0`` and ``nu``, solve, return the control."""
+        """One sampling instant: choose ``tau0`` and ``nu``, solve, return the control.
+
+        Parameters
+        ----------
+        q : array_like, shape (3,)
+            Measured robot pose.
+        tau_previous : float or None
+            The previous ``tau0``; None at the first call.
+
+        Returns
+        -------
+        u : numpy.ndarray, shape (2,)
+            ``(v, w)`` to apply.
+        tau0 : float
+        nu : float
+        reference : numpy.ndarray, shape (3,)
+            The reference pose at ``tau0``.
+        status : str
+        solve_time : float
+            Wall time (s).
+        """
         tau0 = self.closest(q, tau_previous)
         start = time.perf_counter()
         if self.speed_bounds is None:
@@ -379,6 +521,8 @@ def follow(path: Path, q0, t_final: float, seed: int = 0, noise: NoiseModel | No
         if it equals the controller's, and refused otherwise.
     plant_substeps : int
         RK4 steps of the plant per sampling interval.
+    **options
+        Options of :class:`PathFollowingMPC` (``delta``, ``horizon``, ``Q``, ``nu``, ...).
 
     Returns
     -------
@@ -417,11 +561,13 @@ def follow(path: Path, q0, t_final: float, seed: int = 0, noise: NoiseModel | No
     if noise is True:
         noise = NoiseModel(seed=seed)
     rng = np.random.default_rng(noise.seed if noise else seed)
-    states, controls, references, taus, nus, times, statuses = [q.copy()], [], [], [], [], [], []
+    record = Recorder("q", "u", "reference", "tau", "nu", "solve_time", "status")
     tau_previous = None
     h = delta / plant_substeps
     for _ in range(steps):
         u, tau0, nu, reference, status, solve_time = controller.step(q, tau_previous)
+        record.add(q=q.copy(), u=u, reference=reference, tau=tau0, nu=nu, solve_time=solve_time,
+                   status=status)
         tau_previous = tau0
         eps = rng.normal(0.0, np.sqrt(noise.variances)) if noise else np.zeros(5)
 
@@ -433,18 +579,12 @@ def follow(path: Path, q0, t_final: float, seed: int = 0, noise: NoiseModel | No
         for _ in range(plant_substeps):
             q = rk4_step(rhs, q, h)
         q[2] = wrap_angle(q[2])
-        states.append(q.copy())
-        controls.append(u)
-        references.append(reference)
-        taus.append(tau0)
-        nus.append(nu)
-        times.append(solve_time)
-        statuses.append(status)
-    states = np.array(states)
+    states = np.vstack([record.array("q").reshape(-1, 3), q])
     lo, hi = path.tau_range
     distance = np.array([closest_point(path.point, s[:2], (lo, hi), samples=2001).distance
                          for s in states])
-    return PathFollowingResult(t=delta * np.arange(steps + 1), q=states, u=np.array(controls),
-                               reference=np.array(references), tau=np.array(taus),
-                               nu=np.array(nus), distance=distance,
-                               solve_times=np.array(times), statuses=tuple(statuses))
+    return PathFollowingResult(t=delta * np.arange(steps + 1), q=states, u=record.array("u"),
+                               reference=record.array("reference"), tau=record.array("tau"),
+                               nu=record.array("nu"), distance=distance,
+                               solve_times=record.array("solve_time"),
+                               statuses=record.items("status"))

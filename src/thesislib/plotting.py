@@ -10,6 +10,7 @@ from __future__ import annotations
 import matplotlib as mpl
 import matplotlib.pyplot as plt
 import numpy as np
+from cycler import cycler
 from matplotlib.patches import Circle, FancyArrowPatch, Polygon
 
 from .geometry import rotate
@@ -24,6 +25,8 @@ __all__ = [
     "draw_disk",
     "plot_path",
     "glyphs_along",
+    "path_and_controls",
+    "plot_motion",
     "plot_partition",
     "plot_reorganization",
     "annotate_arrow",
@@ -56,7 +59,7 @@ def use_house_style() -> None:
         "grid.alpha": 0.3,
         "axes.spines.top": False,
         "axes.spines.right": False,
-        "axes.prop_cycle": mpl.cycler(color=[COLORS[k] for k in (
+        "axes.prop_cycle": cycler(color=[COLORS[k] for k in (
             "robot", "reference", "path", "alternative", "goal", "neutral")]),
         "lines.linewidth": 1.6,
         "figure.constrained_layout.use": True,
@@ -64,13 +67,39 @@ def use_house_style() -> None:
 
 
 def new_figure(ncols: int = 1, nrows: int = 1, width: float = 6.4, height: float = 4.0):
-    """A figure with a grid of axes in the house style: ``fig, axes``."""
+    """A figure with a grid of axes in the house style.
+
+    Parameters
+    ----------
+    ncols, nrows : int, default 1
+        Grid of axes.
+    width, height : float, default 6.4 and 4.0
+        Figure size (inches).
+
+    Returns
+    -------
+    fig : matplotlib.figure.Figure
+    axes : matplotlib.axes.Axes or numpy.ndarray of Axes
+    """
     use_house_style()
     return plt.subplots(nrows, ncols, figsize=(width, height))
 
 
 def plane_axes(ax, title: str | None = None, unit: str = "m"):
-    """Equal-aspect axes for motion in the plane, labelled ``x`` and ``y`` with a unit."""
+    """Equal-aspect axes for motion in the plane, labelled ``x`` and ``y`` with a unit.
+
+    Parameters
+    ----------
+    ax : matplotlib.axes.Axes
+    title : str, optional
+    unit : str, default "m"
+        Unit shown in the axis labels.
+
+    Returns
+    -------
+    matplotlib.axes.Axes
+        ``ax``.
+    """
     ax.set_aspect("equal", adjustable="datalim")
     ax.set_xlabel(f"x ({unit})")
     ax.set_ylabel(f"y ({unit})")
@@ -93,8 +122,25 @@ def _rectangle(cx, cy, length, width):
 
 
 def draw_unicycle(ax, q, size: float = 0.3, color: str | None = None, alpha: float = 0.9,
-                  label: str | None = None, zorder: int = 3):
-    """Differential-drive robot (Figure 2.4): body, two wheels on the axle, heading mark."""
+                  label: str | None = None, zorder: int = 3) -> None:
+    """Differential-drive robot (Figure 2.4): body, two wheels on the axle, heading mark.
+
+    Parameters
+    ----------
+    ax : matplotlib.axes.Axes
+    q : array_like, shape (3,)
+        Pose ``(x, y, theta)``; the axle centre is at ``(x, y)``.
+    size : float, default 0.3
+        Length scale of the glyph (m).
+    color : str, optional
+        Fill colour; default the house colour of robots.
+    alpha : float, default 0.9
+        Opacity of the body.
+    label : str, optional
+        Legend entry.
+    zorder : int, default 3
+        Drawing order.
+    """
     color = color or COLORS["robot"]
     s = size
     body = [(-0.35 * s, -0.5 * s), (0.75 * s, -0.5 * s), (1.05 * s, 0.0),
@@ -108,8 +154,27 @@ def draw_unicycle(ax, q, size: float = 0.3, color: str | None = None, alpha: flo
 
 
 def draw_car(ax, q, phi: float = 0.0, wheelbase: float = 1.0, color: str | None = None,
-             alpha: float = 0.9, label: str | None = None, zorder: int = 3):
-    """Car-like robot (Figure 2.5): body, rear wheels on the axle, front wheels steered by phi."""
+             alpha: float = 0.9, label: str | None = None, zorder: int = 3) -> None:
+    """Car-like robot (Figure 2.5): body, rear wheels on the axle, front wheels steered by phi.
+
+    Parameters
+    ----------
+    ax : matplotlib.axes.Axes
+    q : array_like, shape (3,) or (4,)
+        Pose ``(x, y, theta, ...)`` of the rear axle centre.
+    phi : float, default 0.0
+        Steering angle (rad).
+    wheelbase : float, default 1.0
+        Distance between the axles (m).
+    color : str, optional
+        Fill colour; default the house colour of robots.
+    alpha : float, default 0.9
+        Opacity of the body.
+    label : str, optional
+        Legend entry.
+    zorder : int, default 3
+        Drawing order.
+    """
     color = color or COLORS["robot"]
     L = wheelbase
     _place(ax, _rectangle(0.5 * L, 0.0, 1.5 * L, 0.62 * L), q, facecolor=color,
@@ -126,8 +191,25 @@ def draw_car(ax, q, phi: float = 0.0, wheelbase: float = 1.0, color: str | None 
 
 
 def draw_disk(ax, q, radius: float = 0.3, color: str | None = None, alpha: float = 0.9,
-              label: str | None = None, zorder: int = 3):
-    """Rolling disk seen from above (Figure 2.2): a thin rim along theta and its contact point."""
+              label: str | None = None, zorder: int = 3) -> None:
+    """Rolling disk seen from above (Figure 2.2): a thin rim along theta and its contact point.
+
+    Parameters
+    ----------
+    ax : matplotlib.axes.Axes
+    q : array_like, shape (3,)
+        Contact point and heading.
+    radius : float, default 0.3
+        Radius of the disk (m).
+    color : str, optional
+        Fill colour; default the house colour of robots.
+    alpha : float, default 0.9
+        Opacity of the body.
+    label : str, optional
+        Legend entry.
+    zorder : int, default 3
+        Drawing order.
+    """
     color = color or COLORS["robot"]
     r = radius
     _place(ax, _rectangle(0.0, 0.0, 2 * r, 0.18 * r), q, facecolor=color, edgecolor="black",
@@ -140,23 +222,155 @@ def draw_disk(ax, q, radius: float = 0.3, color: str | None = None, alpha: float
 
 
 def plot_path(ax, q, label: str | None = None, **style):
-    """The planar path of a trajectory ``q`` of shape (K, >=2)."""
+    """The planar path of a trajectory.
+
+    Parameters
+    ----------
+    ax : matplotlib.axes.Axes
+    q : array_like, shape (K, >=2)
+        States whose first two columns are ``(x, y)``.
+    label : str, optional
+        Legend entry.
+    **style
+        Passed to ``matplotlib.axes.Axes.plot``.
+
+    Returns
+    -------
+    list of matplotlib.lines.Line2D
+    """
     q = np.asarray(q, dtype=float)
     return ax.plot(q[:, 0], q[:, 1], label=label, **style)
 
 
-def glyphs_along(ax, q, count: int = 5, drawer=draw_unicycle, **style):
-    """Draw ``count`` glyphs at evenly spaced samples of a trajectory (first and last included)."""
+def glyphs_along(ax, q, count: int = 5, drawer=draw_unicycle, **style) -> None:
+    """Draw ``count`` glyphs at evenly spaced samples of a trajectory (first and last included).
+
+    Parameters
+    ----------
+    ax : matplotlib.axes.Axes
+    q : array_like, shape (K, 3)
+        The trajectory.
+    count : int, default 5
+        Number of glyphs.
+    drawer : callable, default draw_unicycle
+        ``drawer(ax, q, **style)`` draws one glyph.
+    **style
+        Passed to ``drawer``.
+    """
     q = np.asarray(q, dtype=float)
     for index in np.linspace(0, len(q) - 1, count).round().astype(int):
         drawer(ax, q[index], **style)
 
 
-def plot_partition(ax, law, highlight=None, cmap="tab20", alpha=0.55, edgecolor="white"):
-    """Draw the polyhedral partition of a 2-D explicit law (``explicit.PiecewiseAffineLaw``).
+def path_and_controls(t, q, u, title: str, *, label: str = "trajectory", guess=None, extra=(),
+                      glyph_times=None, glyph_count: int = 5, glyph_size: float = 0.1,
+                      t_max: float | None = None, controls_first: bool = False,
+                      control_labels=("v (m/s)", "w (rad/s)"), width: float = 8.6,
+                      height: float = 3.8):
+    """A unicycle run drawn as two panels: its path in the plane and its controls over time.
 
-    Every region is filled with its own colour; ``highlight`` (a region index) gets a thick
-    outline.  Returns the number of regions drawn.
+    Parameters
+    ----------
+    t : array_like, shape (K + 1,)
+        Sampling instants (s).
+    q : array_like, shape (M, 3)
+        The path (any resolution, spanning ``t``).
+    u : array_like, shape (K, 2)
+        The control held on each sampling interval.
+    title : str
+        Title of the path panel.
+    label : str
+        Legend entry of the path.
+    guess : array_like, optional
+        A path drawn dashed (an initial guess).
+    extra : sequence of (label, path, colour role)
+        More paths to draw, each with its own legend entry.
+    glyph_times : sequence of float, optional
+        Times at which to draw the robot; default ``glyph_count`` evenly spaced glyphs.
+    glyph_count, glyph_size : int, float
+        Number and size of the glyphs when ``glyph_times`` is None.
+    t_max : float, optional
+        Show the controls up to this time only.
+    controls_first : bool
+        Put the controls on the left (the layout of Figures 6.2-6.3).
+    control_labels : (str, str)
+        Legend entries of the two controls.
+    width, height : float
+        Figure size (inches).
+
+    Returns
+    -------
+    (Figure, Axes, Axes)
+        The figure, the path axes and the controls axes.
+    """
+    t, q, u = np.asarray(t, dtype=float), np.asarray(q, dtype=float), np.asarray(u, dtype=float)
+    fig, axes = new_figure(ncols=2, width=width, height=height)
+    ax_u, ax = axes if controls_first else axes[::-1]
+    if guess is not None:
+        plot_path(ax, guess, color=COLORS["light"], linestyle="--", label="k_aux guess")
+    for extra_label, path, colour in extra:
+        plot_path(ax, path, color=COLORS[colour], label=extra_label)
+    plot_path(ax, q, color=COLORS["path"], label=label)
+    if glyph_times is None:
+        glyphs_along(ax, q, count=glyph_count, size=glyph_size, alpha=0.7)
+    else:
+        fine_t = np.linspace(t[0], t[-1], len(q))
+        for t_glyph in glyph_times:
+            draw_unicycle(ax, q[np.argmin(np.abs(fine_t - t_glyph))], size=glyph_size, alpha=0.6)
+    ax.plot(0, 0, "k*", markersize=9)
+    ax.legend(fontsize=8, loc="lower left")
+    plane_axes(ax, title)
+    keep = t[:-1] <= (t_max if t_max is not None else np.inf)
+    for j, name in enumerate(control_labels):
+        ax_u.step(t[:-1][keep], u[keep, j], where="post", label=name)
+    ax_u.set_xlabel("t (s)")
+    ax_u.set_ylabel("control")
+    ax_u.legend(fontsize=8)
+    return fig, ax, ax_u
+
+
+def plot_motion(ax, motion, count: int = 200, **style):
+    """The path of a reorganisation motion.
+
+    Parameters
+    ----------
+    ax : matplotlib.axes.Axes
+    motion : thesislib.reorg.Motion
+    count : int, default 200
+        Number of sampling instants.
+    **style
+        Passed to ``matplotlib.axes.Axes.plot``.
+
+    Returns
+    -------
+    list of matplotlib.lines.Line2D
+    """
+    return ax.plot(*motion.sample(count).T, **style)
+
+
+def plot_partition(ax, law, highlight=None, cmap="tab20", alpha=0.55, edgecolor="white"):
+    """Draw the polyhedral partition of a 2-D explicit law.
+
+    Every region is filled with its own colour.
+
+    Parameters
+    ----------
+    ax : matplotlib.axes.Axes
+    law : thesislib.explicit.PiecewiseAffineLaw
+        A law of two parameters.
+    highlight : int, optional
+        A region index to outline thickly.
+    cmap : str, default "tab20"
+        Matplotlib colour map of the regions.
+    alpha : float, default 0.55
+        Opacity of the fills.
+    edgecolor : str, default "white"
+        Colour of the region edges.
+
+    Returns
+    -------
+    int
+        The number of regions drawn.
     """
     colours = mpl.colormaps[cmap]
     drawn = 0
@@ -175,10 +389,26 @@ def plot_partition(ax, law, highlight=None, cmap="tab20", alpha=0.55, edgecolor=
 
 
 def plot_reorganization(ax, result, starts, targets, separation=None, obstacles=(),
-                        start_labels=None, target_labels=None, mark_closest=True):
-    """Draw a formation switch: starts, targets, each vehicle's path (labelled with its speed),
-    obstacles, and the closest approach of every pair that comes within ``separation``
-    (or of the closest pair when no separation is given)."""
+                        start_labels=None, target_labels=None, mark_closest=True) -> None:
+    """Draw a formation switch.
+
+    Starts, targets, each vehicle's path (labelled with its speed), obstacles, and the
+    closest approach of every pair that comes within ``separation`` (or of the closest pair
+    when no separation is given).
+
+    Parameters
+    ----------
+    ax : matplotlib.axes.Axes
+    result : thesislib.reorg.Reorganization
+    starts, targets : array_like, shape (N, 2) and (M, 2)
+    separation : float, optional
+        The separation the solution was asked to keep.
+    obstacles : sequence of thesislib.reorg.Obstacle, default ()
+    start_labels, target_labels : sequence of str, optional
+        Labels; default the 0-based indices.
+    mark_closest : bool, default True
+        Mark the closest approaches.
+    """
     from .reorg import closest_approach
 
     starts, targets = np.asarray(starts, dtype=float), np.asarray(targets, dtype=float)
@@ -193,7 +423,7 @@ def plot_reorganization(ax, result, starts, targets, separation=None, obstacles=
         ax.annotate(target_labels[k] if target_labels else str(k), (x, y), xytext=(6, 6),
                     textcoords="offset points", fontsize=9, color=COLORS["goal"])
     for motion in result.paths:
-        points = motion.position(np.linspace(0, motion.duration, 200))
+        points = motion.sample(200)
         ax.plot(*points.T, color=COLORS["path"], linewidth=1.4)
         middle = points[len(points) // 2]
         ax.annotate(f"v={motion.speed:g}", middle, fontsize=7, color=COLORS["neutral"])
@@ -216,8 +446,21 @@ def plot_reorganization(ax, result, starts, targets, separation=None, obstacles=
 
 
 def annotate_arrow(ax, start, end, text: str | None = None, color: str = "black",
-                   offset=(0.0, 0.0), style: str = "-|>"):
-    """An arrow from ``start`` to ``end`` with an optional label at its middle."""
+                   offset=(0.0, 0.0), style: str = "-|>") -> None:
+    """An arrow from ``start`` to ``end`` with an optional label at its middle.
+
+    Parameters
+    ----------
+    ax : matplotlib.axes.Axes
+    start, end : array_like, shape (2,)
+    text : str, optional
+        Label.
+    color : str, default "black"
+    offset : (float, float), default (0, 0)
+        Shift of the label from the middle (data units).
+    style : str, default ``"-|>"``
+        Matplotlib arrow style.
+    """
     ax.add_patch(FancyArrowPatch(tuple(start), tuple(end), arrowstyle=style, mutation_scale=10,
                                  color=color, linewidth=1.0, zorder=5))
     if text:

@@ -25,7 +25,9 @@ from __future__ import annotations
 
 import itertools
 import math
+from collections.abc import Sequence
 from dataclasses import dataclass
+from enum import StrEnum
 
 import numpy as np
 
@@ -49,7 +51,9 @@ __all__ = [
     "Motion",
     "closest_approach",
     "motion_meets",
+    "ObstaclePath",
     "obstacle_path",
+    "ReorgStatus",
     "Reorganization",
     "MAX_STATES",
     "dp_state_estimate",
@@ -65,7 +69,17 @@ OBJECTIVES = ("max_time", "total_time", "total_distance")
 
 
 def set_bits(elements) -> int:
-    """The bit set of a collection of non-negative integers (bit ``j`` set for element ``j``)."""
+    """The bit set of a collection of non-negative integers (bit ``j`` set for element ``j``).
+
+    Parameters
+    ----------
+    elements : iterable of int
+        Non-negative integers.
+
+    Returns
+    -------
+    int
+    """
     try:
         elements = list(elements)
     except TypeError:
@@ -77,13 +91,35 @@ def set_bits(elements) -> int:
 
 
 def bits_to_set(value: int) -> list[int]:
-    """The elements of a bit set, in increasing order."""
+    """The elements of a bit set, in increasing order.
+
+    Parameters
+    ----------
+    value : int
+        A non-negative bit set.
+
+    Returns
+    -------
+    list of int
+    """
     value = nonnegative_integer(value, "value")
     return [j for j in range(value.bit_length()) if value >> j & 1]
 
 
 def encode_sequence(digits, base: int) -> int:
-    """A sequence of digits in ``range(base)`` as a base-``base`` numeral (Example 5)."""
+    """A sequence of digits in ``range(base)`` as a base-``base`` numeral (Example 5).
+
+    Parameters
+    ----------
+    digits : sequence of int
+        The sequence, most significant digit first.
+    base : int
+        At least 2.
+
+    Returns
+    -------
+    int
+    """
     base = positive_integer(base, "base")
     value = 0
     for d in digits:
@@ -95,7 +131,21 @@ def encode_sequence(digits, base: int) -> int:
 
 
 def decode_sequence(value: int, length: int, base: int) -> list[int]:
-    """Inverse of :func:`encode_sequence` for a sequence of ``length`` digits."""
+    """Inverse of :func:`encode_sequence` for a sequence of ``length`` digits.
+
+    Parameters
+    ----------
+    value : int
+        A numeral below ``base ** length``.
+    length : int
+        Number of digits.
+    base : int
+        At least 2.
+
+    Returns
+    -------
+    list of int
+    """
     value = nonnegative_integer(value, "value")
     length, base = nonnegative_integer(length, "length"), positive_integer(base, "base")
     digits = []
@@ -106,7 +156,20 @@ def decode_sequence(value: int, length: int, base: int) -> list[int]:
 
 
 def split_sequence(value: int, base: int) -> tuple[int, int]:
-    """``(V', v)``: the sequence without its last digit, and the last digit (V DIV k, V MOD k)."""
+    """Split the last digit off a sequence numeral (V DIV k, V MOD k).
+
+    Parameters
+    ----------
+    value : int
+        A numeral of :func:`encode_sequence`.
+    base : int
+        At least 2.
+
+    Returns
+    -------
+    (int, int)
+        The sequence without its last digit, and the last digit.
+    """
     return divmod(nonnegative_integer(value, "value"), positive_integer(base, "base"))
 
 
@@ -117,7 +180,13 @@ def split_sequence(value: int, base: int) -> tuple[int, int]:
 
 @dataclass(frozen=True)
 class Obstacle:
-    """An axis-aligned rectangular obstacle ``[x_min, x_max] x [y_min, y_max]`` (Section 8.3.3)."""
+    """An axis-aligned rectangular obstacle ``[x_min, x_max] x [y_min, y_max]`` (Section 8.3.3).
+
+    Attributes
+    ----------
+    x_min, x_max, y_min, y_max : float
+        The sides (m); ``x_min < x_max`` and ``y_min < y_max``.
+    """
 
     x_min: float
     x_max: float
@@ -138,12 +207,24 @@ class Obstacle:
                          [self.x_max, self.y_min], [self.x_min, self.y_min]])
 
     def contains(self, points, margin: float = 0.0) -> np.ndarray:
+        """Whether points lie in the rectangle grown by ``margin``.
+
+        Parameters
+        ----------
+        points : array_like, shape (2,) or (K, 2)
+        margin : float, default 0.0
+            Growth of every side (m).
+
+        Returns
+        -------
+        numpy.ndarray of bool, shape (K,)
+        """
         p = np.atleast_2d(points)
         return ((p[:, 0] >= self.x_min - margin) & (p[:, 0] <= self.x_max + margin)
                 & (p[:, 1] >= self.y_min - margin) & (p[:, 1] <= self.y_max + margin))
 
     def meets(self, piece: Piece) -> bool:
-        """Whether a line or arc ``piece`` has a point in the closed rectangle, decided exactly.
+        """Whether a line or arc has a point in the closed rectangle, decided exactly.
 
         A segment meets the rectangle when Liang-Barsky clipping leaves a non-empty part of it
         (a touching segment counts).  An arc meets it when one of its ends lies in the
@@ -151,11 +232,20 @@ class Obstacle:
         edge's line have a closed form, and each is kept if it lies on the edge and within the
         arc's angular range.  No sampling is involved, so a thin wall cannot slip between
         samples.
+
+        Parameters
+        ----------
+        piece : Piece
+
+        Returns
+        -------
+        bool
         """
         if piece.kind == "line":
             return self.segment_intersection(piece.start, piece.end) is not None
         if np.any(self.contains(np.array([piece.start, piece.end]))):
             return True
+        assert piece.centre is not None  # every arc has one (Piece.__post_init__)
         cx, cy = (float(v) for v in piece.centre)
         r = float(piece.radius)
         for axis, value, low, high in ((0, self.x_min, self.y_min, self.y_max),
@@ -176,8 +266,18 @@ class Obstacle:
         return False
 
     def segment_intersection(self, a, b):
-        """The part ``[t0, t1]`` (fractions of ``a -> b``) of the segment inside, or None
-        (Liang-Barsky clipping)."""
+        """The part of the segment ``a -> b`` inside the rectangle (Liang-Barsky clipping).
+
+        Parameters
+        ----------
+        a, b : array_like, shape (2,)
+            End points.
+
+        Returns
+        -------
+        (float, float) or None
+            ``(t0, t1)``, fractions of ``a -> b``; None if the segment misses the rectangle.
+        """
         a, b = np.asarray(a, dtype=float), np.asarray(b, dtype=float)
         d = b - a
         t0, t1 = 0.0, 1.0
@@ -200,8 +300,22 @@ class Obstacle:
 
 @dataclass(frozen=True)
 class Piece:
-    """A line ``start -> end`` or an arc of centre ``centre`` and radius ``radius`` from the
-    angle ``angle0`` sweeping ``sweep`` radians (signed)."""
+    """A line ``start -> end`` or a circular arc of a path.
+
+    Attributes
+    ----------
+    kind : {"line", "arc"}
+    start, end : numpy.ndarray, shape (2,)
+        End points.
+    centre : numpy.ndarray, shape (2,), optional
+        Centre of an arc.
+    radius : float
+        Radius of an arc (m).
+    angle0 : float
+        Angle of ``start`` seen from the centre (rad).
+    sweep : float
+        Signed angle the arc sweeps (rad, positive anticlockwise).
+    """
 
     kind: str
     start: np.ndarray
@@ -211,14 +325,31 @@ class Piece:
     angle0: float = 0.0
     sweep: float = 0.0
 
+    def __post_init__(self):
+        if self.kind not in ("line", "arc"):
+            raise ValueError(f"kind must be 'line' or 'arc'; got {short(self.kind)}")
+        if self.kind == "arc" and (self.centre is None or not self.radius > 0):
+            raise ValueError("an arc needs a centre and a positive radius")
+
     @property
     def length(self) -> float:
+        """Length of the piece (m)."""
         if self.kind == "line":
             return float(np.linalg.norm(self.end - self.start))
         return abs(self.sweep) * self.radius
 
     def at(self, s) -> np.ndarray:
-        """Points at arc lengths ``s`` (array) from the start of the piece, shape (K, 2)."""
+        """Points at arc lengths from the start of the piece.
+
+        Parameters
+        ----------
+        s : array_like, shape (K,)
+            Arc lengths (m), in ``[0, length]``.
+
+        Returns
+        -------
+        numpy.ndarray, shape (K, 2)
+        """
         s = np.atleast_1d(np.asarray(s, dtype=float))
         L = self.length
         if L == 0:
@@ -226,13 +357,22 @@ class Piece:
         f = np.clip(s / L, 0.0, 1.0)
         if self.kind == "line":
             return self.start + f[:, None] * (self.end - self.start)
+        assert self.centre is not None
         angle = self.angle0 + f * self.sweep
         return self.centre + self.radius * np.column_stack([np.cos(angle), np.sin(angle)])
 
 
 @dataclass(frozen=True)
 class Motion:
-    """A vehicle moving at constant ``speed`` along ``pieces`` (lines and arcs), then at rest."""
+    """A vehicle moving at constant ``speed`` along ``pieces`` (lines and arcs), then at rest.
+
+    Attributes
+    ----------
+    pieces : tuple of Piece
+        The path, each piece starting where the previous ends.
+    speed : float
+        Constant speed (m/s), positive.
+    """
 
     pieces: tuple
     speed: float
@@ -246,32 +386,55 @@ class Motion:
 
     @classmethod
     def straight(cls, start, end, speed: float) -> Motion:
+        """A motion along the straight line from ``start`` to ``end``.
+
+        Parameters
+        ----------
+        start, end : array_like, shape (2,)
+        speed : float
+            Constant speed (m/s).
+
+        Returns
+        -------
+        Motion
+        """
         start = real_array(start, "start", shape=(2,))
         end = real_array(end, "end", shape=(2,))
         return cls((Piece("line", start, end),), speed)
 
     @property
     def start(self) -> np.ndarray:
+        """Where the motion starts."""
         return self.pieces[0].start
 
     @property
     def end(self) -> np.ndarray:
+        """Where the motion ends (and rests)."""
         return self.pieces[-1].end
 
     @property
     def length(self) -> float:
+        """Length of the path (m)."""
         return float(sum(p.length for p in self.pieces))
 
     @property
     def duration(self) -> float:
+        """Time to the end of the path (s)."""
         return self.length / self.speed
 
     @property
     def straight_line(self) -> bool:
+        """Whether every piece is a line."""
         return all(p.kind == "line" for p in self.pieces)
 
     def breakpoints(self) -> list[float]:
-        """Times at which the motion changes piece (and arrives)."""
+        """Times at which the motion changes piece (and arrives).
+
+        Returns
+        -------
+        list of float
+            From 0 to :attr:`duration`, in seconds.
+        """
         times, s = [0.0], 0.0
         for p in self.pieces:
             s += p.length
@@ -279,7 +442,17 @@ class Motion:
         return times
 
     def position(self, t) -> np.ndarray:
-        """Positions at the times ``t`` (array), shape (K, 2); at rest after arrival."""
+        """Positions at the given times; at rest after arrival.
+
+        Parameters
+        ----------
+        t : float or array_like, shape (K,)
+            Times (s), at least 0.
+
+        Returns
+        -------
+        numpy.ndarray, shape (K, 2)
+        """
         s = np.minimum(np.atleast_1d(np.asarray(t, dtype=float)) * self.speed, self.length)
         out = np.empty((len(s), 2))
         offset = 0.0
@@ -290,8 +463,32 @@ class Motion:
             offset += p.length
         return out
 
+    def sample(self, count: int = 200) -> np.ndarray:
+        """Positions at ``count`` equally spaced instants from the start to the arrival.
+
+        Parameters
+        ----------
+        count : int, default 200
+
+        Returns
+        -------
+        numpy.ndarray, shape (count, 2)
+        """
+        return self.position(np.linspace(0.0, self.duration, positive_integer(count, "count")))
+
     def velocity_on(self, t0: float) -> np.ndarray | None:
-        """Constant velocity on the line piece active just after ``t0`` (None on an arc)."""
+        """Constant velocity on the piece active just after ``t0``.
+
+        Parameters
+        ----------
+        t0 : float
+            Time (s).
+
+        Returns
+        -------
+        numpy.ndarray, shape (2,) or None
+            None on an arc (the velocity is not constant); zero after arrival.
+        """
         if t0 >= self.duration:
             return np.zeros(2)
         s, offset = t0 * self.speed, 0.0
@@ -311,6 +508,19 @@ def closest_approach(first: Motion, second: Motion, samples: int = 64) -> tuple[
     rest) the relative position is linear and the closest approach is the minimum of a
     quadratic, in closed form; where an arc is involved, the distance is sampled on the piece
     and the best sample refined by a bounded scalar search.
+
+    Parameters
+    ----------
+    first, second : Motion
+    samples : int, default 64
+        Samples per time piece that involves an arc.
+
+    Returns
+    -------
+    distance : float
+        The smallest distance (m).
+    time : float
+        When it happens (s).
     """
     from scipy.optimize import minimize_scalar
 
@@ -344,8 +554,62 @@ def closest_approach(first: Motion, second: Motion, samples: int = 64) -> tuple[
     return best, when
 
 
-def obstacle_path(a, b, obstacle: Obstacle, push: float | None = None):
-    """The obstacle-avoiding path of Section 8.3.3 (Figures 8.9-8.10), as pieces.
+@dataclass(frozen=True)
+class ObstaclePath:
+    """A path from A to B that avoids a rectangle (Section 8.3.3, Figures 8.8-8.11).
+
+    Attributes
+    ----------
+    pieces : tuple of Piece
+        The path.
+    straight : bool
+        Whether the segment ``[A, B]`` already missed the obstacle; the construction points
+        below are then None.
+    hit : tuple of numpy.ndarray, optional
+        The end points of the part of ``[A, B]`` inside the obstacle.
+    P : numpy.ndarray, optional
+        Its midpoint.
+    A1 : numpy.ndarray, optional
+        ``2P - B``.
+    Q0 : numpy.ndarray, optional
+        The vertex used.
+    Q : numpy.ndarray, optional
+        ``Q0 + push (Q0 - P)``.
+    C : numpy.ndarray, optional
+    r : float, optional
+        Centre and radius of the circle through ``A1``, ``Q`` and ``B``.
+    push : float, optional
+        The factor ``lambda`` of the push of ``Q`` beyond the vertex.
+    alpha : float, optional
+        The angle of ``Q`` seen from ``C``.
+    beta : float, optional
+        ``arccos(d / r)``: the arc spans ``2 beta``.
+    vertex_rank : int, optional
+        Which vertex was used: 0 for the thesis' choice, higher for the ones tried after it.
+    """
+
+    pieces: tuple
+    straight: bool
+    hit: tuple | None = None
+    P: np.ndarray | None = None
+    A1: np.ndarray | None = None
+    Q0: np.ndarray | None = None
+    Q: np.ndarray | None = None
+    C: np.ndarray | None = None
+    r: float | None = None
+    push: float | None = None
+    alpha: float | None = None
+    beta: float | None = None
+    vertex_rank: int | None = None
+
+    @property
+    def length(self) -> float:
+        """The path's length."""
+        return float(sum(p.length for p in self.pieces))
+
+
+def obstacle_path(a, b, obstacle: Obstacle, push: float | None = None) -> ObstaclePath:
+    """The obstacle-avoiding path of Section 8.3.3 (Figures 8.9-8.10).
 
     If ``[A, B]`` misses the obstacle the path is straight.  Otherwise: ``P`` is the midpoint
     of the part of ``[A, B]`` inside the obstacle and ``A1 = 2P - B``; the side (top or bottom)
@@ -354,8 +618,25 @@ def obstacle_path(a, b, obstacle: Obstacle, push: float | None = None):
     ``Q = Q0 + push (Q0 - P)``; the vehicle goes straight from ``A`` to ``Q`` and then along the
     circle through ``A1``, ``Q`` and ``B`` (the arc from ``Q`` to ``B`` that avoids ``A1``).
     With ``push=None`` the smallest push in 0.05, 0.1, ... that keeps the path outside the
-    obstacle is used.  Returns ``(pieces, construction)`` where ``construction`` holds the
-    points of the figures.
+    obstacle (decided exactly, :meth:`Obstacle.meets`) is used.
+
+    Parameters
+    ----------
+    a, b : array_like, shape (2,)
+        The start ``A`` and the target ``B``.
+    obstacle : Obstacle
+    push : float, optional
+        A fixed push ``lambda > 0`` (default: the smallest that works).
+
+    Returns
+    -------
+    ObstaclePath
+        The pieces and the points of the construction.
+
+    Raises
+    ------
+    ValueError
+        If no vertex and push up to 10 give a path outside the obstacle.
     """
     a, b = real_array(a, "a", shape=(2,)), real_array(b, "b", shape=(2,))
     if not isinstance(obstacle, Obstacle):
@@ -364,7 +645,7 @@ def obstacle_path(a, b, obstacle: Obstacle, push: float | None = None):
         push = positive_number(push, "push")
     hit = obstacle.segment_intersection(a, b)
     if hit is None or hit[1] - hit[0] < 1e-12:
-        return (Piece("line", a, b),), {"straight": True}
+        return ObstaclePath(pieces=(Piece("line", a, b),), straight=True)
     P = a + (hit[0] + hit[1]) / 2 * (b - a)
     A1 = 2 * P - b
     V = obstacle.vertices
@@ -373,7 +654,7 @@ def obstacle_path(a, b, obstacle: Obstacle, push: float | None = None):
     sides = [V[:2], V[2:]] if d_top <= d_bottom else [V[2:], V[:2]]
     # The thesis takes the farther vertex of the chosen side.  When the straight part to it
     # would cut the near corner, the near vertex, then the other side, are tried instead.
-    candidates = []
+    candidates: list[np.ndarray] = []
     for side in sides:
         order = np.argsort([-np.linalg.norm(v - P) for v in side])
         candidates.extend(side[k] for k in order)
@@ -393,10 +674,9 @@ def obstacle_path(a, b, obstacle: Obstacle, push: float | None = None):
                       Piece("arc", Q, b, centre=C, radius=r, angle0=angle_q, sweep=sweep))
             if not motion_meets(pieces, (obstacle,)):
                 beta = math.acos(min(1.0, np.linalg.norm((Q + b) / 2 - C) / r))
-                return pieces, {"straight": False, "P": P, "A1": A1, "Q0": Q0, "Q": Q, "C": C,
-                                "r": r, "push": lam, "alpha": angle_q, "beta": beta,
-                                "vertex_rank": rank, "hit": (a + hit[0] * (b - a),
-                                                             a + hit[1] * (b - a))}
+                return ObstaclePath(pieces=pieces, straight=False, P=P, A1=A1, Q0=Q0, Q=Q, C=C,
+                                    r=r, push=lam, alpha=angle_q, beta=beta, vertex_rank=rank,
+                                    hit=(a + hit[0] * (b - a), a + hit[1] * (b - a)))
     raise ValueError("no vertex and push of Q up to 10 keep the path outside the obstacle")
 
 
@@ -407,7 +687,19 @@ def _on_arc(angle: float, start: float, sweep: float, tolerance: float = 1e-12) 
 
 
 def motion_meets(pieces, obstacles) -> bool:
-    """Whether any of the ``pieces`` (a path) meets any of the ``obstacles``, exactly."""
+    """Whether a path meets any obstacle, decided exactly.
+
+    Parameters
+    ----------
+    pieces : sequence of Piece
+        The path.
+    obstacles : sequence of Obstacle
+        Closed rectangles; touching a side counts as meeting.
+
+    Returns
+    -------
+    bool
+    """
     return any(o.meets(p) for o in obstacles for p in pieces)
 
 
@@ -437,14 +729,35 @@ def _sweep_avoiding(start, end, avoid):
 # ---------------------------------------------------------------------------------------------
 
 
+class ReorgStatus(StrEnum):
+    """The status of a :class:`Reorganization`."""
+
+    OPTIMAL = "optimal"         #: proven optimal (exact methods, or the DP without separation)
+    FEASIBLE = "feasible"       #: collision-free, not proven optimal (the DP with separation)
+    INFEASIBLE = "infeasible"   #: no solution found (by an exact method: none exists)
+
+
 @dataclass(frozen=True)
 class Reorganization:
-    """Solution of the reorganisation problem.
+    """Solution of the reorganisation problem, the result of :func:`reorganize`.
 
-    ``assignment[i]`` is the 0-based index of vehicle ``i``'s target, ``speeds[i]`` its speed,
-    ``time`` the objective's value, ``paths`` the motions, ``states_visited`` the number of DP
-    states (or candidate solutions) evaluated, ``status`` "optimal" (exact methods, or the DP
-    without separation), "feasible" (the DP with separation), or "infeasible".
+    Attributes
+    ----------
+    assignment : tuple of int
+        ``assignment[i]`` is the 0-based index of vehicle ``i``'s target.
+    speeds : tuple of float
+        ``speeds[i]`` is its speed.
+    time : float
+        The objective's value (``inf`` when infeasible).
+    paths : tuple of Motion
+        The motions.
+    states_visited : int
+        Number of DP states (or candidate solutions, or search nodes) evaluated.
+    status : ReorgStatus
+        "optimal" (exact methods, or the DP without separation), "feasible" (the DP with
+        separation, or a branch and bound stopped at its node limit) or "infeasible".
+    method : str
+        The method that produced it.
     """
 
     assignment: tuple
@@ -452,12 +765,16 @@ class Reorganization:
     time: float
     paths: tuple
     states_visited: int
-    status: str
+    status: ReorgStatus
     method: str
+
+    def __post_init__(self):
+        object.__setattr__(self, "status", ReorgStatus(self.status))
 
     @property
     def feasible(self) -> bool:
-        return self.status != "infeasible"
+        """Whether a solution was found."""
+        return self.status is not ReorgStatus.INFEASIBLE
 
 
 def _check(starts, targets, speeds, separation, objective, obstacles):
@@ -553,7 +870,7 @@ def _path_pieces(a, b, obstacles):
         hit = obstacle.segment_intersection(a, b)
         if hit is not None and hit[1] - hit[0] > 1e-12:
             try:
-                pieces, _ = obstacle_path(a, b, obstacle)
+                pieces = obstacle_path(a, b, obstacle).pieces
             except ValueError:
                 return None
             break
@@ -575,6 +892,23 @@ def dp_state_estimate(n_vehicles: int, n_targets: int, n_speeds: int, separated:
     ``M - (N - 1 - i)`` elements and ``V`` one speed per vehicle, so the stage has at most
     ``C(M, |S|) k^(i + 1)`` states, with ``k`` the number of speeds the DP tries (one without a
     separation, where the fastest speed is optimal).
+
+    Parameters
+    ----------
+    n_vehicles : int
+        ``N``.
+    n_targets : int
+        ``M``, at least ``N``.
+    n_speeds : int
+        Number of speeds on offer.
+    separated : bool
+        Whether a separation is imposed.
+    objective : str, default "max_time"
+        The objective (with ``"total_distance"`` the speed never matters).
+
+    Returns
+    -------
+    int
     """
     N, M = positive_integer(n_vehicles, "n_vehicles"), positive_integer(n_targets, "n_targets")
     k = positive_integer(n_speeds, "n_speeds") if separated else 1
@@ -618,6 +952,15 @@ def reorganize(starts, targets, speeds=(1.0,), separation: float | None = None,
     ValueError
         For bad input, and for a problem too large for the method within ``max_states`` (the
         message gives the estimate and what to use instead).
+
+    Examples
+    --------
+    Two vehicles swap sides, with two speeds to choose from and half a unit of separation:
+
+    >>> result = reorganize([[0, 0], [1, 0]], [[1, 2], [0, 2]], speeds=(1.0, 2.0),
+    ...                     separation=0.5)
+    >>> result.assignment, result.speeds, str(result.status)
+    ((1, 0), (2.0, 2.0), 'feasible')
     """
     if method not in ("dp", "exhaustive", "branch_and_bound"):
         raise ValueError(f"method must be 'dp', 'exhaustive' or 'branch_and_bound'; got {method!r}")
@@ -648,6 +991,17 @@ def reorganize(starts, targets, speeds=(1.0,), separation: float | None = None,
 
 
 def _dynamic_programme(inst: _Instance) -> Reorganization:
+    """The DP of Section 8.3, Algorithms 1-4.
+
+    ``compute(i, V, S)`` is ``f(i, V, S)`` of (8.2)/(8.6): the best value of allocating
+    vehicles ``0..i`` with the speed indices of the base-k numeral ``V`` to targets of the bit
+    set ``S`` (Algorithm 2), memoised in ``value`` with the chosen target in ``best_target``.
+    With a separation, a move is admitted only if ``collides`` - the collision recursion
+    (8.5), Algorithm 3 - finds it clear of the stored best allocation of the vehicles before
+    it.  Algorithm 1 tries every speed sequence of the last stage; Algorithm 4 reads the
+    allocation back from ``best_target``.  Without a separation the speeds interact through
+    nothing, so only the best speed is tried (the fastest for the time objectives).
+    """
     N, M, base = len(inst.A), len(inst.F), len(inst.speeds)
     value: dict = {}
     best_target: dict = {}
@@ -655,6 +1009,7 @@ def _dynamic_programme(inst: _Instance) -> Reorganization:
     separation, objective = inst.separation, inst.objective
     # Speeds interact only through collisions: without a separation the fastest speed is
     # optimal for the time objectives and any speed for the distance.
+    speed_choices: Sequence[int]
     if separation is not None:
         speed_choices = range(base)
     elif objective == "total_distance":
@@ -713,13 +1068,13 @@ def _dynamic_programme(inst: _Instance) -> Reorganization:
         if result < best_value:
             best_value, best_V = result, V
     if best_V is None:
-        return Reorganization((), (), math.inf, (), len(value), "infeasible", "dp")
-    assignment, S, V = [None] * N, full, best_V
+        return Reorganization((), (), math.inf, (), len(value), ReorgStatus.INFEASIBLE, "dp")
+    assignment, S, V = [0] * N, full, best_V
     for i in range(N - 1, -1, -1):                                # Algorithm 4
         assignment[i] = best_target[(i, V, S)]
         V, _ = split_sequence(V, base)
         S &= ~(1 << assignment[i])
-    status = "optimal" if separation is None else "feasible"
+    status = ReorgStatus.OPTIMAL if separation is None else ReorgStatus.FEASIBLE
     return inst.solution(assignment, decode_sequence(best_V, N, base), best_value, len(value),
                          status, "dp")
 
@@ -744,8 +1099,8 @@ def _exhaustive(inst: _Instance) -> Reorganization:
                 continue
             best, best_solution = total, (targets, speed_idx)
     if best_solution is None:
-        return Reorganization((), (), math.inf, (), visited, "infeasible", "exhaustive")
-    return inst.solution(best_solution[0], best_solution[1], best, visited, "optimal",
+        return Reorganization((), (), math.inf, (), visited, ReorgStatus.INFEASIBLE, "exhaustive")
+    return inst.solution(best_solution[0], best_solution[1], best, visited, ReorgStatus.OPTIMAL,
                          "exhaustive")
 
 
@@ -760,7 +1115,7 @@ def _branch_and_bound(inst: _Instance, max_nodes: int = MAX_STATES) -> Reorganiz
     if dp_state_estimate(N, M, K, inst.separation is not None) <= max_nodes:
         start = _dynamic_programme(inst)
     else:
-        start = Reorganization((), (), math.inf, (), 0, "infeasible", "dp")
+        start = Reorganization((), (), math.inf, (), 0, ReorgStatus.INFEASIBLE, "dp")
     incumbent = start.time
     best = (list(start.assignment), [inst.speeds.index(v) for v in start.speeds]) \
         if start.feasible else None
@@ -810,6 +1165,6 @@ def _branch_and_bound(inst: _Instance, max_nodes: int = MAX_STATES) -> Reorganiz
             raise ValueError(f"branch and bound stopped after max_states = {max_nodes} nodes "
                              "without a collision-free solution: raise max_states, or relax the "
                              "separation")
-        return Reorganization((), (), math.inf, (), nodes, "infeasible", "branch_and_bound")
+        return Reorganization((), (), math.inf, (), nodes, ReorgStatus.INFEASIBLE, "branch_and_bound")
     return inst.solution(best[0], best[1], incumbent, nodes + start.states_visited,
-                         "optimal" if complete else "feasible", "branch_and_bound")
+                         ReorgStatus.OPTIMAL if complete else ReorgStatus.FEASIBLE, "branch_and_bound")

@@ -70,6 +70,17 @@ class Expectation:
     Build one with :func:`close`, :func:`between`, :func:`at_most`, :func:`at_least`,
     :func:`below`, :func:`above`, :func:`equals` or :func:`holds`.  ``holds(value)`` says
     whether the value passes; ``text`` says, in words, what is checked.
+
+    Attributes
+    ----------
+    kind : str
+        Which comparison: the name of the function that built it.
+    target : object, optional
+        The value of ``close`` and ``equals``.
+    low, high : float, optional
+        The bounds of ``between``, ``at_least``/``above`` and ``at_most``/``below``.
+    rel, abs : float, optional
+        The tolerances of ``close``.
     """
 
     kind: str
@@ -80,7 +91,17 @@ class Expectation:
     abs: float | None = None
 
     def holds(self, value) -> bool:
-        """Whether ``value`` meets the expectation (NaN never does)."""
+        """Whether ``value`` meets the expectation (NaN never does).
+
+        Parameters
+        ----------
+        value : object
+            A number, or for ``equals`` and ``holds`` any value.
+
+        Returns
+        -------
+        bool
+        """
         if self.kind == "equals":
             return _equal(value, self.target)
         if self.kind == "holds":
@@ -89,18 +110,21 @@ class Expectation:
         if math.isnan(x):
             return False
         if self.kind == "close":
-            tolerance = max(self.abs or 0.0, (self.rel or 0.0) * abs(float(self.target)))
-            return abs(x - float(self.target)) <= tolerance
+            target = _number(self.target)
+            tolerance = max(self.abs or 0.0, (self.rel or 0.0) * abs(target))
+            return abs(x - target) <= tolerance
+        low = -math.inf if self.low is None else self.low
+        high = math.inf if self.high is None else self.high
         if self.kind == "between":
-            return self.low <= x <= self.high
+            return low <= x <= high
         if self.kind == "at_most":
-            return x <= self.high
+            return x <= high
         if self.kind == "at_least":
-            return x >= self.low
+            return x >= low
         if self.kind == "below":
-            return x < self.high
+            return x < high
         if self.kind == "above":
-            return x > self.low
+            return x > low
         raise ValueError(f"unknown expectation kind {self.kind!r}")
 
     @property
@@ -134,7 +158,21 @@ def _finite(value, name: str) -> float:
 
 
 def close(target, rel: float | None = None, abs: float | None = None) -> Expectation:
-    """``|value - target| <= max(abs, rel |target|)``; at least one tolerance is required."""
+    """``|value - target| <= max(abs, rel |target|)``.
+
+    Parameters
+    ----------
+    target : float
+        The expected value.
+    rel : float, optional
+        Relative tolerance.
+    abs : float, optional
+        Absolute tolerance; at least one of ``rel`` and ``abs`` is required.
+
+    Returns
+    -------
+    Expectation
+    """
     target = _finite(target, "target")
     if rel is None and abs is None:
         raise ValueError("close needs a tolerance: give rel, abs or both")
@@ -145,7 +183,17 @@ def close(target, rel: float | None = None, abs: float | None = None) -> Expecta
 
 
 def between(low, high) -> Expectation:
-    """``low <= value <= high``."""
+    """``low <= value <= high``.
+
+    Parameters
+    ----------
+    low, high : float
+        Finite bounds, ``low <= high``.
+
+    Returns
+    -------
+    Expectation
+    """
     low, high = _finite(low, "low"), _finite(high, "high")
     if low > high:
         raise ValueError(f"low must not exceed high; got [{low}, {high}]")
@@ -153,32 +201,87 @@ def between(low, high) -> Expectation:
 
 
 def at_most(bound) -> Expectation:
-    """``value <= bound``."""
+    """``value <= bound``.
+
+    Parameters
+    ----------
+    bound : float
+        A finite number.
+
+    Returns
+    -------
+    Expectation
+    """
     return Expectation("at_most", high=_finite(bound, "bound"))
 
 
 def at_least(bound) -> Expectation:
-    """``value >= bound``."""
+    """``value >= bound``.
+
+    Parameters
+    ----------
+    bound : float
+        A finite number.
+
+    Returns
+    -------
+    Expectation
+    """
     return Expectation("at_least", low=_finite(bound, "bound"))
 
 
 def below(bound) -> Expectation:
-    """``value < bound``."""
+    """``value < bound``.
+
+    Parameters
+    ----------
+    bound : float
+        A finite number.
+
+    Returns
+    -------
+    Expectation
+    """
     return Expectation("below", high=_finite(bound, "bound"))
 
 
 def above(bound) -> Expectation:
-    """``value > bound``."""
+    """``value > bound``.
+
+    Parameters
+    ----------
+    bound : float
+        A finite number.
+
+    Returns
+    -------
+    Expectation
+    """
     return Expectation("above", low=_finite(bound, "bound"))
 
 
 def equals(target) -> Expectation:
-    """``value == target`` exactly (integers, strings, tuples, booleans, SymPy objects)."""
+    """``value == target`` exactly (integers, strings, tuples, booleans, SymPy objects).
+
+    Parameters
+    ----------
+    target : object
+        The expected value.
+
+    Returns
+    -------
+    Expectation
+    """
     return Expectation("equals", target=target)
 
 
 def holds() -> Expectation:
-    """The value is ``True`` (a property that the notebook computed as a boolean)."""
+    """The value is ``True`` (a property that the notebook computed as a boolean).
+
+    Returns
+    -------
+    Expectation
+    """
     return Expectation("holds")
 
 
@@ -264,6 +367,15 @@ class Ledger:
     glue : bool or None
         Glue every value for MyST-NB; ``None`` (default) glues when running inside an IPython
         kernel, so that the library also works in plain scripts and tests.
+
+    Examples
+    --------
+    >>> ledger = Ledger(chapter=1, glue=False)
+    >>> ledger.claim("circle", "circumference of the unit circle", 6.283185, close(6.2832, abs=1e-4))
+    >>> ledger.claim("square", "area of the unit square", 2.0, equals(1.0))
+    Traceback (most recent call last):
+    ...
+    thesislib.report.ClaimError: ...
     """
 
     def __init__(self, chapter: int, glue: bool | None = None):
@@ -276,14 +388,31 @@ class Ledger:
 
     def claim(self, key: str, statement: str, value, expect: Expectation, *, thesis: str = "",
               verdict: Verdict | str = Verdict.REPRODUCED, note: str = "",
-              fmt=None):
+              fmt=None) -> None:
         """Record, check and glue one claim.
 
         Returns nothing, so that a claim at the end of a notebook cell adds no output to it
         (a figure cell must display its figure only).
 
-        ``fmt`` formats the value for the prose and the table: a format string such as
-        ``"{:.2f}"`` or a callable returning a string (default: six significant digits).
+        Parameters
+        ----------
+        key : str
+            Glue key, lower case with dashes; unique in the notebook.
+        statement : str
+            The claim in words, as the ledger table shows it.
+        value : object
+            The computed value.
+        expect : Expectation
+            What the value must satisfy.
+        thesis : str, default ""
+            What the thesis prints, quoted.
+        verdict : Verdict or str, default Verdict.REPRODUCED
+            How the result relates to the thesis.
+        note : str, default ""
+            Required for every verdict but "reproduced": what differs and why.
+        fmt : str or callable, optional
+            Formats the value for the prose and the table: a format string such as
+            ``"{:.2f}"`` or a callable returning a string (default: six significant digits).
 
         Raises
         ------
@@ -317,11 +446,20 @@ class Ledger:
         if self._glue:
             glue(key, shown)
 
-    def value(self, key: str, value, fmt=None):
+    def value(self, key: str, value, fmt=None) -> None:
         """Glue a measured value that is not a claim (a solve time, a wall time).
 
         Such values change from run to run; the prose may show them, the ledger does not
         check them.  Returns nothing (see :meth:`claim`).
+
+        Parameters
+        ----------
+        key : str
+            Glue key, unique in the notebook.
+        value : object
+            The measured value.
+        fmt : str or callable, optional
+            As in :meth:`claim`.
         """
         self._check_key(key)
         value = _plain(value)
@@ -330,7 +468,12 @@ class Ledger:
             glue(key, _format(value, fmt))
 
     def counts(self) -> dict:
-        """``{verdict: number of claims}`` for every verdict (zeros included)."""
+        """The number of claims of every verdict (zeros included).
+
+        Returns
+        -------
+        dict of str to int
+        """
         counts = {v: 0 for v in Verdict}
         for c in self.claims:
             counts[c.verdict] += 1
@@ -341,6 +484,10 @@ class Ledger:
 
         Also glues it as ``ledger-table``, the counts as ``ledger-counts`` and each count as
         ``claims-<verdict>`` (spaces as dashes), for the reproduction report.
+
+        Returns
+        -------
+        HTMLTable
         """
         if not self.claims:
             raise ValueError("the ledger holds no claim yet")
@@ -399,7 +546,15 @@ def _in_kernel() -> bool:
 
 
 def glue(key: str, value) -> None:
-    """Glue ``value`` under ``key`` for MyST-NB without displaying it (no-op outside a kernel)."""
+    """Glue ``value`` under ``key`` for MyST-NB without displaying it (no-op outside a kernel).
+
+    Parameters
+    ----------
+    key : str
+        The glue key, cited in Markdown as ``{glue:text}`key```.
+    value : object
+        What to glue (a formatted string, a table, a figure).
+    """
     if not _in_kernel():
         return
     from myst_nb import glue as myst_glue
@@ -416,6 +571,18 @@ class HTMLTable:
     """A table that renders as HTML in the book (also pasted across pages) and as Markdown.
 
     Cells are plain text (escaped for HTML).
+
+    Parameters
+    ----------
+    headers : sequence of str
+    rows : sequence of sequence
+        One entry per header in every row.
+    caption : str, default ""
+
+    Raises
+    ------
+    ValueError
+        If a row does not have one entry per header.
     """
 
     def __init__(self, headers: Sequence[str], rows: Sequence[Sequence], caption: str = ""):
@@ -441,9 +608,19 @@ class HTMLTable:
 
 
 def markdown_table(headers: Sequence[str], rows: Sequence[Sequence], formats=None) -> str:
-    """A Markdown table; ``formats`` maps a column index to a format string such as ``"{:.3f}"``.
+    """A Markdown table; display it in a notebook with ``IPython.display.Markdown``.
 
-    Display it in a notebook with ``IPython.display.Markdown``.
+    Parameters
+    ----------
+    headers : sequence of str
+    rows : sequence of sequence
+        One entry per header in every row; ``None`` is an empty cell and pipes are escaped.
+    formats : dict of int to str, optional
+        Maps a column index to a format string such as ``"{:.3f}"`` for its non-string cells.
+
+    Returns
+    -------
+    str
     """
     headers = [str(h) for h in headers]
     if any(len(row) != len(headers) for row in rows):

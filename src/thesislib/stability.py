@@ -73,11 +73,27 @@ def _state(q) -> np.ndarray:
 
 
 def terminal_cost_gradient(q, design: StabilizingDesign = StabilizingDesign()) -> np.ndarray:
-    """grad of ``c W`` of (6.9) with the design's corner eta (``c`` its terminal weight).
+    """Gradient of ``c W`` of (6.9) with the design's corner eta (``c`` its terminal weight).
 
     ``grad W = (x r + x theta^2 / s, y r + y theta^2 / s, theta |theta| + 2 rho theta)`` with
-    ``s = sqrt(r^2 + eta^2)`` and ``rho = s - eta``.  For ``eta = 0`` (W as printed) it is
-    not defined at ``r = 0`` and a ``ValueError`` says so.
+    ``s = sqrt(r^2 + eta^2)`` and ``rho = s - eta``.
+
+    Parameters
+    ----------
+    q : array_like, shape (3,)
+        Pose.
+    design : StabilizingDesign, default StabilizingDesign()
+        Terminal weight, heading tolerance, corner and k_aux of the design (the default is
+        the design as printed in the thesis).
+
+    Returns
+    -------
+    numpy.ndarray, shape (3,)
+
+    Raises
+    ------
+    ValueError
+        For ``eta = 0`` (W as printed) at ``r = 0``, where the gradient is not defined.
     """
     design = _design(design)
     x, y, theta = _state(q)
@@ -93,19 +109,29 @@ def terminal_cost_gradient(q, design: StabilizingDesign = StabilizingDesign()) -
 
 
 def sc5a_margin(q, design: StabilizingDesign = StabilizingDesign()) -> float:
-    """``c grad W(q) . f(q, k_aux(q)) + L(q)``; SC5a holds at ``q`` when this is ``<= 0``."""
+    """The SC5a margin ``c grad W(q) . f(q, k_aux(q)) + L(q)`` at one state.
+
+    Parameters
+    ----------
+    q : array_like, shape (3,)
+        Pose.
+    design : StabilizingDesign, default StabilizingDesign()
+        Terminal weight, heading tolerance, corner and k_aux of the design (the default is
+        the design as printed in the thesis).
+
+    Returns
+    -------
+    float
+        SC5a holds at ``q`` when the margin is ``<= 0``.
+    """
     q = _state(q)
     design = _design(design)
-    u = np.array(k_aux_scalar(*q, design.kaux))
+    u = np.array(k_aux_scalar(float(q[0]), float(q[1]), float(q[2]), design.kaux))
     return float(terminal_cost_gradient(q, design) @ unicycle.f(q, u) + running_cost(q))
 
 
 def sc5a_weight_bound(design: StabilizingDesign = StabilizingDesign()) -> dict:
     """The smallest terminal weight ``c`` for which SC5a holds on S outside Sigma, analytically.
-
-    Returns ``{"outside": c_out, "inside": c_in, "bound": max(c_out, c_in)}``; ``inf`` where no
-    weight suffices.  Assumes the gain does not saturate on the heading condition
-    (``g tol <= w_max``); ``ValueError`` otherwise.
 
     *Outside the turning ball* (``r >= r_b``) k_aux drives at ``v_c`` with ``w = -g a``, and
     ``x cos(theta) + y sin(theta) = -r cos(a)``, so with ``s = sqrt(r^2 + eta^2)``::
@@ -124,6 +150,24 @@ def sc5a_weight_bound(design: StabilizingDesign = StabilizingDesign()) -> dict:
     ``|theta| -> theta_S``: ``c >= 1 / (g theta_S)`` (with the saturated turn, ``c`` a little
     above 1 suffices).  This region matters whether S holds the whole ball or only the part
     of it that faces the origin.
+
+    Parameters
+    ----------
+    design : StabilizingDesign, default StabilizingDesign()
+        Terminal weight, heading tolerance, corner and k_aux of the design (the default is
+        the design as printed in the thesis).
+
+    Returns
+    -------
+    dict
+        ``{"outside": c_out, "inside": c_in, "bound": max(c_out, c_in)}``; ``inf`` where no
+        weight suffices.
+
+    Raises
+    ------
+    ValueError
+        If the gain saturates on the heading condition (``g tol > w_max``), which the bound
+        does not cover.
     """
     design = _design(design)
     p, tol = design.kaux, design.heading_tolerance
@@ -156,7 +200,23 @@ def sample_terminal_set(count: int, design: StabilizingDesign = StabilizingDesig
     Headings obey the heading condition, half exactly on its boundary ``phi +- tol`` and half
     inside; if the design's S holds the turning ball, states in the ball (other than the
     corner family) get any heading.  States in Sigma are left out (SC5a is asked outside the
-    target set, where the closed loop has not stopped).  Returns ``(count, 3)``.
+    target set, where the closed loop has not stopped).
+
+    Parameters
+    ----------
+    count : int
+        Number of states.
+    design : StabilizingDesign, default StabilizingDesign()
+        Terminal weight, heading tolerance, corner and k_aux of the design (the default is
+        the design as printed in the thesis).
+    radius_max : float, default 3.0
+        Largest distance (m) from the origin.
+    seed : int, default 0
+        Seed of the sample.
+
+    Returns
+    -------
+    numpy.ndarray, shape (count, 3)
     """
     design = _design(design)
     count = positive_integer(count, "count")
@@ -164,7 +224,7 @@ def sample_terminal_set(count: int, design: StabilizingDesign = StabilizingDesig
     rng = np.random.default_rng(seed_value(seed, "seed"))
     S, target, tol = design.terminal_set, design.target, design.heading_tolerance
     r_b = design.kaux.target_radius
-    states = []
+    states: list[np.ndarray] = []
     while len(states) < count:
         family = rng.integers(3)
         a = rng.choice([-tol, tol]) if rng.uniform() < 0.5 else rng.uniform(-tol, tol)
@@ -195,15 +255,31 @@ def boundary_states(count: int, design: StabilizingDesign = StabilizingDesign(),
     """Seeded states on the boundary of S, where invariance (SC5b) is decided.
 
     On the heading condition ``a = +-tol`` with ``r`` log-uniform in ``[1e-4, radius_max]``,
-    and, when S holds the turning ball, on its sphere ``r = r_b`` with any heading.  Returns
-    ``(count, 3)``, every state in S.
+    and, when S holds the turning ball, on its sphere ``r = r_b`` with any heading.
+
+    Parameters
+    ----------
+    count : int
+        Number of states.
+    design : StabilizingDesign, default StabilizingDesign()
+        Terminal weight, heading tolerance, corner and k_aux of the design (the default is
+        the design as printed in the thesis).
+    radius_max : float, default 1.0
+        Largest distance (m) from the origin.
+    seed : int, default 0
+        Seed of the sample.
+
+    Returns
+    -------
+    numpy.ndarray, shape (count, 3)
+        Every state lies in S.
     """
     design = _design(design)
     count = positive_integer(count, "count")
     radius_max = positive_number(radius_max, "radius_max")
     rng = np.random.default_rng(seed_value(seed, "seed"))
     S, tol = design.terminal_set, design.heading_tolerance
-    states = []
+    states: list[np.ndarray] = []
     while len(states) < count:
         angle = rng.uniform(-math.pi, math.pi)
         if S.ball_radius > 0 and rng.uniform() < 0.25:
@@ -223,12 +299,27 @@ def boundary_states(count: int, design: StabilizingDesign = StabilizingDesign(),
 
 def differentiability_defect(q, design: StabilizingDesign = StabilizingDesign(),
                              step: float = 1e-6) -> float:
-    """``max_e |W(q + h e) + W(q - h e) - 2 W(q)| / h`` over the coordinate directions ``e``.
+    """Second-difference test of the differentiability of ``c W`` at one state.
 
-    Tends to 0 as ``h -> 0`` where W is differentiable, and to the size of the kink where it
+    ``max_e |W(q + h e) + W(q - h e) - 2 W(q)| / h`` over the coordinate directions ``e``
+    tends to 0 as ``h -> 0`` where W is differentiable, and to the size of the kink where it
     is not: at ``r = 0`` with W as printed it tends to ``2 c theta^2`` along ``x`` and ``y``
     (W grows like ``c r theta^2`` in every direction of the plane).  SC3 asks for W to be
     continuously differentiable, so a non-vanishing defect at a state of S breaks it.
+
+    Parameters
+    ----------
+    q : array_like, shape (3,)
+        Pose.
+    design : StabilizingDesign, default StabilizingDesign()
+        Terminal weight, heading tolerance, corner and k_aux of the design (the default is
+        the design as printed in the thesis).
+    step : float, default 1e-6
+        The difference step ``h``.
+
+    Returns
+    -------
+    float
     """
     design = _design(design)
     q = _state(q)
@@ -243,11 +334,29 @@ def differentiability_defect(q, design: StabilizingDesign = StabilizingDesign(),
 
 def reach_time(q, design: StabilizingDesign = StabilizingDesign(), w_max: float = 1.0,
                dt: float = 1e-3, t_max: float = 10.0) -> float:
-    """Time to enter S by turning on the spot at ``|w| = w_max`` towards ``phi(x, y)``,
-    simulated with steps ``dt``; ``inf`` if not within ``t_max``.
+    """Time to enter S by turning on the spot at ``|w| = w_max`` towards ``phi(x, y)``.
 
     Any state reaches S this way within ``pi / w_max`` (SC4 with ``Tp >= pi / w_max``): a
     witness that the terminal constraint can be met, found without the optimiser.
+
+    Parameters
+    ----------
+    q : array_like, shape (3,)
+        Initial pose.
+    design : StabilizingDesign, default StabilizingDesign()
+        Terminal weight, heading tolerance, corner and k_aux of the design (the default is
+        the design as printed in the thesis).
+    w_max : float, default 1.0
+        Turn rate (rad/s).
+    dt : float, default 0.001
+        Simulation step (s).
+    t_max : float, default 10.0
+        Give up after this time (s).
+
+    Returns
+    -------
+    float
+        The entry time (s); ``inf`` if S is not entered within ``t_max``.
     """
     design = _design(design)
     x, y, theta = _state(q)
@@ -269,8 +378,24 @@ def invariance_violation(q, design: StabilizingDesign = StabilizingDesign(),
     """Largest violation of S (m) along k_aux from ``q`` over ``duration`` (SC5b).
 
     k_aux is held over intervals of ``hold`` seconds and the unicycle moves along its exact
-    arcs; the violation is :meth:`HeadingTerminalSet.violation` at the end of every interval
-    (zero while the state stays in S).
+    arcs; the violation is :meth:`~thesislib.mpc.HeadingTerminalSet.violation` at the end of
+    every interval (zero while the state stays in S).
+
+    Parameters
+    ----------
+    q : array_like, shape (3,)
+        Initial pose, normally in S.
+    design : StabilizingDesign, default StabilizingDesign()
+        Terminal weight, heading tolerance, corner and k_aux of the design (the default is
+        the design as printed in the thesis).
+    duration : float, default 0.5
+        Length of the k_aux motion (s).
+    hold : float, default 0.01
+        Sample-and-hold period of k_aux (s).
+
+    Returns
+    -------
+    float
     """
     design = _design(design)
     x, y, theta = _state(q)
@@ -294,8 +419,22 @@ def invariance_violation(q, design: StabilizingDesign = StabilizingDesign(),
 class ConditionCheck:
     """The outcome of :func:`check_conditions` for one design.
 
-    Each ``sc*`` attribute says whether the condition held on the states checked; the other
-    attributes are the figures behind the verdicts.
+    Attributes
+    ----------
+    sc1, sc2, sc3, sc4, sc5a, sc5b : bool
+        Whether each condition held on the states checked.
+    sc3_defect : float
+        Largest differentiability defect (step 1e-8) at ``r = 0`` in S.
+    sc4_worst_time : float
+        Longest time (s) to reach S by turning on the spot.
+    sc5a_worst_margin : float
+        Largest SC5a margin on the sample (``<= 0`` where it holds).
+    sc5a_bound : dict
+        :func:`sc5a_weight_bound` of the design.
+    sc5b_worst : float
+        Largest violation of S (m) along k_aux from the boundary.
+    sc5b_fraction : float
+        Fraction of boundary states whose k_aux motion leaves S.
     """
 
     sc1: bool
@@ -304,12 +443,12 @@ class ConditionCheck:
     sc4: bool
     sc5a: bool
     sc5b: bool
-    sc3_defect: float          #: largest differentiability defect (step 1e-8) at r = 0 in S
-    sc4_worst_time: float      #: longest time to reach S by turning on the spot (s)
-    sc5a_worst_margin: float   #: largest SC5a margin on the sample (<= 0 where it holds)
-    sc5a_bound: dict           #: :func:`sc5a_weight_bound`
-    sc5b_worst: float          #: largest violation of S along k_aux from the boundary (m)
-    sc5b_fraction: float       #: fraction of boundary states whose k_aux motion leaves S
+    sc3_defect: float
+    sc4_worst_time: float
+    sc5a_worst_margin: float
+    sc5a_bound: dict
+    sc5b_worst: float
+    sc5b_fraction: float
 
     @property
     def all_hold(self) -> bool:
@@ -335,6 +474,25 @@ def check_conditions(design: StabilizingDesign = StabilizingDesign(), Tp: float 
       states; ``r = 0`` left out, where W's gradient is not defined as printed).
     * SC5b: :func:`invariance_violation` from ``boundary`` states of the boundary of S; held
       when no violation exceeds ``1e-9`` m.
+
+    Parameters
+    ----------
+    design : StabilizingDesign, default StabilizingDesign()
+        The design to check (the default is the design as printed in the thesis).
+    Tp : float, default 3.2
+        Prediction horizon (s) that SC4 is checked against.
+    samples : int, default 20000
+        Number of states for SC5a.
+    boundary : int, default 2000
+        Number of boundary states for SC1 and SC5b.
+    seed : int, default 1
+        Seed of every sample.
+    u_bound : float, default 1.0
+        Bound on ``|v|`` and ``|w|`` for SC2 and SC4.
+
+    Returns
+    -------
+    ConditionCheck
     """
     design = _design(design)
     Tp, u_bound = positive_number(Tp, "Tp"), positive_number(u_bound, "u_bound")

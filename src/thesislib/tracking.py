@@ -35,8 +35,16 @@ __all__ = [
 def tracking_error(q, q_d) -> np.ndarray:
     """Tracking error (2.39) of the robot ``q`` against the reference ``q_d``.
 
-    Accepts states of shape (3,) or trajectories of shape (K, 3); ``e3`` is wrapped to
-    ``(-pi, pi]``.
+    Parameters
+    ----------
+    q, q_d : array_like, shape (3,) or (K, 3)
+        Robot and reference poses ``(x, y, theta)``.
+
+    Returns
+    -------
+    numpy.ndarray, shape (3,) or (K, 3)
+        ``e = R(theta)^T (q_d - q)``: longitudinal, lateral and heading error, with ``e3``
+        wrapped to ``(-pi, pi]``.
     """
     q = real_array(q, "q")
     q_d = real_array(q_d, "q_d")
@@ -49,14 +57,41 @@ def tracking_error(q, q_d) -> np.ndarray:
 
 
 def error_dynamics(e, v: float, w: float, v_d: float, w_d: float) -> np.ndarray:
-    """Right-hand side of the error dynamics (2.42) for the robot inputs ``(v, w)``."""
+    """Right-hand side of the error dynamics (2.42) for the robot inputs ``(v, w)``.
+
+    Parameters
+    ----------
+    e : array_like, shape (3,)
+        Tracking error (2.39).
+    v, w : float
+        Robot forward speed (m/s) and turn rate (rad/s).
+    v_d, w_d : float
+        Reference forward speed and turn rate.
+
+    Returns
+    -------
+    numpy.ndarray, shape (3,)
+        ``e'``.
+    """
     e1, e2, e3 = real_array(e, "e", shape=(3,))
     return np.array([e2 * w - v + v_d * np.cos(e3), -e1 * w + v_d * np.sin(e3), w_d - w])
 
 
 def linearized_error_model(v_d: float, w_d: float):
-    """Matrices ``A, B`` of the linearised error model (2.44) for ``u1 = -v + v_d cos e3``,
-    ``u2 = w_d - w``."""
+    """Matrices of the linearised error model (2.44).
+
+    The inputs are ``u1 = -v + v_d cos e3`` and ``u2 = w_d - w``.
+
+    Parameters
+    ----------
+    v_d, w_d : float
+        Reference forward speed (m/s) and turn rate (rad/s).
+
+    Returns
+    -------
+    A : numpy.ndarray, shape (3, 3)
+    B : numpy.ndarray, shape (3, 2)
+    """
     v_d, w_d = real_number(v_d, "v_d"), real_number(w_d, "w_d")
     A = np.array([[0.0, w_d, 0.0], [-w_d, 0.0, v_d], [0.0, 0.0, 0.0]])
     B = np.array([[1.0, 0.0], [0.0, 0.0], [0.0, 1.0]])
@@ -101,8 +136,16 @@ def derive_error_dynamics():
 def derive_linearized_error_model():
     """Linearise (2.42) at ``e = 0`` in the inputs ``u1 = -v + v_d cos e3``, ``u2 = w_d - w``.
 
-    Returns the exact nonlinear form (2.43) and the Jacobians ``A, B`` of (2.44), as SymPy
-    matrices in ``e1, e2, e3, u1, u2, v_d, w_d``.
+    Returns
+    -------
+    f : sympy.Matrix, shape (3, 1)
+        The exact nonlinear form (2.43).
+    A : sympy.Matrix, shape (3, 3)
+        Its Jacobian in ``e`` at ``e = 0``, ``u = 0`` (2.44).
+    B : sympy.Matrix, shape (3, 2)
+        Its Jacobian in ``u``.
+    symbols : dict of str to sympy.Symbol
+        The symbols ``e1, e2, e3, u1, u2, v_d, w_d`` by name.
     """
     e_dot, s = derive_error_dynamics()
     u1, u2 = sp.symbols("u1 u2", real=True)
@@ -119,8 +162,24 @@ def derive_linearized_error_model():
 def flat_inputs(x_dot, y_dot, x_ddot, y_ddot, forward: bool = True):
     """Reference inputs (2.36) and (2.38) from a Cartesian trajectory and its derivatives.
 
-    ``v_d = +-sqrt(x'^2 + y'^2)`` and ``w_d = (y'' x' - x'' y') / (x'^2 + y'^2)``; the sign of
-    ``v_d`` selects forward or backward motion.  Undefined where the speed vanishes.
+    ``v_d = +-sqrt(x'^2 + y'^2)`` and ``w_d = (y'' x' - x'' y') / (x'^2 + y'^2)``.
+
+    Parameters
+    ----------
+    x_dot, y_dot, x_ddot, y_ddot : float or array_like
+        First and second time derivatives of the flat output ``(x, y)``.
+    forward : bool, default True
+        The sign of ``v_d``: forward or backward motion.
+
+    Returns
+    -------
+    v_d, w_d : float or numpy.ndarray
+        The inputs.
+
+    Raises
+    ------
+    ValueError
+        If the speed vanishes somewhere: (2.38) divides by it.
     """
     x_dot, y_dot = real_array(x_dot, "x_dot"), real_array(y_dot, "y_dot")
     speed2 = x_dot**2 + y_dot**2
@@ -133,7 +192,19 @@ def flat_inputs(x_dot, y_dot, x_ddot, y_ddot, forward: bool = True):
 
 @dataclass(frozen=True)
 class TrackingRun:
-    """Closed-loop tracking run: time, robot and reference states, error and inputs."""
+    """Closed-loop tracking run, the result of :func:`track_constant_reference`.
+
+    Attributes
+    ----------
+    t : numpy.ndarray, shape (K,)
+        Sample times (s).
+    q, q_d : numpy.ndarray, shape (K, 3)
+        Robot and reference poses.
+    e : numpy.ndarray, shape (K, 3)
+        Tracking error (2.39).
+    u : numpy.ndarray, shape (K, 2)
+        Robot inputs ``(v, w)``.
+    """
 
     t: np.ndarray
     q: np.ndarray
@@ -159,6 +230,10 @@ def track_constant_reference(q0, q_d0, v_d: float, w_d: float, K, t_final: float
         Gain of the linear feedback on the error.
     t_final, dt : float
         Horizon and integration step (s).
+
+    Returns
+    -------
+    TrackingRun
     """
     K = real_array(K, "K", shape=(2, 3))
     q_d0 = real_array(q_d0, "q_d0", shape=(3,))
@@ -172,6 +247,7 @@ def track_constant_reference(q0, q_d0, v_d: float, w_d: float, K, t_final: float
         u1, u2 = -K @ e
         return np.array([v_d * np.cos(e[2]) - u1, w_d - u2])
 
-    t, q, u = simulate_feedback(unicycle, q0, feedback, t_final, dt)
+    run = simulate_feedback(unicycle, q0, feedback, t_final, dt)
+    t, q, u = run.t, run.q, run.u
     q_d = unicycle_exact(q_d0, v_d, w_d, t)
     return TrackingRun(t=t, q=q, q_d=q_d, e=tracking_error(q, q_d), u=u)

@@ -1,0 +1,37 @@
+"""The book's structure: every page in the table of contents exists, and the promises the pages
+make about themselves hold (the "Your own vehicle" page needs at most 30 lines of user code)."""
+
+from __future__ import annotations
+
+import json
+import pathlib
+import re
+
+ROOT = pathlib.Path(__file__).resolve().parents[1]
+
+
+def _toc_files() -> list[str]:
+    return re.findall(r"file:\s*(\S+)", (ROOT / "_toc.yml").read_text())
+
+
+def test_every_page_of_the_table_of_contents_exists():
+    missing = [f for f in _toc_files()
+               if not any((ROOT / f"{f}{ext}").exists() for ext in (".md", ".ipynb"))]
+    assert not missing, f"pages listed in _toc.yml but missing: {missing}"
+
+
+def test_every_notebook_is_in_the_table_of_contents():
+    listed = set(_toc_files())
+    notebooks = {f"notebooks/{p.stem}" for p in (ROOT / "notebooks").glob("*.ipynb")}
+    assert notebooks <= listed, f"notebooks not in _toc.yml: {sorted(notebooks - listed)}"
+
+
+def test_your_own_vehicle_takes_at_most_30_lines_of_user_code():
+    notebook = json.loads((ROOT / "notebooks" / "your_own_vehicle.ipynb").read_text())
+    user_cells = [cell for cell in notebook["cells"]
+                  if "user-code" in cell["metadata"].get("tags", [])]
+    assert len(user_cells) == 1, "the page marks its user code with one 'user-code' cell"
+    lines = [line for line in "".join(user_cells[0]["source"]).splitlines()
+             if line.strip() and not line.strip().startswith("#")]
+    assert len(lines) <= 30, f"the user code has {len(lines)} lines"
+    assert "SampledDataMPC(" in "".join(lines) and "car_like(" in "".join(lines)
