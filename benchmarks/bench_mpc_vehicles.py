@@ -1,54 +1,221 @@
-"""Chapter 6 timings: the per-step solve of the point-stabilisation MPC over a 20 s run from
-(0, 1, pi/2), warm-started from the shifted previous solution, against the same solver
-cold-started from the k_aux guess at every step (the named alternative), and against the
-sampling time delta = 0.1 s; then the same figures for path following.  One run.
+"""Chapter 6 and 7 loops per step, per solver, against do-mpc and a plain CasADi script.
+
+1. Point stabilisation (Section 6.2) from (0, 1, pi/2) for 20 s, the thesis' design: for every
+   solver of ``thesislib.nlp`` (and FATROP with its functions compiled), the median, 95th
+   percentile and largest time of one step (the optimiser's whole ``solve``: initial guess,
+   solver, plan), the whole loop's wall time, the time to Sigma and the closed-loop cost.
+   Beside them, in the same run: do-mpc 5.1 on the same OCP as far as it can state it, and a
+   plain CasADi script (no library) solving the same NLP with IPOPT.
+2. Where the time of one step goes, for the default solver.
+3. The Chapter 7 trajectory layer per step, per solver.
+4. Path following (Section 6.3): one QP per step at constant path speed, and with the speed
+   optimised inside the same QP.
+
+Each figure is printed with its ratio to delta = 100 ms; the goals of the project are printed
+beside the figures they judge.
 """
 
 import time
+import warnings
 
+import casadi as ca
 import numpy as np
 
-from thesislib import mpc, pathfollow
+from thesislib import feedback, formation, models, mpc, nlp, ocp, pathfollow
 
-DELTA = 0.1
+warnings.filterwarnings("ignore", module="do_mpc")
+DELTA, T_FINAL = 0.1, 20.0
 Q0 = np.array([0.0, 1.0, np.pi / 2])
+SIGMA = feedback.TargetSet()
+JIT = nlp._c_compiler() is not None
 
 
-class ColdStart:
-    """The same optimiser, but never told about its previous solution."""
+def timed(optimizer):
+    """Wrap ``optimizer.solve`` so that every call's wall time is recorded."""
+    times = []
+    solve = optimizer.solve
 
-    def __init__(self, inner):
-        self.inner, self.delta, self.model = inner, inner.delta, inner.model
-        self.fallback_law, self.running_cost = inner.fallback_law, inner.running_cost
+    def wrapper(t, q, previous=None):
+        start = time.perf_counter()
+        plan = solve(t, q, previous)
+        times.append(time.perf_counter() - start)
+        return plan
 
-    def solve(self, t, q, previous=None):
-        return self.inner.solve(t, q, None)
-
-
-def report(name, solve_times, wall):
-    median, p95 = np.median(solve_times), np.percentile(solve_times, 95)
-    print(f"  {name:34s}: median {1e3 * median:6.2f} ms, 95th pct {1e3 * p95:6.2f} ms, "
-          f"median / delta = 1/{DELTA / median:4.0f}; whole 20 s loop {wall:5.2f} s")
-    return median
+    optimizer.solve = wrapper
+    return times
 
 
-print("point stabilisation (Section 6.2), 200 sampling intervals of 0.1 s")
-optimizer = mpc.stabilizer()
-start = time.perf_counter()
-warm = mpc.run_mpc(optimizer, Q0, 20.0)
-warm_wall = time.perf_counter() - start
-start = time.perf_counter()
-cold = mpc.run_mpc(ColdStart(optimizer), Q0, 20.0)
-cold_wall = time.perf_counter() - start
-m_warm = report("IPOPT, warm-started", warm.solve_times, warm_wall)
-m_cold = report("IPOPT, cold-started (k_aux guess)", cold.solve_times, cold_wall)
-print(f"  warm start speed-up of the median solve: {m_cold / m_warm:.1f}x "
-      f"(goal: median <= delta/50 = 2 ms; whole loop < 2 s)")
+def line(name, steps, wall, entry=None, cost=None, extra=""):
+    steps = np.asarray(steps)
+    median, p95, worst = (1e3 * np.median(steps), 1e3 * np.percentile(steps, 95),
+                          1e3 * steps.max())
+    tail = "" if entry is None else f", Sigma at {entry:4.1f} s, cost {cost:.4f}"
+    print(f"  {name:30s} median {median:5.2f} ms (delta/{DELTA / np.median(steps):4.0f}), "
+          f"p95 {p95:5.2f}, max {worst:6.2f}; loop {wall:4.2f} s{tail}{extra}")
+    return np.median(steps), np.percentile(steps, 95)
 
-print("path following (Section 6.3), figure eight, 36 s, noisy plant")
-for label, options in (("QP (DAQP), constant nu", {}),
-                       ("QP (DAQP), optimised nu", {"speed_bounds": (1.0, 8.0), "speed_weight": 0.01})):
+
+# -- 1. point stabilisation ------------------------------------------------------------------
+print(f"1. point stabilisation (Section 6.2) from (0, 1, pi/2), {T_FINAL:.0f} s, "
+      f"{int(T_FINAL / DELTA)} steps; times per step")
+figures = {}
+variants = [(solver, False) for solver in nlp.SOLVERS] + ([("fatrop", True)] if JIT else [])
+for solver, jit in variants:
+    start = time.perf_counter()
+    optimizer = mpc.stabilizer(solver=solver, jit=jit)
+    build = time.perf_counter() - start
+    steps = timed(optimizer)
+    start = time.perf_counter()
+    run = mpc.run_mpc(optimizer, Q0, T_FINAL)
+    wall = time.perf_counter() - start
+    name = f"{solver}{' + compiled' if jit else ''}"
+    figures[name] = line(name, steps, wall, run.first_entry(SIGMA), run.closed_loop_cost,
+                         f", {int(run.fallback.sum())} failed; build {build:.1f} s")
+    if solver == "ipopt" and not jit:
+        reference_run = run
+    if solver == "fatrop":
+        default_optimizer, default_steps, default_run = optimizer, steps, run
+
+# do-mpc on the same OCP.
+try:
+    import do_mpc
+except ImportError:  # pragma: no cover - do-mpc is pinned in environment.txt
+    do_mpc = None
+if do_mpc is not None:
+    model = do_mpc.model.Model("discrete")
+    x = model.set_variable("_x", "q", shape=(3, 1))
+    u = model.set_variable("_u", "u", shape=(2, 1))
+    step = mpc.stabilizer().interval            # the same RK4 interval of (6.1) as the library
+    model.set_rhs("q", step(x, u)[0])
+    model.setup()
+    controller = do_mpc.controller.MPC(model)
+    controller.settings.n_horizon = int(round(mpc.DEFAULT_TP / DELTA))
+    controller.settings.t_step = DELTA
+    controller.settings.store_full_solution = False
+    controller.settings.supress_ipopt_output()
+    q_sym = model.x["q"]
+    # do-mpc sums its stage cost at the sampling instants (the library integrates L over each
+    # interval) and has no terminal constraint, so S (6.6) is missing from its problem.
+    controller.set_objective(lterm=DELTA * ocp.running_cost(q_sym),
+                             mterm=mpc.THESIS_DESIGN.terminal_cost(q_sym, ca, 1e-10))
+    controller.set_rterm(u=0.0)
+    controller.bounds["lower", "_u", "u"] = -1.0
+    controller.bounds["upper", "_u", "u"] = 1.0
+    controller.setup()
+    controller.x0 = Q0.reshape(-1, 1)
+    controller.set_initial_guess()
+    state, steps, start = Q0.copy(), [], time.perf_counter()
+    cost, entry = 0.0, np.inf
+    for k in range(int(round(T_FINAL / DELTA))):
+        tic = time.perf_counter()
+        control_k = np.asarray(controller.make_step(state.reshape(-1, 1))).ravel()
+        steps.append(time.perf_counter() - tic)
+        trajectory = models.simulate(models.unicycle, state, control_k[None, :], DELTA, 20)
+        cost += ocp.continuous_cost(state, [0.0, DELTA], control_k[None, :]) - float(
+            ocp.terminal_cost(trajectory.final))
+        state = trajectory.final
+        if entry == np.inf and SIGMA.contains(state):
+            entry = (k + 1) * DELTA
+    figures["do-mpc"] = line("do-mpc 5.1 (IPOPT, no S)", steps, time.perf_counter() - start,
+                             entry, cost)
+
+# A plain CasADi script: the same stage-wise NLP written out by hand, IPOPT, no library.
+design = mpc.THESIS_DESIGN
+N = int(round(mpc.DEFAULT_TP / DELTA))
+step = mpc.stabilizer().interval
+X = [ca.SX.sym(f"x{k}", 3) for k in range(N + 1)]
+U = [ca.SX.sym(f"u{k}", 2) for k in range(N)]
+p = ca.SX.sym("p", 3)
+g, J = [], 0
+for k in range(N):
+    q_next, l_k = step(X[k], U[k])
+    g += [X[k + 1] - q_next] + ([X[0] - p] if k == 0 else [])
+    J += l_k
+g.append(design.terminal_set.constraint(X[N]))
+J += design.terminal_cost(X[N], ca, 1e-10)
+w = ca.vertcat(*[v for k in range(N + 1) for v in ([X[k], U[k]] if k < N else [X[k]])])
+n_terminal = design.terminal_set.constraint(X[N]).shape[0]
+lbg = np.r_[np.zeros(3 * N + 3), -np.inf * np.ones(n_terminal)]
+ubg = np.zeros(3 * N + 3 + n_terminal)
+bounds = np.tile(np.r_[np.full(3, np.inf), 1.0, 1.0], N)
+ubx = np.r_[bounds, np.full(3, np.inf)]
+plain = ca.nlpsol("plain", "ipopt", {"x": w, "p": p, "f": J, "g": ca.vertcat(*g)},
+                  {"print_time": False, "ipopt": {"print_level": 0, "sb": "yes", "tol": 1e-8,
+                                                  "warm_start_init_point": "yes",
+                                                  "mu_strategy": "adaptive"}})
+guess = np.r_[np.tile(np.r_[Q0, 0.0, 0.0], N), Q0]
+state, steps, start = Q0.copy(), [], time.perf_counter()
+for _ in range(int(round(T_FINAL / DELTA))):
+    tic = time.perf_counter()
+    solution = plain(x0=guess, p=state, lbx=-ubx, ubx=ubx, lbg=lbg, ubg=ubg)
+    sol = np.asarray(solution["x"]).ravel()
+    steps.append(time.perf_counter() - tic)
+    control_k = sol[3:5]
+    guess = np.r_[sol[5:], sol[-5:]]                       # shift by one stage
+    state = models.simulate(models.unicycle, state, control_k[None, :], DELTA, 20).final
+figures["plain"] = line("plain CasADi script, IPOPT", steps, time.perf_counter() - start)
+
+default = figures["fatrop + compiled"] if JIT else figures["fatrop"]
+name = "fatrop + compiled" if JIT else "fatrop"
+print(f"  default ({name}): median {1e3 * default[0]:.2f} ms, p95 {1e3 * default[1]:.2f} ms "
+      f"(goals: median <= 1 ms, p95 <= 2 ms); "
+      f"{figures['do-mpc'][0] / default[0]:.1f}x faster than do-mpc at the median "
+      f"(goal: at least 5x), {figures['ipopt'][0] / default[0]:.1f}x faster than IPOPT")
+same = (abs(default_run.closed_loop_cost / reference_run.closed_loop_cost - 1),
+        abs(default_run.first_entry(SIGMA) - reference_run.first_entry(SIGMA)))
+print(f"  same closed loop as IPOPT: cost within {100 * same[0]:.2f} % (tolerance 1 %), time "
+      f"to Sigma within {same[1]:.1f} s (tolerance 0.3 s)")
+
+# -- 2. where the time goes ------------------------------------------------------------------
+print("2. one step of the default solver (FATROP, not compiled), averaged over the run")
+stats_optimizer = mpc.stabilizer()
+plans = [stats_optimizer.solve(0.0, Q0)]
+for q in default_run.q[1:40]:
+    plans.append(stats_optimizer.solve(0.0, q, plans[-1]))
+evaluations, solver_total, steps = 0.0, 0.0, []
+for k in range(1, 40):
+    tic = time.perf_counter()
+    plan = stats_optimizer.solve(0.0, default_run.q[k], plans[k - 1])
+    steps.append(time.perf_counter() - tic)
+    stats = stats_optimizer._nlp._function.stats()
+    evaluations += sum(v for key, v in stats.items() if key.startswith("t_wall_nlp_"))
+    solver_total += plan.solve_time
+step_mean, count = float(np.mean(steps)), len(steps)
+print(f"  mean step {1e3 * step_mean:.2f} ms: function evaluations "
+      f"{1e3 * evaluations / count:.2f} ms, linear algebra and solver "
+      f"{1e3 * (solver_total - evaluations) / count:.2f} ms, Python around the solver "
+      f"{1e3 * (step_mean - solver_total / count):.2f} ms")
+
+# -- 3. the Chapter 7 trajectory layer -------------------------------------------------------
+print("3. Chapter 7 trajectory layer (7.17) along the seeded diamond run, times per solve")
+diamond = formation.Formation.diamond()
+laws = formation.formation_laws(diamond)
+goal = (16.0, 4.0, 0.245)
+layer_figures = {}
+for solver, jit in [("ipopt", False), ("fatrop", False)] + ([("fatrop", True)] if JIT else []):
+    layer = formation.TrajectoryLayer(goal, formation.TrajectoryLayerDesign(solver=solver,
+                                                                            jit=jit))
+    start = time.perf_counter()
+    run = formation.simulate(diamond, formation.scattered_placement(diamond, seed=1), goal=goal,
+                             t_final=20.0, laws=laws, trajectory_layer=layer,
+                             check_online=False)
+    solves = run.solve_times[np.array([s != "arrived" for s in run.statuses])]
+    name = f"{solver}{' + compiled' if jit else ''}"
+    layer_figures[name] = line(name, solves, time.perf_counter() - start,
+                               extra=f", arrival {run.arrival_time:.1f} s, "
+                                     f"{int(run.fallback.sum())} failed")
+best = layer_figures["fatrop + compiled" if JIT else "fatrop"]
+print(f"  default: median {1e3 * best[0]:.2f} ms (goal <= 2 ms), p95 {1e3 * best[1]:.2f} ms "
+      f"(goal <= 5 ms)")
+
+# -- 4. path following -----------------------------------------------------------------------
+print("4. path following (Section 6.3), figure eight, 36 s, noisy plant; times per step")
+path_figures = {}
+for label, options in (("constant nu = 3", {}),
+                       ("nu optimised in the QP", {"speed_bounds": (1.0, 8.0),
+                                                   "speed_weight": 0.01})):
     start = time.perf_counter()
     run = pathfollow.follow(pathfollow.figure_eight(), [0.55, 0.1, 0.0], 36.0, seed=0, **options)
-    report(label, run.solve_times, time.perf_counter() - start)
-    print("    (the loop time above is for the 36 s run)")
+    path_figures[label] = line(label, run.solve_times, time.perf_counter() - start)
+ratio = path_figures["nu optimised in the QP"][0] / path_figures["constant nu = 3"][0]
+print(f"  optimised / constant speed, median step: {ratio:.2f} (goal: at most 1.5)")

@@ -22,7 +22,7 @@ numpydoc = pytest.importorskip("numpydoc.docscrape")
 import thesislib  # noqa: E402
 
 MODULES = [
-    "models", "geometry", "lie", "tracking", "examples", "feedback", "ocp", "mpc", "stability",
+    "models", "geometry", "lie", "tracking", "examples", "feedback", "nlp", "ocp", "mpc", "stability",
     "optimal", "lqr", "explicit", "pathfollow", "formation", "reorg", "plotting", "report",
 ]
 

@@ -53,7 +53,7 @@ def test_mpc_enters_sigma_and_meets_the_terminal_constraint_at_every_solve():
 def test_loop_falls_back_to_k_aux_when_the_solver_fails_and_says_so():
     failing = mpc.SampledDataMPC(models.unicycle, ocp.running_cost, delta=0.1, Tp=1.0,
                                  terminal_set=mpc.HeadingTerminalSet(), tail=feedback.k_aux_law(),
-                                 u_min=(-1, -1), u_max=(1, 1), ipopt_options={"max_iter": 1})
+                                 u_min=(-1, -1), u_max=(1, 1), max_iter=1, backup_solver=None)
     q0 = [0.0, 1.0, math.pi / 2]
     run = mpc.run_mpc(failing, q0, 0.5)
     assert run.fallback.all()

@@ -89,3 +89,24 @@ def test_an_equal_options_beside_a_prebuilt_controller_is_accepted():
                             nu=3.0,
                             noise=False)
     assert len(run.t) == 4
+
+
+def test_the_optimised_speed_slows_the_reference_where_the_robot_cannot_follow():
+    path = pathfollow.figure_eight()
+    constant = pathfollow.follow(path, [0.55, 0.1, 0.0], 12.0, noise=False, nu=6.0)
+    chosen = pathfollow.follow(path, [0.55, 0.1, 0.0], 12.0, noise=False, nu=6.0,
+                               speed_bounds=(1.0, 8.0), speed_weight=0.01)
+    relaxed = [sum("relaxed" in s for s in run.statuses) for run in (constant, chosen)]
+    assert relaxed[0] > 0 and relaxed[1] < relaxed[0]
+    assert chosen.nu.min() < 5.5 and chosen.nu.max() <= 8.0
+    assert chosen.distance_after(3.0)[0] < constant.distance_after(3.0)[0]
+    # the speed moves by at most speed_step per sampling instant
+    assert np.max(np.abs(np.diff(chosen.nu))) <= 1.0 + 1e-9
+
+
+def test_a_prebuilt_speed_optimising_controller_starts_afresh_on_every_run():
+    path = pathfollow.figure_eight()
+    controller = pathfollow.PathFollowingMPC(path, speed_bounds=(1.0, 8.0), speed_weight=0.01)
+    first = pathfollow.follow(path, [0.55, 0.1, 0.0], 2.0, noise=False, controller=controller)
+    second = pathfollow.follow(path, [0.55, 0.1, 0.0], 2.0, noise=False, controller=controller)
+    np.testing.assert_array_equal(first.nu, second.nu)

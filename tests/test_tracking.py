@@ -4,6 +4,8 @@ import control
 import numpy as np
 import pytest
 import sympy as sp
+from hypothesis import given, settings
+from hypothesis import strategies as st
 
 from thesislib import lie, models, tracking
 
@@ -66,3 +68,15 @@ def test_bad_input():
         tracking.tracking_error([0, 0, 0], [0, 0])
     with pytest.raises(ValueError, match="speed"):
         tracking.flat_inputs([0.0], [0.0], [1.0], [1.0])
+
+
+@given(st.floats(-3, 3), st.floats(-3, 3), st.floats(1e-3, 1.0))
+@settings(deadline=None, max_examples=60)
+def test_the_closed_form_hold_of_the_error_model_is_the_matrix_exponential(v, w, h):
+    from thesislib import lqr
+
+    A, B = tracking.linearized_error_model(v, w)
+    Ad, Bd = lqr.zero_order_hold(A, B, h)
+    Ad_closed, Bd_closed = tracking.discretized_error_model([v], [w], h)
+    np.testing.assert_allclose(Ad_closed[0], Ad, atol=1e-9)
+    np.testing.assert_allclose(Bd_closed[0], Bd, atol=1e-9)

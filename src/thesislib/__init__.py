@@ -22,10 +22,10 @@ tracking
 examples
     The small worked examples of Chapter 2: parallel parking, the disk reconfiguration, the
     discontinuous decision, the dog paradox, stability curves and flat-output planning.
-feedback, ocp, mpc, stability
-    k_aux and bang-bang feedbacks, direct methods (Chapter 5), the sampled-data MPC loop for
-    any vehicle and its optimisers, the stabilising MPC of Chapter 6 and its stability
-    conditions.
+feedback, nlp, ocp, mpc, stability
+    k_aux and bang-bang feedbacks, the NLP solvers (IPOPT, FATROP, SQP), direct methods
+    (Chapter 5), the sampled-data MPC loop for any vehicle and its optimisers, the stabilising
+    MPC of Chapter 6 and its stability conditions.
 optimal, lqr, explicit
     Example 4 of Chapter 3, LQR and sampled-data LQR, the condensed constrained LQR and its
     explicit piecewise-affine solution (Chapters 3-4).

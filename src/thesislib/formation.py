@@ -48,6 +48,7 @@ from .geometry import rotation_matrix, wrap_angle
 from .lqr import zero_order_hold
 from .models import rk4_step, wheel_speed_robot
 from .mpc import DEFAULT_TP, HeadingTerminalSet, Plan, PlanFollower, Recorder, SampledDataMPC
+from .nlp import check_solver
 from .ocp import terminal_cost
 
 __all__ = [
@@ -789,6 +790,10 @@ class TrajectoryLayerDesign:
         ``rho = 0``; this book's ``rho = 0.5`` smooths the reference's arrival (with ``rho = 0``
         the wheel speeds chatter between the limits near the goal, the reference turns on the
         spot and the followers leave their boxes (7.25); Chapter 7 of the book shows both).
+    solver : str, default "fatrop"
+        The NLP solver of :class:`~thesislib.mpc.SampledDataMPC` (with IPOPT as its backup).
+    jit : bool, default False
+        Compile the problem's functions, see :class:`~thesislib.mpc.SampledDataMPC`.
     """
 
     delta: float = 0.1
@@ -799,8 +804,13 @@ class TrajectoryLayerDesign:
     substeps: int = 2
     obstacle_clearance: float | None = None
     control_weight: float = 0.5
+    solver: str = "fatrop"
+    jit: bool = False
 
     def __post_init__(self):
+        check_solver(self.solver)
+        if not isinstance(self.jit, bool):
+            raise ValueError(f"jit must be True or False; got {self.jit!r}")
         object.__setattr__(self, "delta", positive_number(self.delta, "delta"))
         object.__setattr__(self, "Tp", positive_number(self.Tp, "Tp"))
         object.__setattr__(self, "share", real_number(self.share, "share"))
@@ -902,7 +912,8 @@ class TrajectoryLayer:
             delta=design.delta, Tp=design.Tp,
             terminal_set=HeadingTerminalSet(tolerance=design.heading_tolerance),
             terminal_cost=_terminal_cost, tail=tail, u_min=(-bound, -bound),
-            u_max=(bound, bound), substeps=design.substeps, state_constraint=constraint)
+            u_max=(bound, bound), substeps=design.substeps, state_constraint=constraint,
+            solver=design.solver, jit=design.jit)
         self.delta = self.optimizer.delta
 
     def to_goal_frame(self, q) -> np.ndarray:
@@ -1411,7 +1422,7 @@ def simulate(formation: Formation, q0s, goal, t_final: float, *,
     vehicle_model = trajectory_layer.model                         # (7.6)-(7.8), every vehicle
     h = formation_layer.h
     follower = PlanFollower(trajectory_layer.fallback_law)  # the failure rule of run_mpc
-    # Sigma of the goal, widened by IPOPT's tolerance: with a control weight the reference
+    # Sigma of the goal, widened by the solver's tolerance: with a control weight the reference
     # settles on Sigma's boundary (|p| = 0.05 + 1e-7).
     sigma = TargetSet()
     target = TargetSet(radius=sigma.radius + 1e-6, heading=sigma.heading + 1e-6)

@@ -12,9 +12,11 @@ The pieces:
   sampling time ``delta``, the ``model``, ``solve(t, q, previous) -> Plan``, a
   ``fallback_law(q)`` and the ``running_cost(q, u, ops)``.
 * :class:`SampledDataMPC` - problem (4.2) for any :class:`~thesislib.models.KinematicModel`,
-  transcribed by multiple shooting on the sampling grid and built once in CasADi: free
-  piecewise-constant controls on ``[t, t + Tc]``, a tail law on ``[t + Tc, t + Tp]``, running
-  cost L, terminal cost W, terminal set S and state constraints, control bounds.
+  transcribed by multiple shooting on the sampling grid, laid out stage by stage and built
+  once in CasADi: free piecewise-constant controls on ``[t, t + Tc]``, a tail law on
+  ``[t + Tc, t + Tp]``, running cost L, terminal cost W, terminal set S and state
+  constraints, control bounds; solved by FATROP (default), IPOPT or an SQP method
+  (:mod:`thesislib.nlp`).
 * Small factories for the usual pieces: :func:`quadratic_cost`,
   :func:`quadratic_terminal_cost`, :class:`BoxTerminalSet` (and the unicycle's
   :class:`HeadingTerminalSet`).
@@ -61,8 +63,9 @@ from .feedback import (
 )
 from .geometry import wrap_angle
 from .models import KinematicModel, rk4_step, unicycle
-from .ocp import NLPConstraints, terminal_cost, timed_solve
+from .nlp import NLPConstraints, NLPSolver, check_solver
 from .ocp import running_cost as thesis_running_cost
+from .ocp import terminal_cost
 
 #: The thesis' horizon T = pi / w_max = pi (5.4)/(6.7) rounded *up* to the sampling grid of
 #: delta = 0.1 s, so that a half turn at w_max = 1 still fits in the horizon.
@@ -81,6 +84,7 @@ __all__ = [
     "Plan",
     "Optimizer",
     "MPCResult",
+    "DEFAULT_TOLERANCES",
     "SampledDataMPC",
     "BangBangMPC",
     "PlanFollower",
@@ -736,8 +740,14 @@ class MPCResult:
 # ---------------------------------------------------------------------------------------------
 
 
+#: Convergence tolerance of each solver in :class:`SampledDataMPC`: every solver then finds the
+#: optimum of an MPC step of Chapter 6 to within 1e-4 of its cost (``tests/test_nlp.py``).
+DEFAULT_TOLERANCES = {"ipopt": 1e-8, "fatrop": 1e-6, "sqp": 1e-5, "rti": 1e-5}
+
+
 class SampledDataMPC:
-    """The open-loop problem (4.2) for any kinematic model, built once and solved with IPOPT.
+    """The open-loop problem (4.2) for any kinematic model, built once and solved by one of the
+    NLP solvers of :mod:`thesislib.nlp`.
 
     Parameters
     ----------
@@ -772,8 +782,28 @@ class SampledDataMPC:
         ``<= 0`` entrywise; imposed at every predicted sampling instant ``t + delta, ...,
         t + Tp`` (the state constraint ``q in Q`` of (7.2), e.g. keeping clear of an
         obstacle).  :meth:`constraint_violation` evaluates it on measured states.
-    ipopt_options : dict, optional
-        Extra IPOPT options (``{"max_iter": 50}``, ...).
+    solver : {"fatrop", "ipopt", "sqp", "rti"}, default "fatrop"
+        The NLP solver (see :mod:`thesislib.nlp`): every solve is warm-started from the
+        shifted previous solution.  FATROP, the default, is the fastest on the loops of the
+        book with the smallest spread of step times (``benchmarks/bench_mpc_vehicles.py``).
+    tolerance : float, optional
+        Convergence tolerance of the solver; default :data:`DEFAULT_TOLERANCES`.
+    max_iter : int, default 200
+        Iteration limit of the solver (``"rti"`` takes one step).
+    solver_options : dict, optional
+        Extra options of the solver itself (``{"mu_strategy": "monotone"}`` for IPOPT, ...).
+        Since every solve but the first starts next to the solution, FATROP starts its barrier
+        parameter at ``mu_init = 1e-5`` here, and IPOPT warm-starts (``warm_start_init_point``)
+        with the adaptive barrier update.
+    jit : bool, default False
+        Compile the problem's functions with the system's C compiler (a few seconds when the
+        optimiser is built, about half the time per solve); see :mod:`thesislib.nlp`.
+    backup_solver : str or None, default "default"
+        A second solver tried, from the same initial guess, when ``solver`` fails: by default
+        IPOPT behind any other solver, and none behind IPOPT.  FATROP stops at its iteration
+        limit on a few of the 2,000 steps of Chapter 6's 56 starts where IPOPT converges; the
+        backup turns those into solutions at the price of one more solve (with at least 500
+        iterations allowed).  ``None`` leaves the failure to the loop's fallback.
 
     Raises
     ------
@@ -798,7 +828,10 @@ class SampledDataMPC:
                  Tc: float | None = None, terminal_cost: Callable | None = None,
                  terminal_set: TerminalSet | None = None, tail: Callable | None = None,
                  fallback: Callable | None = None, u_min=None, u_max=None, substeps: int = 2,
-                 state_constraint: Callable | None = None, ipopt_options: dict | None = None):
+                 state_constraint: Callable | None = None, solver: str = "fatrop",
+                 tolerance: float | None = None, max_iter: int = 200,
+                 solver_options: dict | None = None, jit: bool = False,
+                 backup_solver: str | None = "default"):
         if not isinstance(model, KinematicModel):
             raise ValueError(f"model must be a KinematicModel; got {short(model)}")
         if not callable(running_cost):
@@ -829,7 +862,26 @@ class SampledDataMPC:
         self.running_cost, self.terminal_cost = running_cost, terminal_cost
         self.terminal_set, self.tail, self.state_constraint = terminal_set, tail, state_constraint
         self._fallback = fallback
-        self._build(dict(ipopt_options or {}))
+        self.solver = check_solver(solver)
+        if solver_options is not None and not isinstance(solver_options, dict):
+            raise ValueError(f"solver_options must be a dict; got {short(solver_options)}")
+        # Every solve but the first starts next to the solution: FATROP starts its barrier
+        # parameter low, and IPOPT starts from the guess (the adaptive barrier update halves the
+        # iterations of its warm-started solves).
+        defaults: dict[str, dict[str, Any]] = {
+            "fatrop": {"mu_init": 1e-5},
+            "ipopt": {"warm_start_init_point": "yes", "mu_strategy": "adaptive"}}
+        options = dict(defaults.get(self.solver, {}))
+        options.update(solver_options or {})
+        tolerance = DEFAULT_TOLERANCES[self.solver] if tolerance is None else tolerance
+        if backup_solver == "default":
+            backup_solver = None if self.solver == "ipopt" else "ipopt"
+        if backup_solver is not None:
+            backup_solver = check_solver(backup_solver)
+            if backup_solver == self.solver:
+                raise ValueError(f"backup_solver must differ from solver ({self.solver!r})")
+        self.backup_solver = backup_solver
+        self._build(self.solver, tolerance, max_iter, options, jit, backup_solver)
 
     # -- laws ------------------------------------------------------------------------------
     def fallback_law(self, q) -> np.ndarray:
@@ -879,59 +931,119 @@ class SampledDataMPC:
 
     # -- building --------------------------------------------------------------------------
     def _interval(self) -> ca.Function:
-        """One sampling interval of ``[f; L]`` by ``substeps`` RK4 steps (held control)."""
+        """One sampling interval by ``substeps`` RK4 steps of ``[f; L]`` with a held control:
+        ``(q, u) -> (q_next, integral of L)``."""
         n, m = self.model.n, self.model.m
-        x = ca.SX.sym("x", n + 1)
+        q = ca.SX.sym("q", n)
         u = ca.SX.sym("u", m)
         h = self.delta / self.substeps
 
         def rhs(state):
-            q = state[:n]
-            return ca.vertcat(self.model.f_casadi(q, u), self.running_cost(q, u, ca))
+            return ca.vertcat(self.model.f_casadi(state[:n], u), self.running_cost(state[:n], u, ca))
 
-        state = x
+        state = ca.vertcat(q, 0)
         for _ in range(self.substeps):
             state = rk4_step(rhs, state, h)
-        return ca.Function("interval", [x, u], [state])
+        return ca.Function("interval", [q, u], [state[:n], state[n]])
 
-    def _build(self, ipopt_options: dict) -> None:
+    def _build(self, solver: str, tolerance: float, max_iter: int, options: dict,
+               jit: bool, backup: str | None) -> None:
+        """Lay the problem out stage by stage, ``x_0, u_0, x_1, u_1, ..., x_Np``, with the
+        dynamics as gap-closing constraints, so that every solver (FATROP's structure
+        detection included) sees the optimal control structure."""
         n, m, Nc, Np = self.model.n, self.model.m, self.Nc, self.Np
         self._step = self._interval()
         q_t = ca.SX.sym("q_t", n)
-        X = ca.SX.sym("X", n + 1, Np + 1)
-        U = ca.SX.sym("U", m, Nc)
+        X = [ca.SX.sym(f"x{k}", n) for k in range(Np + 1)]
+        U = [ca.SX.sym(f"u{k}", m) for k in range(Nc)]
+        w: list = []
+        lbx: list[float] = []
+        ubx: list[float] = []
+        x_index: list[np.ndarray] = []
+        u_index: list[np.ndarray] = []
+        for k in range(Np + 1):
+            x_index.append(np.arange(len(lbx), len(lbx) + n))
+            w.append(X[k])
+            lbx += [-np.inf] * n
+            ubx += [np.inf] * n
+            if k < Nc:
+                u_index.append(np.arange(len(lbx), len(lbx) + m))
+                w.append(U[k])
+                lbx += self.u_min.tolist()
+                ubx += self.u_max.tolist()
         constraints = NLPConstraints()
-        constraints.equal(X[:, 0] - ca.vertcat(q_t, 0))
-        tail = self.tail
-        for i in range(Np):
-            if i < Nc:
-                u_i = U[:, i]
+        g_blocks = []  # (name, stage, rows) of every constraint block, for the dual shift
+
+        def add(kind, stage, expression, lower, upper):
+            first = len(constraints)
+            constraints.between(expression, lower, upper)
+            g_blocks.append((kind, stage, np.arange(first, len(constraints))))
+
+        # Stage by stage, as FATROP's structure detection needs: the gap-closing constraint of
+        # stage k first, then the constraints on x_k (the initial condition at stage 0).
+        objective: Any = 0
+        controls = []
+        for k in range(Np):
+            if k < Nc:
+                u_k = U[k]
             else:
-                assert tail is not None  # Nc < Np only with a tail (checked in __init__)
-                u_i = ca.vertcat(tail(X[:n, i], ca))
-            constraints.equal(X[:, i + 1] - self._step(X[:, i], u_i))
+                assert self.tail is not None  # Nc < Np only with a tail (checked in __init__)
+                u_k = ca.vertcat(self.tail(X[k], ca))
+            controls.append(u_k)
+            x_next, cost = self._step(X[k], u_k)
+            objective = objective + cost
+            add("dynamics", k, X[k + 1] - x_next, 0.0, 0.0)
+            if k == 0:
+                add("initial", 0, X[0] - q_t, 0.0, 0.0)
+            elif self.state_constraint is not None:
+                add("path", k, _as_casadi(self.state_constraint(X[k], ca)), -np.inf, 0.0)
         if self.state_constraint is not None:
-            for i in range(1, Np + 1):
-                constraints.at_most(_as_casadi(self.state_constraint(X[:n, i], ca)))
+            add("path", Np, _as_casadi(self.state_constraint(X[Np], ca)), -np.inf, 0.0)
         if self.terminal_set is not None:
-            constraints.at_most(self.terminal_set.constraint(X[:n, Np]))
-        objective = X[n, Np]
+            add("terminal", Np, self.terminal_set.constraint(X[Np]), -np.inf, 0.0)
         if self.terminal_cost is not None:
-            objective = objective + self.terminal_cost(X[:n, Np], ca)
-        w = ca.vertcat(ca.vec(X), ca.vec(U))
-        options: dict[str, Any] = {"print_time": False, "ipopt.print_level": 0, "ipopt.sb": "yes",
-                   "ipopt.max_iter": 200, "ipopt.tol": 1e-7, "ipopt.constr_viol_tol": 1e-8,
-                   "ipopt.warm_start_init_point": "yes",
-                   # the adaptive barrier update halves the iterations of warm-started solves
-                   "ipopt.mu_strategy": "adaptive"}
-        options.update({f"ipopt.{k}": v for k, v in ipopt_options.items()})
-        self._solver = ca.nlpsol("mpc", "ipopt", {"x": w, "p": q_t, "f": objective,
-                                                  "g": constraints.g}, options)
-        n_x = (n + 1) * (Np + 1)
-        self._lbx = np.r_[-np.inf * np.ones(n_x), np.tile(self.u_min, Nc)]
-        self._ubx = np.r_[np.inf * np.ones(n_x), np.tile(self.u_max, Nc)]
-        self._lbg, self._ubg = constraints.lbg, constraints.ubg
-        self._n_x = n_x
+            objective = objective + self.terminal_cost(X[Np], ca)
+        w_all = ca.vertcat(*w)
+        nlp = {"x": w_all, "p": q_t, "f": objective, "g": constraints.g}
+        self._nlp = NLPSolver(nlp, constraints, lbx, ubx, solver=solver, tolerance=tolerance,
+                              max_iter=max_iter, options=options, jit=jit, name="mpc")
+        self._backup = None if backup is None else NLPSolver(
+            nlp, constraints, lbx, ubx, solver=backup, tolerance=DEFAULT_TOLERANCES[backup],
+            max_iter=max(max_iter, 500), name="mpc_backup")
+        # Everything a plan needs from a solution, in one call: states, every control of the
+        # prediction horizon (the tail law's included) and the running cost of each interval.
+        self._unpack = ca.Function("unpack", [w_all], [ca.horzcat(*X), ca.horzcat(*controls)])
+        self._x_index, self._u_index = np.array(x_index), np.array(u_index)
+        self._shift_w = self._stagewise_shift(x_index, u_index, len(lbx))
+        self._shift_g = self._block_shift(g_blocks, len(constraints))
+
+    @property
+    def interval(self) -> ca.Function:
+        """The prediction over one sampling interval, ``(q, u) -> (q_next, integral of L)``:
+        ``substeps`` RK4 steps of ``[f; L]`` with the control held (what the NLP uses)."""
+        return self._step
+
+    @staticmethod
+    def _stagewise_shift(x_index, u_index, size) -> np.ndarray:
+        """For each decision variable, the one of the previous solution one stage later."""
+        shift = np.arange(size)
+        for k, rows in enumerate(x_index):
+            shift[rows] = x_index[min(k + 1, len(x_index) - 1)]
+        for k, rows in enumerate(u_index):
+            shift[rows] = u_index[min(k + 1, len(u_index) - 1)]
+        return shift
+
+    @staticmethod
+    def _block_shift(blocks, size) -> np.ndarray:
+        """For each constraint row, the row of the same kind one stage later (the last stage
+        and the initial and terminal constraints keep their own)."""
+        shift = np.arange(size)
+        by_stage = {(kind, stage): rows for kind, stage, rows in blocks}
+        for kind, stage, rows in blocks:
+            later = by_stage.get((kind, stage + 1))
+            if kind in ("dynamics", "path") and later is not None and later.size == rows.size:
+                shift[rows] = later
+        return shift
 
     # -- solving ---------------------------------------------------------------------------
     def rollout(self, q, controls) -> np.ndarray:
@@ -953,31 +1065,34 @@ class SampledDataMPC:
         states[0] = np.r_[q, 0.0]
         for i in range(self.Np):
             u_i = controls[i] if i < self.Nc else self._tail_numpy(states[i, : self.model.n])
-            states[i + 1] = np.asarray(self._step(states[i], u_i)).ravel()
+            q_next, cost = self._step(states[i, : self.model.n], u_i)
+            states[i + 1] = np.r_[np.asarray(q_next).ravel(), states[i, -1] + float(cost)]
         return states
 
-    def _initial_guess(self, q, previous: Plan | None) -> np.ndarray:
-        if previous is not None and previous.warm is not None:
-            # Shift the previous solution by one interval: states, controls and the running
-            # cost z (re-based to start at zero), extended by one step at the end.
-            free = previous.u[: previous.control_horizon]
-            nxt = previous.u[previous.control_horizon] if previous.control_horizon < len(
-                previous.u) else free[-1]
-            controls = np.vstack([free[1:], nxt[None, :]])
-            old = np.asarray(previous.warm)[: self._n_x].reshape(self.Np + 1, self.model.n + 1)
-            last_u = controls[-1] if self.Nc == self.Np else self._tail_numpy(old[-1, : self.model.n])
-            states = np.vstack([old[1:], np.asarray(self._step(old[-1], last_u)).ravel()])
-            states[:, -1] -= states[0, -1]
-            states[0, : self.model.n] = q
-            return np.r_[states.ravel(), controls.ravel()]
-        # Cold start: the fallback law applied along its own prediction, interval by interval.
-        controls = np.array([np.clip(self.fallback_law(q), self.u_min, self.u_max)] * self.Nc)
-        states = self.rollout(q, controls)
-        for i in range(self.Nc):
-            controls[i] = np.clip(self.fallback_law(states[i, : self.model.n]), self.u_min,
-                                  self.u_max)
-            states = self.rollout(q, controls)
-        return np.r_[states.ravel(), controls.ravel()]
+    def _initial_guess(self, q, previous: Plan | None):
+        """Primal and dual initial guess: the previous solution shifted by one interval (its
+        last stage repeated), or the fallback law along its own prediction (no multipliers) at
+        a cold start."""
+        if previous is not None and isinstance(previous.warm, _Warm):
+            warm = previous.warm
+            w = warm.w[self._shift_w]
+            w[self._x_index[0]] = q
+            if self.Nc == self.Np:   # the last stage: one more interval with the last control
+                last = self._x_index[-1]
+                w[last] = np.asarray(self._step(w[last], w[self._u_index[-1]])[0]).ravel()
+            return w, warm.lam_x[self._shift_w], warm.lam_g[self._shift_g]
+        w = np.empty(self._nlp.lbx.size)
+        state = np.asarray(q, dtype=float)
+        for k in range(self.Np):
+            w[self._x_index[k]] = state
+            if k < self.Nc:
+                u_k = np.clip(self.fallback_law(state), self.u_min, self.u_max)
+                w[self._u_index[k]] = u_k
+            else:
+                u_k = self._tail_numpy(state)
+            state = np.asarray(self._step(state, u_k)[0]).ravel()
+        w[self._x_index[self.Np]] = state
+        return w, None, None
 
     def solve(self, t: float, q, previous: Plan | None = None) -> Plan:
         """Solve (4.2) from the measured state ``q`` at time ``t`` (angles wrapped).
@@ -989,27 +1104,40 @@ class SampledDataMPC:
         q : array_like, shape (n,)
             The measured state.
         previous : Plan, optional
-            The last accepted plan, to warm-start from its shifted solution.
+            The last accepted plan, to warm-start from its shifted solution (primal and dual).
 
         Returns
         -------
         Plan
-            ``success`` says whether IPOPT found a solution.
+            ``success`` says whether the solver found a solution.
         """
         q = self.model.wrap(real_array(q, "q", shape=(self.model.n,)))
-        w0 = self._initial_guess(q, previous)
-        solution, stats, solve_time = timed_solve(self._solver, w0, q, self._lbx, self._ubx,
-                                                  self._lbg, self._ubg)
-        w = np.asarray(solution["x"]).ravel()
-        states = w[: self._n_x].reshape(self.Np + 1, self.model.n + 1)
-        free = w[self._n_x:].reshape(self.Nc, self.model.m)
-        tail = [self._tail_numpy(states[i, : self.model.n]) for i in range(self.Nc, self.Np)]
-        controls = np.vstack([free] + ([np.array(tail)] if tail else []))
-        return Plan(u=controls, control_horizon=self.Nc, q=states[:, : self.model.n],
-                    cost=float(solution["f"]),
-                    status=str(stats["return_status"]), success=bool(stats["success"]),
-                    iterations=int(stats["iter_count"]), solve_time=solve_time, warm=w)
+        w0, lam_x0, lam_g0 = self._initial_guess(q, previous)
+        solution = self._nlp(w0, q, lam_x0, lam_g0)
+        status, iterations, solve_time = solution.status, solution.iterations, solution.solve_time
+        if not solution.success and self._backup is not None:
+            retry = self._backup(w0, q, lam_x0, lam_g0)
+            status = f"{self.solver}: {status}; {self.backup_solver}: {retry.status}"
+            iterations += retry.iterations
+            solve_time += retry.solve_time
+            solution = retry
+        if self.Nc == self.Np:   # no tail law to evaluate: read the plan off the solution
+            states, controls = solution.x[self._x_index], solution.x[self._u_index]
+        else:
+            states, controls = (np.asarray(a).T for a in self._unpack(solution.x))
+        return Plan(u=controls, control_horizon=self.Nc, q=states, cost=solution.f,
+                    status=status, success=solution.success, iterations=iterations,
+                    solve_time=solve_time,
+                    warm=_Warm(solution.x, solution.lam_x, solution.lam_g))
 
+
+@dataclass(frozen=True)
+class _Warm:
+    """A solution of :class:`SampledDataMPC` kept for the next warm start."""
+
+    w: np.ndarray
+    lam_x: np.ndarray
+    lam_g: np.ndarray
 
 
 # ---------------------------------------------------------------------------------------------
@@ -1446,7 +1574,8 @@ def run_mpc(optimizer: Optimizer, q0, t_final: float, plant: KinematicModel | No
 
 def stabilize(q0, t_final: float = 20.0, delta: float | None = None, Tp: float | None = None,
               Tc: float | None = None, u_bound: float | None = None, substeps: int | None = None,
-              design: StabilizingDesign | None = None, plant_substeps: int = 20,
+              design: StabilizingDesign | None = None, solver: str | None = None,
+              jit: bool | None = None, plant_substeps: int = 20,
               optimizer: SampledDataMPC | None = None, stop=None, progress=None) -> MPCResult:
     """Point stabilisation of the unicycle by MPC, Section 6.2.
 
@@ -1456,7 +1585,7 @@ def stabilize(q0, t_final: float = 20.0, delta: float | None = None, Tp: float |
         Initial configuration ``(x, y, theta)``; the heading is wrapped to ``(-pi, pi]``.
     t_final : float
         Length of the run (s), a multiple of ``delta``.
-    delta, Tp, Tc, u_bound, substeps, design
+    delta, Tp, Tc, u_bound, substeps, design, solver, jit
         The options of :func:`stabilizer` (defaults: the thesis' design parameters).  Give
         them *or* a prebuilt ``optimizer``: beside an ``optimizer`` an option is accepted only
         if it equals what the optimiser was built with, and otherwise refused.
@@ -1486,7 +1615,8 @@ def stabilize(q0, t_final: float = 20.0, delta: float | None = None, Tp: float |
     q0 = unicycle.wrap(real_array(q0, "q0", shape=(3,)))
     given: dict[str, Any] = {name: value for name, value in (("delta", delta), ("Tp", Tp), ("Tc", Tc),
                                              ("u_bound", u_bound), ("substeps", substeps),
-                                             ("design", design)) if value is not None}
+                                             ("design", design), ("solver", solver),
+                                             ("jit", jit)) if value is not None}
     if optimizer is None:
         optimizer = stabilizer(**given)
     else:
@@ -1497,7 +1627,8 @@ def stabilize(q0, t_final: float = 20.0, delta: float | None = None, Tp: float |
 
 def stabilizer(delta: float = 0.1, Tp: float = DEFAULT_TP, Tc: float | None = None,
                u_bound: float = 1.0, substeps: int = 2,
-               design: StabilizingDesign = THESIS_DESIGN) -> SampledDataMPC:
+               design: StabilizingDesign = THESIS_DESIGN, solver: str = "fatrop",
+               jit: bool = False) -> SampledDataMPC:
     """The unicycle's point-stabilising optimiser of :func:`stabilize` (Section 6.2), built once.
 
     L (6.8), ``terminal_weight * W`` (6.9), S (6.6)/(7.21) and k_aux (6.5) as tail and
@@ -1513,6 +1644,10 @@ def stabilizer(delta: float = 0.1, Tp: float = DEFAULT_TP, Tc: float | None = No
         RK4 steps per interval inside the optimiser.
     design : StabilizingDesign
         Terminal cost, terminal set and k_aux (tail and fallback).
+    solver : {"fatrop", "ipopt", "sqp", "rti"}, default "fatrop"
+        The NLP solver, see :class:`SampledDataMPC`.
+    jit : bool, default False
+        Compile the problem's functions, see :class:`SampledDataMPC`.
 
     Returns
     -------
@@ -1533,11 +1668,13 @@ def stabilizer(delta: float = 0.1, Tp: float = DEFAULT_TP, Tc: float | None = No
         unicycle, thesis_running_cost, delta=delta, Tc=Tc, Tp=Tp,
         terminal_set=design.terminal_set,
         terminal_cost=weighted_terminal_cost if design.terminal_weight > 0 else None,
-        tail=law, u_min=(-u_bound, -u_bound), u_max=(u_bound, u_bound), substeps=substeps)
+        tail=law, u_min=(-u_bound, -u_bound), u_max=(u_bound, u_bound), substeps=substeps,
+        solver=solver, jit=jit)
     optimizer.design = design
     optimizer.build_options = {"delta": float(delta), "Tp": float(Tp),
                                "Tc": float(Tp if Tc is None else Tc), "u_bound": float(u_bound),
-                               "substeps": int(substeps), "design": design}
+                               "substeps": int(substeps), "design": design, "solver": solver,
+                               "jit": jit}
     return optimizer
 
 
@@ -1551,7 +1688,8 @@ def _check_prebuilt(optimizer, given: dict) -> None:
                          "does not record its options; pass them to the optimiser's constructor "
                          "instead")
     for name, value in given.items():
-        same = value == built[name] if name == "design" else math.isclose(
+        exact = name in ("design", "solver", "jit")
+        same = value == built[name] if exact else math.isclose(
             float(value), float(built[name]), rel_tol=1e-12, abs_tol=1e-12)
         if not same:
             raise ValueError(f"{name}={value!r} contradicts the prebuilt optimizer, built with "

@@ -6,7 +6,8 @@ The Bolza problem (5.7) on the unicycle (5.1)::
 
 is put in Mayer form with the extra state ``z' = L(q, u)``, ``z(0) = 0`` (Section 5.3.1),
 discretised on the grid ``t_k = k h``, ``h = T / N`` by Euler's method (5.9) or classical RK4,
-and handed to IPOPT through CasADi.  Three control parameterisations are offered:
+and handed to an NLP solver through CasADi (IPOPT by default, see :mod:`thesislib.nlp`).
+Three control parameterisations are offered:
 
 ``"piecewise_constant"``
     ``u(t) = u_k`` on ``[t_k, t_{k+1})`` (5.11).
@@ -28,9 +29,7 @@ from __future__ import annotations
 
 import functools
 import math
-import time
 from dataclasses import dataclass, field
-from typing import Any
 
 import casadi as ca
 import numpy as np
@@ -38,6 +37,7 @@ import numpy as np
 from ._validate import nonnegative_integer, positive_integer, positive_number, real_array
 from .feedback import KAuxParameters, k_aux
 from .models import KinematicModel, rk4_step, unicycle
+from .nlp import NLPConstraints, NLPSolver, check_solver
 
 __all__ = [
     "TEST_PROBLEM_Q0",
@@ -50,8 +50,6 @@ __all__ = [
     "polynomial_controls",
     "fit_polynomial",
     "continuous_cost",
-    "NLPConstraints",
-    "timed_solve",
 ]
 
 #: Initial state of the test problem of Section 5.3.1.
@@ -142,11 +140,11 @@ class OCPResult:
     guess_cost : float
         The same cost for the initial guess the solver started from.
     status : str
-        IPOPT's return status.
+        The solver's return status.
     success : bool
-        Whether IPOPT reports a solution and the point is finite.
+        Whether the solver reports a solution and the point is finite.
     iterations : int
-        IPOPT iterations.
+        Solver iterations.
     solve_time : float
         Wall time of the solver call (s).
     defect : float
@@ -154,6 +152,8 @@ class OCPResult:
         from ``q0`` through the same integrator.
     parameters : numpy.ndarray
         The optimised control parameters (``u_k``, ``alpha`` or ``(K, F)``), flattened.
+    solver : str
+        The NLP solver that produced it.
     """
 
     parameterization: str
@@ -170,6 +170,7 @@ class OCPResult:
     solve_time: float
     defect: float
     parameters: np.ndarray = field(repr=False)
+    solver: str = "ipopt"
 
     @property
     def final_distance(self) -> float:
@@ -246,8 +247,12 @@ class DirectMethod:
         The plant (default: the unicycle (5.1)).
     kaux_parameters : KAuxParameters
         The k_aux that produces the initial guess (5.10)/(5.12).
-    ipopt_options : dict, optional
-        Extra IPOPT options (``{"max_iter": 500}``, ...).
+    solver : {"ipopt", "fatrop", "sqp"}, default "ipopt"
+        The NLP solver (:mod:`thesislib.nlp`); FATROP needs piecewise-constant controls posed
+        simultaneously (the stage structure).  The real-time iteration ``"rti"`` is for MPC
+        loops and refused here.
+    solver_options : dict, optional
+        Extra options of the solver itself (``{"max_iter": 500}`` for IPOPT, ...).
     smoothing : float
         See :func:`terminal_cost`.
     polynomial_basis : {"scaled", "raw"}
@@ -259,7 +264,8 @@ class DirectMethod:
                  degree: int = 3, u_min=(-1.0, -1.0), u_max=(1.0, 1.0),
                  model: KinematicModel = unicycle,
                  kaux_parameters: KAuxParameters = KAuxParameters(),
-                 ipopt_options: dict | None = None, smoothing: float = 1e-10,
+                 solver: str = "ipopt", solver_options: dict | None = None,
+                 smoothing: float = 1e-10,
                  polynomial_basis: str = "scaled"):
         if parameterization not in PARAMETERIZATIONS:
             raise ValueError(
@@ -292,7 +298,13 @@ class DirectMethod:
         self.smoothing = smoothing
         self.t = self.h * np.arange(self.N + 1)
         self._step = self._build_step()
-        self._build_nlp(ipopt_options or {})
+        self.solver = check_solver(solver)
+        if self.solver == "rti":
+            raise ValueError("solver='rti' takes real-time iterations inside an MPC loop; solve "
+                             "a direct method with 'ipopt', 'fatrop' or 'sqp'")
+        if solver_options is not None and not isinstance(solver_options, dict):
+            raise ValueError(f"solver_options must be a dict; got {solver_options!r}")
+        self._build_nlp(self.solver, dict(solver_options or {}))
 
     # ------------------------------------------------------------------------------------
     # Building
@@ -327,50 +339,62 @@ class DirectMethod:
         K = ca.reshape(P[: m * n], m, n)
         return ca.mtimes(K, q) + P[m * n:]
 
-    def _build_nlp(self, ipopt_options: dict) -> None:
-        n, N = self.model.n, self.N
+    def _build_nlp(self, solver: str, solver_options: dict) -> None:
+        n, m, N = self.model.n, self.model.m, self.N
         q0 = ca.SX.sym("q0", n)
-        P = ca.SX.sym("P", self._n_parameters())
         simultaneous = self.formulation == "simultaneous"
-        if simultaneous:
-            X = ca.SX.sym("X", n + 1, N + 1)
-            w = ca.vertcat(ca.vec(X), P)
+        stagewise = simultaneous and self.parameterization == "piecewise_constant"
+        if solver == "fatrop" and not stagewise:
+            raise ValueError("solver='fatrop' needs the stage structure of piecewise-constant "
+                             "controls posed simultaneously; use 'ipopt' or 'sqp' for "
+                             f"{self.parameterization} controls by {self.formulation}")
+        if stagewise:
+            # x_0, u_0, x_1, u_1, ..., x_N: the layout FATROP's structure detection needs.
+            X_columns = [ca.SX.sym(f"x{k}", n + 1) for k in range(N + 1)]
+            U_columns = [ca.SX.sym(f"u{k}", m) for k in range(N)]
+            X, P = ca.horzcat(*X_columns), ca.vertcat(*U_columns)
+            w = ca.vertcat(*[v for k in range(N + 1)
+                             for v in ([X_columns[k], U_columns[k]] if k < N else [X_columns[k]])])
+            stage = (n + 1) + m
+            state_rows = [np.arange(k * stage, k * stage + n + 1) for k in range(N + 1)]
+            control_rows = [np.arange(k * stage + n + 1, (k + 1) * stage) for k in range(N)]
+            # Where each entry of the logical vector (vec(X), P) sits in w.
+            self._logical = np.concatenate(state_rows + control_rows)
         else:
-            w = P
+            P = ca.SX.sym("P", self._n_parameters())
+            X = ca.SX.sym("X", n + 1, N + 1)  # decision variables only when simultaneous
+            w = ca.vertcat(ca.vec(X), P) if simultaneous else P
+            self._logical = np.arange(w.shape[0])
         constraints = NLPConstraints()
         state = X[:, 0] if simultaneous else ca.vertcat(q0, 0)
-        if simultaneous:
-            constraints.equal(X[:, 0] - ca.vertcat(q0, 0))
         controls = []
         for k in range(N):
             u_k = self._control(P, k, state[:n])
             controls.append(u_k)
-            if self.parameterization != "piecewise_constant":   # bounds at the grid points
-                constraints.between(u_k, self.u_min, self.u_max)
             x_next = self._step(state, u_k)
             if simultaneous:
+                # The gap-closing constraint of stage k first, then the stage's own.
                 constraints.equal(X[:, k + 1] - x_next)
-                state = X[:, k + 1]
-            else:
-                state = x_next
+                if k == 0:
+                    constraints.equal(X[:, 0] - ca.vertcat(q0, 0))
+            if self.parameterization != "piecewise_constant":   # bounds at the grid points
+                constraints.between(u_k, self.u_min, self.u_max)
+            state = X[:, k + 1] if simultaneous else x_next
         objective = state[n] + terminal_cost(state[:n], ca, self.smoothing)
         self._trajectory = ca.Function("trajectory", [w, q0], [
             X if simultaneous else self._replay_symbolic(P, q0), ca.horzcat(*controls)])
         self._replay_parameters = ca.Function("replay", [P, q0], [self._replay_symbolic(P, q0)])
-        nlp = {"x": w, "p": q0, "f": objective, "g": constraints.g}
-        options: dict[str, Any] = {"print_time": False, "ipopt.print_level": 0,
-                                   "ipopt.sb": "yes", "ipopt.tol": 1e-10, "ipopt.constr_viol_tol": 1e-10,
-                   "ipopt.max_iter": 3000}
-        options.update({f"ipopt.{k}": v for k, v in ipopt_options.items()})
-        self._solver = ca.nlpsol("direct", "ipopt", nlp, options)
-        self._lbg, self._ubg = constraints.lbg, constraints.ubg
         lbx = -np.inf * np.ones(w.shape[0])
         ubx = np.inf * np.ones(w.shape[0])
         if self.parameterization == "piecewise_constant":
-            offset = (n + 1) * (N + 1) if simultaneous else 0
-            lbx[offset:] = np.tile(self.u_min, N)
-            ubx[offset:] = np.tile(self.u_max, N)
+            parameter_rows = self._logical[-self._n_parameters():]
+            lbx[parameter_rows] = np.tile(self.u_min, N)
+            ubx[parameter_rows] = np.tile(self.u_max, N)
+        self._solver = NLPSolver({"x": w, "p": q0, "f": objective, "g": constraints.g},
+                                 constraints, lbx, ubx, solver=solver, tolerance=1e-10,
+                                 max_iter=3000, options=solver_options, name="direct")
         self._lbx, self._ubx = lbx, ubx
+        self._lbg, self._ubg = constraints.lbg, constraints.ubg
         self._nlp_size = (int(w.shape[0]), len(constraints))
         # The raw NLP functions, for other solvers (see benchmarks/bench_direct_methods.py).
         self.nlp_functions = {
@@ -473,9 +497,11 @@ class DirectMethod:
         if self.formulation == "single_shooting":
             return parameters
         # Replaying the parameters gives a dynamically consistent state guess; vec(X) stacks
-        # the states of the grid one after the other.
+        # the states of the grid one after the other, and _logical places it in w.
         states = self._states_from_parameters(q0, parameters)
-        return np.r_[states.ravel(), parameters]
+        w = np.empty(self._logical.size)
+        w[self._logical] = np.r_[states.ravel(), parameters]
+        return w
 
     def _states_from_parameters(self, q0, parameters) -> np.ndarray:
         return np.asarray(self._replay_parameters(parameters, q0)).T
@@ -540,22 +566,21 @@ class DirectMethod:
             raise ValueError(f"initial_parameters must have {self._n_parameters()} entries")
         w0 = self._decision_vector(q0, parameters0)
         guess_cost = self.objective(q0, parameters0)
-        solution, stats, solve_time = timed_solve(self._solver, w0, q0, self._lbx, self._ubx,
-                                                  self._lbg, self._ubg)
-        w = np.asarray(solution["x"]).ravel()
+        solution = self._solver(w0, q0)
+        w = solution.x
         X, U = (np.asarray(a) for a in self._trajectory(w, q0))
-        parameters = w[-self._n_parameters():]
+        parameters = w[self._logical[-self._n_parameters():]]
         controls = U.T
         replayed = self.replay(q0, controls)
         defect = float(np.max(np.abs(replayed - X.T)))
-        finite = bool(np.all(np.isfinite(w)) and np.isfinite(float(solution["f"])))
+        finite = bool(np.all(np.isfinite(w)) and np.isfinite(solution.f))
         return OCPResult(
             parameterization=self.parameterization, formulation=self.formulation,
             integrator=self.integrator, t=self.t.copy(), q=X.T[:, : self.model.n],
-            u=controls, cost=float(solution["f"]) if finite else math.nan, guess_cost=guess_cost,
-            status=str(stats["return_status"]), success=bool(stats["success"]) and finite,
-            iterations=int(stats["iter_count"]), solve_time=solve_time, defect=defect,
-            parameters=parameters,
+            u=controls, cost=solution.f if finite else math.nan, guess_cost=guess_cost,
+            status=solution.status, success=solution.success and finite,
+            iterations=solution.iterations, solve_time=solution.solve_time, defect=defect,
+            parameters=parameters, solver=self.solver,
         )
 
 
@@ -609,110 +634,22 @@ def continuous_cost(q0, t, controls, substeps: int = 50, model: KinematicModel =
     return float(total + terminal_cost(q))
 
 
-class NLPConstraints:
-    """The constraints ``lbg <= g <= ubg`` of a CasADi NLP, gathered block by block.
-
-    Both transcriptions of the library (the direct methods here and the MPC of
-    :mod:`thesislib.mpc`) build their NLPs with it.
-    """
-
-    def __init__(self):
-        self._g, self._lower, self._upper = [], [], []
-
-    def equal(self, expression) -> None:
-        """Add ``expression == 0``.
-
-        Parameters
-        ----------
-        expression : casadi.MX or casadi.SX
-            Any shape; every entry is constrained.
-        """
-        self.between(expression, 0.0, 0.0)
-
-    def at_most(self, expression, bound=0.0) -> None:
-        """Add ``expression <= bound``.
-
-        Parameters
-        ----------
-        expression : casadi.MX or casadi.SX
-            Any shape; every entry is constrained.
-        bound : float or array_like, default 0.0
-            A scalar or one bound per entry.
-        """
-        self.between(expression, -np.inf, bound)
-
-    def between(self, expression, lower, upper) -> None:
-        """Add ``lower <= expression <= upper``.
-
-        Parameters
-        ----------
-        expression : casadi.MX or casadi.SX
-            Any shape; every entry is constrained.
-        lower, upper : float or array_like
-            Scalars or one bound per entry.
-        """
-        expression = ca.vec(expression if isinstance(expression, ca.MX) else ca.SX(expression))
-        size = expression.numel()
-        self._g.append(expression)
-        self._lower.extend(np.broadcast_to(np.asarray(lower, dtype=float), (size,)).tolist())
-        self._upper.extend(np.broadcast_to(np.asarray(upper, dtype=float), (size,)).tolist())
-
-    @property
-    def g(self):
-        """All constraint expressions, stacked."""
-        return ca.vertcat(*self._g) if self._g else ca.SX(0, 1)
-
-    @property
-    def lbg(self) -> np.ndarray:
-        """Lower bounds of all constraints added, in order."""
-        return np.array(self._lower)
-
-    @property
-    def ubg(self) -> np.ndarray:
-        """Upper bounds of all constraints added, in order."""
-        return np.array(self._upper)
-
-    def __len__(self) -> int:
-        return len(self._lower)
-
-
-def timed_solve(solver, x0, p, lbx, ubx, lbg, ubg):
-    """Call a CasADi ``nlpsol`` once and time it.
-
-    Parameters
-    ----------
-    solver : casadi.Function
-        A solver made by ``casadi.nlpsol``.
-    x0, p, lbx, ubx, lbg, ubg : array_like
-        Initial guess, parameters and bounds, passed on unchanged.
-
-    Returns
-    -------
-    solution : dict
-        The solver's outputs (``x``, ``f``, ``g``, ``lam_x``, ``lam_g``, ...).
-    stats : dict
-        ``solver.stats()`` of the call (``return_status``, ``success``, ``iter_count``, ...).
-    wall_time : float
-        Wall time of the call (s).
-    """
-    start = time.perf_counter()
-    solution = solver(x0=x0, p=p, lbx=lbx, ubx=ubx, lbg=lbg, ubg=ubg)
-    return solution, solver.stats(), time.perf_counter() - start
-
-
 def _initial_state(q0, n: int, model: KinematicModel | None = None) -> np.ndarray:
     q0 = real_array(q0, "q0", shape=(n,))
     return q0 if model is None else model.wrap(q0)
 
 
 @functools.lru_cache(maxsize=32)
-def _cached_method(parameterization, T, N, integrator, formulation, degree, u_min, u_max):
-    return DirectMethod(parameterization, T, N, integrator, formulation, degree, u_min, u_max)
+def _cached_method(parameterization, T, N, integrator, formulation, degree, u_min, u_max,
+                   solver):
+    return DirectMethod(parameterization, T, N, integrator, formulation, degree, u_min, u_max,
+                        solver=solver)
 
 
 def solve_direct(parameterization: str, q0=TEST_PROBLEM_Q0, T: float = 20.0, N: int = 100,
                  integrator: str = "euler", formulation: str | None = None, degree: int = 3,
-                 u_min=(-1.0, -1.0), u_max=(1.0, 1.0), initial_parameters=None) -> OCPResult:
+                 u_min=(-1.0, -1.0), u_max=(1.0, 1.0), initial_parameters=None,
+                 solver: str = "ipopt") -> OCPResult:
     """Solve the test problem (5.7) by a direct method; see :class:`DirectMethod`.
 
     The transcription is built once per distinct set of options and cached, so repeated calls
@@ -738,6 +675,8 @@ def solve_direct(parameterization: str, q0=TEST_PROBLEM_Q0, T: float = 20.0, N: 
         Control bounds.
     initial_parameters : array_like, optional
         Initial guess of the control parameters; by default the k_aux guess of the thesis.
+    solver : {"ipopt", "fatrop", "sqp"}, default "ipopt"
+        The NLP solver, see :class:`DirectMethod`.
 
     Returns
     -------
@@ -755,5 +694,6 @@ def solve_direct(parameterization: str, q0=TEST_PROBLEM_Q0, T: float = 20.0, N: 
     method = _cached_method(parameterization, positive_number(T, "T"), positive_integer(N, "N"),
                             integrator, formulation, nonnegative_integer(degree, "degree"),
                             tuple(real_array(u_min, "u_min", finite=False).ravel().tolist()),
-                            tuple(real_array(u_max, "u_max", finite=False).ravel().tolist()))
+                            tuple(real_array(u_max, "u_max", finite=False).ravel().tolist()),
+                            check_solver(solver))
     return method.solve(q0, initial_parameters)

@@ -27,7 +27,6 @@ from dataclasses import dataclass, field
 import control
 import daqp
 import numpy as np
-from scipy.optimize import minimize_scalar
 
 from ._validate import (
     callable_or_none,
@@ -40,10 +39,9 @@ from ._validate import (
 )
 from ._validate import seed as seed_value
 from .geometry import closest_point, wrap_angle
-from .lqr import zero_order_hold
 from .models import rk4_step
 from .mpc import Recorder
-from .tracking import linearized_error_model, tracking_error
+from .tracking import discretized_error_model, linearized_error_model, tracking_error
 
 __all__ = [
     "Path",
@@ -302,6 +300,9 @@ class PathFollowingMPC:
         If given, ``nu`` is chosen in these bounds in every problem.
     speed_weight : float
         Weight of ``(nu - nu_nominal)^2`` when the speed is optimised.
+    speed_step : float
+        When the speed is optimised: the largest change of ``nu`` from one step to the next
+        (the trust region of the linearisation in :meth:`plan_speed`).
     search_window : float
         ``tau0`` is searched within this distance (in ``tau``) of the previous one, so that
         the closest point cannot jump across the crossing of the eight.
@@ -310,7 +311,7 @@ class PathFollowingMPC:
     def __init__(self, path: Path, delta: float = 0.1, horizon: int = 20, Q=None, R=None,
                  u_max: float = 0.5, v_max: float = 1.0, w_max: float = 1.0, nu: float = 3.0,
                  speed_bounds: tuple[float, float] | None = None, speed_weight: float = 0.05,
-                 search_window: float = 3.0):
+                 speed_step: float = 1.0, search_window: float = 3.0):
         if not isinstance(path, Path):
             raise ValueError("path must be a thesislib.pathfollow.Path")
         delta = positive_number(delta, "delta")
@@ -324,6 +325,8 @@ class PathFollowingMPC:
                 raise ValueError(f"speed_bounds must be positive and contain nu={nu}; got "
                                  f"{speed_bounds}")
         speed_weight = nonnegative_number(speed_weight, "speed_weight")
+        self.speed_step = positive_number(speed_step, "speed_step")
+        self._last: tuple | None = None  # the previous plan and speed, for plan_speed
         search_window = positive_number(search_window, "search_window")
         self.path, self.delta, self.horizon = path, delta, horizon
         self.Q = np.diag([1.0, 1.0, 0.1]) if Q is None else real_array(Q, "Q", shape=(3, 3))
@@ -333,12 +336,50 @@ class PathFollowingMPC:
         self.search_window = search_window
         self._B = linearized_error_model(1.0, 0.0)[1]     # the input matrix of (2.44)
 
-    def _discrete(self, v_r, w_r):
-        """(6.19) frozen on one interval - the error model (2.44) at ``(v_r, w_r)`` - and its
-        exact zero-order hold over ``delta``: ``(A_d, B_d, A)``."""
-        A, B = linearized_error_model(v_r, w_r)
-        Ad, Bd = zero_order_hold(A, B, self.delta)
-        return Ad, Bd, A
+    def _prediction(self, tau0: float, nu: float):
+        """The reference over the horizon and the condensed error model (6.19) along it.
+
+        ``e_{k+1} = A_d,k e_k + B_d,k u_k`` with the exact zero-order hold of (2.44) at each
+        reference point, condensed to ``(e_1, ..., e_N) = Sx e_0 + Su U`` by the recursion
+        ``S_k = A_d,k S_{k-1}`` with ``B_d,k`` appended.  Returns the reference
+        ``(N + 1, 5)``, ``Sx`` ``(3N, 3)``, ``Su`` ``(3N, 2N)`` and ``A`` at the horizon's end.
+        """
+        N, n = self.horizon, 3
+        taus = tau0 + nu * self.delta * np.arange(N + 1)
+        reference = np.column_stack(self.path.reference(taus, nu))
+        Ad, Bd = discretized_error_model(reference[:N, 3], reference[:N, 4], self.delta)
+        Sx = np.empty((n * N, n))
+        Su = np.zeros((n * N, 2 * N))
+        state, inputs = np.eye(n), np.zeros((n, 2 * N))
+        for k in range(N):
+            state = Ad[k] @ state
+            inputs = Ad[k] @ inputs
+            inputs[:, 2 * k:2 * k + 2] = Bd[k]
+            Sx[n * k:n * (k + 1)], Su[n * k:n * (k + 1)] = state, inputs
+        A_end, _ = linearized_error_model(reference[-1, 3], reference[-1, 4])
+        return reference, Sx, Su, A_end
+
+    def _weights(self, A_end):
+        """Stage weights ``delta Q`` and ``delta R`` of (6.21), with the CARE solution at the
+        end of the horizon as terminal weight."""
+        n, N = 3, self.horizon
+        P, _, _ = control.care(A_end, self._B, self.Q, self.R)
+        Qbar = np.kron(np.eye(N), self.delta * self.Q)
+        Qbar[-n:, -n:] = np.asarray(P)
+        return Qbar, np.kron(np.eye(N), self.delta * self.R)
+
+    def _input_bounds(self, reference):
+        """``|u| <= U_max`` and the robot's ``|v_r - u1| <= v_max``, ``|w_r - u2| <= w_max``; where
+        the reference turns faster than the robot may within ``U_max``, ``U_max`` gives way."""
+        N = self.horizon
+        vr, wr = reference[:N, 3], reference[:N, 4]
+        upper, lower = np.empty(2 * N), np.empty(2 * N)
+        upper[0::2] = np.minimum(self.u_max, vr + self.v_max)
+        lower[0::2] = np.maximum(-self.u_max, vr - self.v_max)
+        upper[1::2] = np.minimum(self.u_max, wr + self.w_max)
+        lower[1::2] = np.maximum(-self.u_max, wr - self.w_max)
+        relaxed = bool(np.any(lower > upper))
+        return lower, np.maximum(upper, lower), relaxed
 
     def plan(self, q, tau0: float, nu: float):
         """Solve the QP from the robot state ``q`` with the reference starting at ``tau0``.
@@ -363,47 +404,15 @@ class PathFollowingMPC:
         status : str
             The QP solver's status.
         """
-        N, n = self.horizon, 3
-        taus = tau0 + nu * self.delta * np.arange(N + 1)
-        xr, yr, thr, vr, wr = self.path.reference(taus, nu)
-        q_r0 = np.array([xr[0], yr[0], thr[0]])
-        e0 = tracking_error(q, q_r0)
-        Phi = np.eye(n)
-        Sx = np.zeros((n * N, n))
-        Su = np.zeros((n * N, 2 * N))
-        blocks = []
-        for k in range(N):
-            Ad, Bd, _ = self._discrete(vr[k], wr[k])
-            blocks.append((Ad, Bd))
-        # prediction e_{k+1} = Ad_k e_k + Bd_k u_k, condensed
-        for k in range(N):
-            Ad, Bd = blocks[k]
-            Phi = Ad @ Phi
-            Sx[k * n:(k + 1) * n] = Phi
-            for j in range(k + 1):
-                prod = blocks[j][1]
-                for i in range(j + 1, k + 1):
-                    prod = blocks[i][0] @ prod
-                Su[k * n:(k + 1) * n, 2 * j:2 * j + 2] = prod
-        _, _, A_end = self._discrete(vr[-1], wr[-1])
-        P, _, _ = control.care(A_end, self._B, self.Q, self.R)
-        Qbar = np.kron(np.eye(N), self.delta * self.Q)
-        Qbar[-n:, -n:] = np.asarray(P)
-        Rbar = np.kron(np.eye(N), self.delta * self.R)
+        N = self.horizon
+        reference, Sx, Su, A_end = self._prediction(tau0, nu)
+        e0 = tracking_error(q, reference[0, :3])
+        Qbar, Rbar = self._weights(A_end)
+        free = Sx @ e0
         H = 2 * (Su.T @ Qbar @ Su + Rbar)
-        f = 2 * Su.T @ Qbar @ (Sx @ e0)
-        constant = float(e0 @ Sx.T @ Qbar @ Sx @ e0 + self.delta * e0 @ self.Q @ e0)
-        # |u| <= U_max and |v_r - u1| <= v_max, |w_r - u2| <= w_max, as simple bounds
-        upper = np.empty(2 * N)
-        lower = np.empty(2 * N)
-        upper[0::2] = np.minimum(self.u_max, vr[:N] + self.v_max)
-        lower[0::2] = np.maximum(-self.u_max, vr[:N] - self.v_max)
-        upper[1::2] = np.minimum(self.u_max, wr[:N] + self.w_max)
-        lower[1::2] = np.maximum(-self.u_max, wr[:N] - self.w_max)
-        # Where the reference turns faster than the robot can follow within |u| <= U_max, the
-        # robot's own limits win: U_max is relaxed just enough to keep the bounds consistent.
-        relaxed = bool(np.any(lower > upper))
-        upper = np.maximum(upper, lower)
+        f = 2 * Su.T @ Qbar @ free
+        constant = float(free @ Qbar @ free + self.delta * e0 @ self.Q @ e0)
+        lower, upper, relaxed = self._input_bounds(reference)
         x, fval, exitflag, _ = daqp.solve(0.5 * (H + H.T), f, np.zeros((0, 2 * N)), upper, lower,
                                           np.zeros(2 * N, dtype=np.int32))
         status = ("solved" if exitflag == 1 else f"daqp exit flag {exitflag}") + (
@@ -411,8 +420,81 @@ class PathFollowingMPC:
         cost = float(fval) + constant if exitflag == 1 else _INFEASIBLE_COST
         if exitflag != 1:
             x = np.zeros(2 * N)
-        reference = np.column_stack([xr, yr, thr, vr, wr])
         return np.asarray(x).reshape(N, 2), cost, reference, status
+
+    def plan_speed(self, q, tau0: float, nu0: float, U_guess=None):
+        """One QP in the inputs *and* the path speed, linearised in ``nu`` about ``nu0``.
+
+        The prediction ``e(U, nu) = Sx(nu) e0 + Su(nu) U`` depends on ``nu`` through the
+        reference; about ``(U_guess, nu0)`` it is ``e(U, nu0) + G (nu - nu0)`` with ``G`` the
+        derivative of ``Sx(nu) e0 + Su(nu) U_guess`` (a forward difference), and the cost gains
+        ``speed_weight (nu - nu_nominal)^2``.  The robot's limits ``|v_r(nu) - u1| <= v_max``
+        and ``|w_r(nu) - u2| <= w_max`` are linear constraints in ``(U, nu)``, so where the
+        reference turns faster than the robot can follow within ``U_max`` the QP slows the
+        reference down instead of relaxing ``U_max``; only when no speed in the bounds helps is
+        ``U_max`` relaxed.  ``nu`` stays in ``speed_bounds`` and within ``speed_step`` of
+        ``nu0`` (a trust region for the linearisation).
+
+        Parameters
+        ----------
+        q : array_like, shape (3,)
+            Robot pose.
+        tau0 : float
+            Path parameter of the reference at the current instant.
+        nu0 : float
+            The speed to linearise about (the previous step's).
+        U_guess : array_like, shape (horizon, 2), optional
+            The inputs to linearise about (the previous plan shifted); zero by default.
+
+        Returns
+        -------
+        controls : numpy.ndarray, shape (horizon, 2)
+        nu : float
+            The chosen path speed.
+        reference : numpy.ndarray, shape (horizon + 1, 5)
+            The reference at ``nu0``.
+        status : str
+        """
+        N, eps = self.horizon, 1e-4
+        reference, Sx, Su, A_end = self._prediction(tau0, nu0)
+        shifted, Sx_eps, Su_eps, _ = self._prediction(tau0, nu0 + eps)
+        e0 = tracking_error(q, reference[0, :3])
+        U0 = np.zeros(2 * N) if U_guess is None else np.asarray(U_guess, dtype=float).ravel()
+        G = ((Sx_eps - Sx) @ e0 + (Su_eps - Su) @ U0) / eps
+        Qbar, Rbar = self._weights(A_end)
+        # z = (U, dnu) with dnu = nu - nu0: e = free + Su U + G dnu.
+        free = Sx @ e0
+        M = np.column_stack([Su, G])
+        H = 2 * M.T @ Qbar @ M
+        H[:-1, :-1] += 2 * Rbar
+        H[-1, -1] += 2 * self.speed_weight
+        f = 2 * M.T @ Qbar @ free
+        f[-1] += 2 * self.speed_weight * (nu0 - self.nu)
+        # v_r(nu) - u1 and w_r(nu) - u2, linear in (U, dnu), within the robot's limits.
+        rates = (shifted[:N, 3:5] - reference[:N, 3:5]) / eps
+        A = np.zeros((2 * N, 2 * N + 1))
+        A[np.arange(2 * N), np.arange(2 * N)] = -1.0
+        A[:, -1] = rates.ravel()
+        centre = reference[:N, 3:5].ravel()
+        limits = np.tile([self.v_max, self.w_max], N)
+        if self.speed_bounds is None:
+            raise ValueError("plan_speed needs speed_bounds: build the controller with them")
+        lo, hi = self.speed_bounds
+        speed_lower = max(lo, nu0 - self.speed_step) - nu0
+        speed_upper = min(hi, nu0 + self.speed_step) - nu0
+        status = "solved"
+        for u_max in (self.u_max, np.inf):  # U_max gives way only if no speed helps
+            lower = np.r_[np.full(2 * N, -u_max), speed_lower, -limits - centre]
+            upper = np.r_[np.full(2 * N, u_max), speed_upper, limits - centre]
+            x, _, exitflag, _ = daqp.solve(0.5 * (H + H.T), f, A, upper, lower,
+                                           np.zeros(4 * N + 1, dtype=np.int32))
+            if exitflag == 1:
+                break
+            status = "solved, U_max relaxed"
+        if exitflag != 1:
+            return np.zeros((N, 2)), nu0, reference, f"daqp exit flag {exitflag}"
+        nu = float(np.clip(nu0 + x[-1], lo, hi))
+        return np.asarray(x[:-1]).reshape(N, 2), nu, reference, status
 
     def closest(self, q, tau_previous: float | None) -> float:
         """``tau0``: the closest point of the path to the robot (Figure 6.5).
@@ -463,14 +545,15 @@ class PathFollowingMPC:
         start = time.perf_counter()
         if self.speed_bounds is None:
             nu = self.nu
+            U, _, reference, status = self.plan(q, tau0, nu)
         else:
-            def objective(candidate):
-                cost = self.plan(q, tau0, candidate)[1]
-                return cost + self.speed_weight * (candidate - self.nu) ** 2
-
-            nu = float(minimize_scalar(objective, bounds=self.speed_bounds, method="bounded",
-                                       options={"xatol": 1e-2}).x)
-        U, cost, reference, status = self.plan(q, tau0, nu)
+            last = None if tau_previous is None else self._last
+            nu0 = self.nu if last is None else last[1]
+            guess = None if last is None else np.vstack([last[0][1:], last[0][-1:]])
+            U, nu, reference, status = self.plan_speed(q, tau0, nu0, guess)
+            self._last = (U, nu)
+            # the inputs of the applied control at the chosen speed
+            reference = np.column_stack(self.path.reference(np.array([tau0]), nu))
         solve_time = time.perf_counter() - start
         e = tracking_error(q, reference[0, :3])
         v = np.clip(reference[0, 3] * np.cos(e[2]) - U[0, 0], -self.v_max, self.v_max)
@@ -479,7 +562,7 @@ class PathFollowingMPC:
 
 
 _CONTROLLER_OPTIONS = ("delta", "horizon", "Q", "R", "u_max", "v_max", "w_max", "nu", "speed_bounds",
-                       "speed_weight", "search_window")
+                       "speed_weight", "speed_step", "search_window")
 
 
 def _same_path(first: Path, second: Path) -> bool:

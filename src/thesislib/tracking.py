@@ -16,7 +16,7 @@ from dataclasses import dataclass
 import numpy as np
 import sympy as sp
 
-from ._validate import real_array, real_number
+from ._validate import positive_number, real_array, real_number
 from .geometry import wrap_angle
 from .models import simulate_feedback, unicycle, unicycle_exact
 
@@ -24,6 +24,7 @@ __all__ = [
     "tracking_error",
     "error_dynamics",
     "linearized_error_model",
+    "discretized_error_model",
     "derive_error_dynamics",
     "derive_linearized_error_model",
     "flat_inputs",
@@ -96,6 +97,53 @@ def linearized_error_model(v_d: float, w_d: float):
     A = np.array([[0.0, w_d, 0.0], [-w_d, 0.0, v_d], [0.0, 0.0, 0.0]])
     B = np.array([[1.0, 0.0], [0.0, 0.0], [0.0, 1.0]])
     return A, B
+
+
+def discretized_error_model(v_d, w_d, h: float):
+    """Exact zero-order hold of the linearised error model (2.44) over ``h``, in closed form.
+
+    With ``c = cos(w_d h)`` and ``s = sin(w_d h)``, ``A_d = e^{A h}`` rotates ``(e1, e2)`` by
+    ``w_d h`` and feeds ``e3`` into them through ``v_d``; ``B_d = int_0^h e^{A t} dt B``.  Near
+    ``w_d h = 0`` the divided differences are replaced by their Taylor series.  This is what
+    :func:`thesislib.lqr.zero_order_hold` computes from a matrix exponential, for many
+    reference points at once.
+
+    Parameters
+    ----------
+    v_d, w_d : float or array_like, shape (K,)
+        Reference forward speeds (m/s) and turn rates (rad/s).
+    h : float
+        The hold time (s).
+
+    Returns
+    -------
+    A_d : numpy.ndarray, shape (K, 3, 3)
+    B_d : numpy.ndarray, shape (K, 3, 2)
+    """
+    v = np.atleast_1d(real_array(v_d, "v_d")).astype(float)
+    w = np.atleast_1d(real_array(w_d, "w_d")).astype(float)
+    if v.shape != w.shape or v.ndim != 1:
+        raise ValueError(f"v_d and w_d must be scalars or 1-D arrays of one shape; got "
+                         f"{v.shape} and {w.shape}")
+    h = positive_number(h, "h")
+    x = w * h
+    c, s = np.cos(x), np.sin(x)
+    small = np.abs(x) < 1e-4
+    safe = np.where(small, 1.0, x)
+    # Divided differences in x = w h, each times the power of h that makes it dimensional:
+    # sinc = sin(x)/x, cosc = (1 - cos x)/x, cubic = (x - sin x)/x^2, half = (1 - cos x)/x^2.
+    sinc = np.where(small, 1.0 - x**2 / 6, s / safe)
+    cosc = np.where(small, x / 2 - x**3 / 24, (1.0 - c) / safe)
+    cubic = np.where(small, x / 6 - x**3 / 120, (x - s) / safe**2)
+    half = np.where(small, 0.5 - x**2 / 24, (1.0 - c) / safe**2)
+    K = v.size
+    Ad = np.zeros((K, 3, 3))
+    Ad[:, 0, 0], Ad[:, 0, 1], Ad[:, 1, 0], Ad[:, 1, 1] = c, s, -s, c
+    Ad[:, 0, 2], Ad[:, 1, 2], Ad[:, 2, 2] = v * h * cosc, v * h * sinc, 1.0
+    Bd = np.zeros((K, 3, 2))
+    Bd[:, 0, 0], Bd[:, 1, 0] = h * sinc, -h * cosc
+    Bd[:, 0, 1], Bd[:, 1, 1], Bd[:, 2, 1] = v * h**2 * cubic, v * h**2 * half, h
+    return Ad, Bd
 
 
 def derive_error_dynamics():

@@ -1,0 +1,135 @@
+"""The NLP solvers behind the direct methods and the MPC: same optimum, failures reported.
+
+Tolerances stated here are the ones the book relies on: on the Chapter 5 test problem (RK4,
+N = 50) the solvers agree to a relative 1e-6 on the cost; on one warm-started MPC step of
+Chapter 6 every solver ends within 1e-4 of the cost IPOPT reaches at a tolerance of 1e-10.
+(With Euler steps the test problem has several local optima close together, and the solvers
+do not all find the same one; the chapter reports IPOPT's.)
+"""
+
+import warnings
+
+import numpy as np
+import pytest
+
+from thesislib import feedback, mpc, nlp, ocp
+from thesislib.models import double_integrator, unicycle
+
+Q0 = np.array([0.0, 1.0, np.pi / 2])
+SIGMA = feedback.TargetSet()
+
+
+def stabilizing(solver, **options):
+    design = mpc.THESIS_DESIGN
+    return mpc.SampledDataMPC(
+        unicycle, ocp.running_cost, delta=0.1, Tp=3.2, terminal_set=design.terminal_set,
+        terminal_cost=lambda q, ops: design.terminal_cost(q, ops, 1e-10),
+        tail=feedback.k_aux_law(design.kaux), u_min=(-1, -1), u_max=(1, 1), solver=solver,
+        **options)
+
+
+def test_an_unknown_solver_is_refused_with_the_valid_names():
+    with pytest.raises(ValueError, match="'ipopt', 'fatrop', 'sqp', 'rti'"):
+        nlp.check_solver("snopt")
+    with pytest.raises(ValueError, match="solver must be one of"):
+        stabilizing("knitro")
+    with pytest.raises(ValueError, match="solver must be one of"):
+        ocp.DirectMethod(solver="Ipopt")
+    with pytest.raises(ValueError, match="real-time"):
+        ocp.DirectMethod(solver="rti")
+    with pytest.raises(ValueError, match="stage structure"):
+        ocp.DirectMethod("polynomial", solver="fatrop")
+    with pytest.raises(ValueError, match="backup_solver must differ"):
+        stabilizing("fatrop", backup_solver="fatrop")
+
+
+@pytest.mark.parametrize("solver", ["fatrop", "sqp"])
+def test_every_solver_finds_ipopts_optimum_of_the_chapter_5_test_problem(solver):
+    reference = ocp.solve_direct("piecewise_constant", integrator="rk4", N=50)
+    result = ocp.solve_direct("piecewise_constant", integrator="rk4", N=50, solver=solver)
+    assert reference.success and result.success, (reference.status, result.status)
+    assert result.cost == pytest.approx(reference.cost, rel=1e-6)
+    assert result.defect < 1e-8
+    assert result.solver == solver
+
+
+def test_every_solver_finds_the_optimum_of_one_warm_started_mpc_step():
+    reference = stabilizing("ipopt", tolerance=1e-10)
+    solvers = {name: stabilizing(name, backup_solver=None) for name in nlp.SOLVERS}
+    plan = reference.solve(0.0, Q0)
+    for _ in range(5):                         # a few steps into the run, warm-started
+        q = plan.q[1] + np.array([1e-4, -1e-4, 1e-4])
+        best = reference.solve(0.0, q, plan)
+        for name, solver in solvers.items():
+            step = solver.solve(0.0, q, plan)
+            assert step.success, (name, step.status)
+            assert step.cost == pytest.approx(best.cost, abs=1e-4), name
+            assert mpc.THESIS_DESIGN.terminal_set.violation(step.q[-1]) < 1e-5, name
+        plan = best
+
+
+def test_the_real_time_iteration_alone_still_enters_sigma():
+    run = mpc.run_mpc(stabilizing("rti", backup_solver=None), Q0, 10.0)
+    assert not run.fallback.any(), set(run.statuses)
+    assert run.first_entry(SIGMA) < 10.0
+
+
+@pytest.mark.parametrize("solver", nlp.SOLVERS)
+def test_an_infeasible_problem_is_a_failure_for_every_solver_and_the_loop_falls_back(solver):
+    # Within 1 s and |u| <= 0.1 the double integrator cannot reach a box around 5 from rest.
+    controller = mpc.SampledDataMPC(
+        double_integrator, mpc.quadratic_cost(np.eye(2), np.eye(1), q_ref=(5.0, 0.0)),
+        delta=0.1, Tp=1.0, terminal_set=mpc.BoxTerminalSet((5.0, 0.0), (0.1, 0.1)),
+        u_min=(-0.1,), u_max=(0.1,), solver=solver, backup_solver=None, max_iter=100)
+    plan = controller.solve(0.0, [0.0, 0.0])
+    assert not plan.success, plan.status
+    run = mpc.run_mpc(controller, [0.0, 0.0], 0.5)
+    assert run.fallback.all()
+
+
+def test_the_backup_solver_turns_a_failed_solve_into_a_solution():
+    lonely = stabilizing("fatrop", backup_solver=None, max_iter=2)
+    backed = stabilizing("fatrop", max_iter=2)
+    assert not lonely.solve(0.0, Q0).success
+    plan = backed.solve(0.0, Q0)
+    assert plan.success and "ipopt" in plan.status
+
+
+def test_a_missing_compiler_falls_back_to_the_virtual_machine_with_a_warning(monkeypatch):
+    monkeypatch.setattr(nlp, "_c_compiler", lambda: None)
+    with warnings.catch_warnings(record=True) as caught:
+        warnings.simplefilter("always")
+        controller = stabilizing("fatrop", jit=True)
+    assert any("no C compiler" in str(w.message) for w in caught)
+    assert not controller._nlp.compiled
+    assert controller.solve(0.0, Q0).success
+
+
+@pytest.mark.skipif(nlp._c_compiler() is None, reason="no C compiler on this machine")
+def test_a_compiled_solver_gives_the_same_plan():
+    compiled, interpreted = stabilizing("fatrop", jit=True), stabilizing("fatrop")
+    assert compiled._nlp.compiled
+    first, second = compiled.solve(0.0, Q0), interpreted.solve(0.0, Q0)
+    assert first.success and second.success
+    assert first.cost == pytest.approx(second.cost, rel=1e-9)
+
+
+def test_nlp_solver_checks_its_arguments():
+    constraints = nlp.NLPConstraints()
+    import casadi as ca
+
+    x = ca.SX.sym("x", 2)
+    constraints.at_most(x[0] + x[1] - 1.0)
+    problem = {"x": x, "p": ca.SX.sym("p", 0), "f": ca.sumsqr(x), "g": constraints.g}
+    with pytest.raises(ValueError, match="lbx and ubx"):
+        nlp.NLPSolver(problem, constraints, [0.0], [1.0])
+    with pytest.raises(ValueError, match="tolerance"):
+        nlp.NLPSolver(problem, constraints, [0, 0], [1, 1], tolerance=0.0)
+    with pytest.raises(ValueError, match="options"):
+        nlp.NLPSolver(problem, constraints, [0, 0], [1, 1], options="fast")
+    with pytest.raises(ValueError, match="jit"):
+        nlp.NLPSolver(problem, constraints, [0, 0], [1, 1], jit="yes")
+    solution = nlp.NLPSolver(problem, constraints, [-1, -1], [1, 1])(np.array([0.5, 0.5]), [])
+    assert solution.success and solution.infeasibility <= 1e-9
+    assert np.allclose(solution.x, 0.0, atol=1e-7)
+    assert constraints.equality == [False]
