@@ -36,7 +36,7 @@ the iterations (the benchmark ``benchmarks/bench_mpc_vehicles.py`` measures both
 With ``jit=True`` the problem's functions (objective, constraints and their derivatives) are
 compiled to machine code by the system's C compiler when the solver is built, which takes a
 few seconds and halves FATROP's time per iteration; without a compiler the solver falls back
-to CasADi's virtual machine, with a warning, and says so in :attr:`NLPSolver.compiled`.
+to CasADi's virtual machine, with a warning, and says so in its ``compiled`` attribute.
 """
 
 from __future__ import annotations
