@@ -155,12 +155,13 @@ for _ in range(int(round(T_FINAL / DELTA))):
     state = models.simulate(models.unicycle, state, control_k[None, :], DELTA, 20).final
 figures["plain"] = line("plain CasADi script, IPOPT", steps, time.perf_counter() - start)
 
-default = figures["fatrop + compiled"] if JIT else figures["fatrop"]
-name = "fatrop + compiled" if JIT else "fatrop"
-print(f"  default ({name}): median {1e3 * default[0]:.2f} ms, p95 {1e3 * default[1]:.2f} ms "
-      f"(goals: median <= 1 ms, p95 <= 2 ms); "
-      f"{figures['do-mpc'][0] / default[0]:.1f}x faster than do-mpc at the median "
-      f"(goal: at least 5x), {figures['ipopt'][0] / default[0]:.1f}x faster than IPOPT")
+for name in ("fatrop", "fatrop + compiled") if JIT else ("fatrop",):
+    default = figures[name]
+    role = "library default" if name == "fatrop" else "fastest, jit=True"
+    print(f"  {name} ({role}): median {1e3 * default[0]:.2f} ms, p95 {1e3 * default[1]:.2f} ms "
+          f"(goals: median <= 1 ms, p95 <= 2 ms); "
+          f"{figures['do-mpc'][0] / default[0]:.1f}x faster than do-mpc at the median "
+          f"(goal: at least 5x), {figures['ipopt'][0] / default[0]:.1f}x faster than IPOPT")
 same = (abs(default_run.closed_loop_cost / reference_run.closed_loop_cost - 1),
         abs(default_run.first_entry(SIGMA) - reference_run.first_entry(SIGMA)))
 print(f"  same closed loop as IPOPT: cost within {100 * same[0]:.2f} % (tolerance 1 %), time "
@@ -204,9 +205,11 @@ for solver, jit in [("ipopt", False), ("fatrop", False)] + ([("fatrop", True)] i
     layer_figures[name] = line(name, solves, time.perf_counter() - start,
                                extra=f", arrival {run.arrival_time:.1f} s, "
                                      f"{int(run.fallback.sum())} failed")
-best = layer_figures["fatrop + compiled" if JIT else "fatrop"]
-print(f"  default: median {1e3 * best[0]:.2f} ms (goal <= 2 ms), p95 {1e3 * best[1]:.2f} ms "
-      f"(goal <= 5 ms)")
+for name in ("fatrop", "fatrop + compiled") if JIT else ("fatrop",):
+    best = layer_figures[name]
+    role = "library default" if name == "fatrop" else "fastest, jit=True"
+    print(f"  {name} ({role}): median {1e3 * best[0]:.2f} ms (goal <= 2 ms), "
+          f"p95 {1e3 * best[1]:.2f} ms (goal <= 5 ms)")
 
 # -- 4. path following -----------------------------------------------------------------------
 print("4. path following (Section 6.3), figure eight, 36 s, noisy plant; times per step")

@@ -1,38 +1,81 @@
-"""Chapter 8 timings, in one run: the DP against exhaustive search at N = 6 with 3 speeds
-(no separation: both exact); the DP with separation and 3 speeds at N = 8 against the exact
-branch and bound on the same instance.
+"""Chapter 8 timings, in one run, with the ratios the book's goals name.
+
+Fast calls are timed as the median of several, after a warm-up call.
+
+1. N = 6, 3 speeds, no separation: the DP against exhaustive search (both exact).
+2. N = 12, no separation: the assignment method against the DP (goal: at least 100x).
+3. N = 8, 3 speeds, separation 15: the MILP against branch and bound (both exact), and the DP.
+4. N = 12, 3 speeds, separation 15: the MILP (goal: optimal in under 10 s).
+5. N = 1000, no separation: the assignment method (goal: under 2 s).
 """
 
+import math
 import time
-
-import numpy as np
 
 from thesislib import reorg
 
-rng = np.random.default_rng(3)
-speeds = (1.0, 0.75, 0.5)
+SPEEDS = (1.0, 0.75, 0.5)
+EPSILON = 15.0
 
 
-def timed(**kwargs):
-    start = time.perf_counter()
-    result = reorg.reorganize(**kwargs)
-    return result, time.perf_counter() - start
+def timed(repeats=1, **kwargs):
+    """The result and the median wall time of ``repeats`` calls (after one warm-up call when
+    repeating, so that lazy imports are not timed)."""
+    if repeats > 1:
+        reorg.reorganize(**kwargs)
+    times = []
+    for _ in range(repeats):
+        start = time.perf_counter()
+        result = reorg.reorganize(**kwargs)
+        times.append(time.perf_counter() - start)
+    return result, sorted(times)[len(times) // 2]
 
 
-starts, targets = rng.uniform(0, 300, (6, 2)), rng.uniform(0, 300, (6, 2))
-dp, dp_time = timed(starts=starts, targets=targets, speeds=speeds)
-brute, brute_time = timed(starts=starts, targets=targets, speeds=speeds, method="exhaustive")
+def instance(seed, n):
+    starts, targets, _ = reorg.random_instance(seed, n, side=180 * math.sqrt(n), spacing=2 * EPSILON)
+    return dict(starts=starts, targets=targets)
+
+
+problem = instance(3, 6)
+dp, dp_time = timed(**problem, speeds=SPEEDS)
+brute, brute_time = timed(**problem, speeds=SPEEDS, method="exhaustive")
 assert abs(dp.time - brute.time) < 1e-9
 print("N = 6, 3 speeds, no separation (both exact):")
 print(f"  DP         : {dp_time * 1e3:9.1f} ms, {dp.states_visited:7d} states")
 print(f"  exhaustive : {brute_time * 1e3:9.1f} ms, {brute.states_visited:7d} candidates")
-print(f"  ratio exhaustive / DP: {brute_time / dp_time:.0f}x (goal: at least 100x)")
+print(f"  ratio exhaustive / DP: {brute_time / dp_time:.0f}x")
 
-starts, targets = rng.uniform(0, 480, (8, 2)), rng.uniform(0, 480, (8, 2))
-dp, dp_time = timed(starts=starts, targets=targets, speeds=speeds, separation=15.0)
-exact, exact_time = timed(starts=starts, targets=targets, speeds=speeds, separation=15.0,
-                          method="branch_and_bound")
-print("N = 8, 3 speeds, separation 15:")
-print(f"  DP with collisions : {dp_time:6.2f} s (goal: under 10 s), value {dp.time:.2f}, {dp.status}")
-print(f"  branch and bound   : {exact_time:6.2f} s (includes its DP start), value {exact.time:.2f}, "
-      f"{exact.status}")
+problem = instance(12, 12)
+dp, dp_time = timed(repeats=5, **problem)
+fast, fast_time = timed(repeats=21, **problem, method="assignment")
+assert abs(dp.time - fast.time) < 1e-9 * dp.time
+print("N = 12, no separation (both exact):")
+print(f"  DP         : {dp_time * 1e3:9.1f} ms, {dp.states_visited:7d} states")
+print(f"  assignment : {fast_time * 1e3:9.2f} ms, {fast.states_visited:7d} matchings")
+print(f"  ratio DP / assignment: {dp_time / fast_time:.0f}x (goal: at least 100x)")
+
+problem = instance(8, 8)
+dp, dp_time = timed(**problem, speeds=SPEEDS, separation=EPSILON)
+bnb, bnb_time = timed(**problem, speeds=SPEEDS, separation=EPSILON, method="branch_and_bound")
+exact, exact_time = timed(**problem, speeds=SPEEDS, separation=EPSILON, method="milp")
+assert abs(bnb.time - exact.time) < 1e-9 * exact.time
+print(f"N = 8, 3 speeds, separation {EPSILON:g}:")
+print(f"  DP with collisions : {dp_time:7.3f} s, value {dp.time:.2f}, {dp.status}")
+print(f"  branch and bound   : {bnb_time:7.3f} s (includes its DP start), value {bnb.time:.2f}, "
+      f"{bnb.status}")
+print(f"  MILP (HiGHS)       : {exact_time:7.3f} s, value {exact.time:.2f}, {exact.status}")
+print(f"  ratio branch and bound / MILP: {bnb_time / exact_time:.0f}x")
+
+problem = instance(12, 12)
+exact, exact_time = timed(**problem, speeds=SPEEDS, separation=EPSILON, method="milp",
+                          time_limit=60.0)
+print(f"N = 12, 3 speeds, separation {EPSILON:g}:")
+print(f"  MILP: {exact_time:.2f} s, {exact.status}, gap {exact.gap:.1e} "
+      f"(goal: optimal in under 10 s; the DP would visit "
+      f"{reorg.dp_state_estimate(12, 12, 3, True):.2e} states)")
+
+problem = instance(1000, 1000)
+fast, fast_time = timed(**problem, method="assignment")
+print("N = 1000, no separation:")
+print(f"  assignment: {fast_time:.2f} s, {fast.status}, {fast.states_visited} matchings "
+      "(goal: under 2 s)")

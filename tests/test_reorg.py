@@ -1,5 +1,6 @@
-"""The reorganisation DP of Chapter 8 (without obstacles so far)."""
+"""The reorganisation of Chapter 8: the DP, its exact references, the assignment and MILP methods."""
 
+import itertools
 import math
 
 import numpy as np
@@ -274,3 +275,168 @@ def test_branch_and_bound_at_its_node_limit_returns_a_feasible_not_optimal_answe
 def test_safety_review_reproducers(call, argument):
     with pytest.raises(ValueError, match=argument):
         call()
+
+
+# ---------------------------------------------------------------------------------------------
+# Exact methods at scale: assignment (no separation) and MILP (with one)
+# ---------------------------------------------------------------------------------------------
+
+def _random_instance(seed, n, extra, k, with_obstacle):
+    rng = np.random.default_rng(seed)
+    starts = rng.uniform(0, 100, (n, 2))
+    targets = rng.uniform(0, 100, (n + extra, 2))
+    speeds = tuple(np.linspace(1.5, 0.5, k))
+    obstacles = []
+    if with_obstacle:
+        x, y = rng.uniform(20, 70, 2)
+        obstacles = [reorg.Obstacle(x, x + rng.uniform(2, 20), y, y + rng.uniform(2, 20))]
+    return starts, targets, speeds, obstacles
+
+
+@settings(max_examples=40, deadline=None)
+@given(instances, st.integers(1, 4), st.integers(0, 2), st.integers(1, 3), st.booleans(),
+       st.sampled_from(reorg.OBJECTIVES))
+def test_assignment_equals_exhaustive_search_without_separation(seed, n, extra, k, obstacle,
+                                                                objective):
+    starts, targets, speeds, obstacles = _random_instance(seed, n, extra, k, obstacle)
+    brute = reorg.reorganize(starts, targets, speeds, obstacles=obstacles, objective=objective,
+                             method="exhaustive")
+    fast = reorg.reorganize(starts, targets, speeds, obstacles=obstacles, objective=objective,
+                            method="assignment")
+    assert fast.status == brute.status
+    if brute.feasible:
+        assert fast.time == pytest.approx(brute.time, rel=1e-12)
+        assert len(set(fast.assignment)) == n
+        assert not any(reorg.motion_meets(m.pieces, obstacles) for m in fast.paths)
+        if objective != "total_distance":
+            assert set(fast.speeds) == {max(speeds)}
+
+
+@settings(max_examples=40, deadline=None)
+@given(instances, st.integers(2, 4), st.integers(0, 1), st.integers(1, 3), st.booleans(),
+       st.sampled_from(reorg.OBJECTIVES), st.sampled_from([5.0, 15.0, 30.0]))
+def test_milp_equals_exhaustive_search_with_separation(seed, n, extra, k, obstacle, objective,
+                                                       separation):
+    starts, targets, speeds, obstacles = _random_instance(seed, n, extra, k, obstacle)
+    common = dict(speeds=speeds, separation=separation, obstacles=obstacles, objective=objective)
+    brute = reorg.reorganize(starts, targets, method="exhaustive", **common)
+    exact = reorg.reorganize(starts, targets, method="milp", **common)
+    assert exact.status == brute.status
+    if brute.feasible:
+        assert exact.time == pytest.approx(brute.time, rel=1e-9)
+        assert exact.gap is not None and exact.gap <= 1e-9
+        for i in range(n):          # collision-free by the exact scalar test
+            for j in range(i):
+                assert reorg.closest_approach(exact.paths[i], exact.paths[j])[0] >= separation
+        assert not any(reorg.motion_meets(m.pieces, obstacles) for m in exact.paths)
+
+
+def test_the_milp_proves_the_optimum_of_section_8_5():
+    # the example of Section 8.5 with three speeds and epsilon = 15: the DP is a heuristic
+    dp = reorg.reorganize(TABLE_8_1, TABLE_8_2, (0.5, 0.75, 1.0), separation=15.0)
+    exact = reorg.reorganize(TABLE_8_1, TABLE_8_2, (0.5, 0.75, 1.0), separation=15.0,
+                             method="milp")
+    bnb = reorg.reorganize(TABLE_8_1, TABLE_8_2, (0.5, 0.75, 1.0), separation=15.0,
+                           method="branch_and_bound")
+    assert exact.status == "optimal" and dp.status == "feasible"
+    assert exact.time == pytest.approx(bnb.time, rel=1e-9)
+    assert exact.time <= dp.time + 1e-9
+
+
+straight_motions = st.tuples(
+    st.floats(-10, 10), st.floats(-10, 10), st.floats(-10, 10), st.floats(-10, 10),
+    st.floats(0.1, 3.0))
+
+
+@settings(max_examples=200, deadline=None)
+@given(straight_motions, straight_motions, st.booleans(), st.booleans())
+def test_vectorised_closest_approach_equals_the_scalar_one(first, second, rest1, same_end):
+    x1, y1, u1, w1, v1 = first
+    x2, y2, u2, w2, v2 = second
+    if rest1:                      # a vehicle already at its target
+        u1, w1 = x1, y1
+    if same_end:                   # equal arrival times
+        u2, w2 = x2 + (u1 - x1) * v2 / v1, y2 + (w1 - y1) * v2 / v1
+    d, t = reorg.straight_closest_approaches([[x1, y1]], [[u1, w1]], [v1], [[x2, y2]],
+                                             [[u2, w2]], [v2])
+    m1, m2 = reorg.Motion.straight((x1, y1), (u1, w1), v1), reorg.Motion.straight((x2, y2), (u2, w2), v2)
+    exact, _ = reorg.closest_approach(m1, m2)
+    assert d[0] == pytest.approx(exact, abs=1e-9)
+    # the reported time is where that distance is reached
+    assert float(np.linalg.norm(m1.position(t[0])[0] - m2.position(t[0])[0])) == pytest.approx(
+        d[0], abs=1e-9)
+
+
+@settings(max_examples=100, deadline=None)
+@given(instances, st.booleans())
+def test_vectorised_clipping_equals_the_scalar_one(seed, axis_aligned):
+    rng = np.random.default_rng(seed)
+    A, F = rng.integers(0, 10, (5, 2)).astype(float), rng.integers(0, 10, (6, 2)).astype(float)
+    if axis_aligned:
+        F[:, 0] = A[0, 0]           # vertical segments from the first start
+    obstacle = reorg.Obstacle(3.0, 6.0, 2.0, 5.0)
+    t0, t1, hit = reorg._clip_segments(A, F, obstacle)
+    for i in range(len(A)):
+        for j in range(len(F)):
+            expected = obstacle.segment_intersection(A[i], F[j])
+            assert hit[i, j] == (expected is not None)
+            if expected is not None:
+                assert (t0[i, j], t1[i, j]) == pytest.approx(expected, abs=1e-12)
+
+
+def test_assignment_scales_to_a_thousand_vehicles():
+    rng = np.random.default_rng(5)
+    starts, targets = rng.uniform(0, 1000, (1000, 2)), rng.uniform(0, 1000, (1000, 2))
+    result = reorg.reorganize(starts, targets, method="assignment")
+    assert result.status == "optimal" and sorted(result.assignment) == list(range(1000))
+    # the bottleneck: no perfect matching uses only pairs strictly below it
+    from scipy.sparse import csr_matrix
+    from scipy.sparse.csgraph import maximum_bipartite_matching
+    D = np.linalg.norm(targets[None] - starts[:, None], axis=2)
+    below = maximum_bipartite_matching(csr_matrix(D < result.time - 1e-9), perm_type="column")
+    assert np.any(below < 0)
+
+
+def test_a_milp_stopped_by_its_time_limit_says_so():
+    rng = np.random.default_rng(11)
+    starts, targets = rng.uniform(0, 300, (14, 2)), rng.uniform(0, 300, (14, 2))
+    try:
+        result = reorg.reorganize(starts, targets, (1.0, 0.75, 0.5), separation=30.0,
+                                  method="milp", time_limit=1e-3)
+    except ValueError as error:
+        assert "time_limit" in str(error)
+    else:
+        assert result.status in ("feasible", "optimal")
+        assert result.gap is not None and (result.status == "optimal") == (result.gap <= 1e-9)
+
+
+@pytest.mark.parametrize("arguments, message", [
+    (dict(separation=10.0, method="assignment"), "separation"),
+    (dict(method="milp", time_limit=0.0), "time_limit"),
+    (dict(method="milp", time_limit=-1.0), "time_limit"),
+    (dict(method="dp", time_limit=1.0), "time_limit"),
+    (dict(method="milp", max_states=10), "max_states"),
+    (dict(method="assignment", max_states=10), "max_states"),
+    (dict(method="hungarian"), "method"),
+])
+def test_exact_methods_refuse_what_they_cannot_honour(arguments, message):
+    with pytest.raises(ValueError, match=message):
+        reorg.reorganize(TABLE_8_1, TABLE_8_2, **arguments)
+
+
+@settings(max_examples=25, deadline=None)
+@given(instances, st.integers(2, 4), st.integers(1, 2), st.sampled_from([5.0, 20.0, 40.0]))
+def test_conflict_table_equals_the_scalar_decision(seed, n, k, separation):
+    # detours (arcs) go through the bounding-box and sampling filters: every pair is checked
+    starts, targets, speeds, obstacles = _random_instance(seed, n, 1, k, True)
+    inst = reorg._Instance(reorg.real_array(starts, "s"), reorg.real_array(targets, "t"), speeds,
+                           separation, "max_time", tuple(obstacles))
+    table = inst.conflict_table()
+    for i, j, v, m, jm, vm in itertools.product(range(n), range(n + 1), range(k), range(n),
+                                               range(n + 1), range(k)):
+        if i == m or j == jm or not (np.isfinite(inst.D[i, j]) and np.isfinite(inst.D[m, jm])):
+            continue
+        distance, _ = reorg.closest_approach(inst.motion(i, j, v), inst.motion(m, jm, vm))
+        if abs(distance - separation) > 1e-6:
+            assert table[inst.move_index(i, j, v), inst.move_index(m, jm, vm)] == (
+                distance < separation)
