@@ -44,10 +44,13 @@ sphinx:
   local_extensions:
     thesis_bibstyle: book/_ext
     thesis_numbering: book/_ext
+    offline_pages: book/_ext
   extra_extensions:
     - sphinx_proof
     - sphinx.ext.autodoc
     - numpydoc
+    # MathJax 3 served from the book's own _static: the pages render their math offline
+    - sphinx-mathjax-offline
   config:
     # The API reference (book/api.md): numpydoc renders the docstrings' sections; types stay
     # plain text (the docstrings say "array_like, shape (n,)", which is no Python class).
@@ -62,6 +65,9 @@ sphinx:
     numfig_secnum_depth: 1
     nb_execution_raise_on_error: true
     nb_merge_streams: true
+    # the theme's light/dark switch starts from a mode (else it logs an error on every page)
+    html_context:
+      default_mode: light
     mathjax3_config:
       tex:
         tags: ams

@@ -30,3 +30,20 @@ def test_glyphs_are_placed_at_the_configuration(drawer, directional):
     ahead = (vertices - [2.0, -1.0]) @ [np.cos(np.pi / 3), np.sin(np.pi / 3)]
     assert (ahead.max() > -ahead.min() + 0.1) == directional
     plt.close(fig)
+
+
+def test_animation_embeds_its_frames_in_the_page():
+    from thesislib import plotting as plotting_module
+
+    t = np.linspace(0.0, 2.0, 21)
+    poses = np.column_stack([t, np.sin(t), np.cos(t)])
+    dots = np.column_stack([-t, t])
+    html = plotting_module.animate_motion([poses, dots], t, frames=5, circle_radius=0.2).data
+    assert html.count("data:image/jpeg;base64") == 5          # one embedded frame per frame
+    assert "http" not in html.split("<script", 1)[1][:200]     # its player is inline
+    with pytest.raises(ValueError, match="trajectories"):
+        plotting_module.animate_motion([poses[:-1]], t)
+    with pytest.raises(ValueError, match="frames"):
+        plotting_module.animate_motion([poses], t, frames=1)
+    with pytest.raises(ValueError, match="colors"):
+        plotting_module.animate_motion([poses, dots], t, colors=["red"])

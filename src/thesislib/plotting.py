@@ -30,6 +30,7 @@ __all__ = [
     "plot_partition",
     "plot_reorganization",
     "annotate_arrow",
+    "animate_motion",
 ]
 
 #: Okabe-Ito colours, safe for colour-blind readers; one role per colour across the book.
@@ -466,3 +467,116 @@ def annotate_arrow(ax, start, end, text: str | None = None, color: str = "black"
     if text:
         mid = (np.asarray(start, dtype=float) + np.asarray(end, dtype=float)) / 2 + offset
         ax.annotate(text, mid, color=color, ha="center", va="center")
+
+
+def animate_motion(trajectories, t, *, background=None, drawer=draw_unicycle, size: float = 0.3,
+                   colors=None, circle_radius: float | None = None, frames: int = 48,
+                   duration: float = 6.0, title: str = "", width: float = 5.2,
+                   height: float = 4.2, dpi: int = 64, unit: str = "m"):
+    """An animation of vehicles moving in the plane, as self-contained HTML for the book.
+
+    Each frame draws every vehicle at the same instant with the house glyph (``drawer``) when
+    its trajectory has a heading, as a dot otherwise, with the path travelled so far and,
+    optionally, a circle of ``circle_radius`` around it (half a separation: two circles touch
+    exactly when the vehicles are a separation apart).  Matplotlib renders the frames and
+    ``FuncAnimation.to_jshtml`` embeds them with their player in the page: no video encoder
+    and no file beside the page.
+
+    Parameters
+    ----------
+    trajectories : sequence of array_like, each shape (K, 2) or (K, 3)
+        Positions ``(x, y)`` or poses ``(x, y, theta)`` of each vehicle at the times ``t``.
+    t : array_like, shape (K,)
+        Common sample times (s), increasing.
+    background : callable, optional
+        ``background(ax)`` draws what does not move (targets, obstacles, a reference path).
+    drawer : callable, default draw_unicycle
+        Glyph for poses, called as ``drawer(ax, q, size=size, color=color)``.
+    size : float, default 0.3
+        Glyph size (m); dots are drawn at a fixed marker size.
+    colors : sequence of str, optional
+        One colour per vehicle; default the house colour of robots for all.
+    circle_radius : float, optional
+        Radius of a circle drawn around each vehicle (m).
+    frames : int, default 48
+        Number of frames, spread evenly over ``t``.
+    duration : float, default 6.0
+        Playing time of the whole animation (s).
+    title : str, default ""
+        Title; the frame's time is appended.
+    width, height : float
+        Figure size (inches).
+    dpi : int, default 64
+        Resolution of the frames (the embedded size grows with its square).
+    unit : str, default "m"
+        Unit of the axes.
+
+    Returns
+    -------
+    IPython.display.HTML
+        The animation with its player; displayed as the cell's output.
+
+    Raises
+    ------
+    ValueError
+        If a trajectory does not have one row per time, or ``frames`` is below 2.
+    """
+    from IPython.display import HTML
+    from matplotlib.animation import FuncAnimation
+
+    t = np.asarray(t, dtype=float).ravel()
+    paths = [np.asarray(q, dtype=float) for q in trajectories]
+    if not paths or any(q.ndim != 2 or q.shape[0] != len(t) or q.shape[1] < 2 for q in paths):
+        raise ValueError(f"trajectories must be arrays of shape ({len(t)}, 2 or 3), one row per "
+                         "time of t")
+    if isinstance(frames, bool) or not isinstance(frames, int | np.integer) or frames < 2:
+        raise ValueError(f"frames must be an integer of at least 2; got {frames!r}")
+    colors = list(colors) if colors is not None else [COLORS["robot"]] * len(paths)
+    if len(colors) != len(paths):
+        raise ValueError(f"colors must give one colour per trajectory ({len(paths)})")
+    fig, ax = new_figure(width=width, height=height)
+    fig.set_dpi(dpi)
+    plane_axes(ax, unit=unit)
+    if background is not None:
+        background(ax)
+    everything = np.vstack([q[:, :2] for q in paths])
+    margin = 0.08 * max(np.ptp(everything[:, 0]), np.ptp(everything[:, 1]), 1e-9) + size
+    low, high = everything.min(axis=0) - margin, everything.max(axis=0) + margin
+    for q, color in zip(paths, colors, strict=True):
+        ax.plot(q[:, 0], q[:, 1], color=color, alpha=0.18, linewidth=1.0)
+    trails = [ax.plot([], [], color=color, linewidth=1.6)[0]
+              for color in colors]
+    ax.set_aspect("equal", adjustable="box")
+    ax.set_xlim(low[0], high[0])
+    ax.set_ylim(low[1], high[1])
+    ax.set_autoscale_on(False)
+    moving: list = []
+    indices = np.unique(np.linspace(0, len(t) - 1, frames).round().astype(int))
+
+    def draw(k):
+        for artist in moving:
+            artist.remove()
+        moving.clear()
+        patches_before, lines_before = len(ax.patches), len(ax.lines)
+        for q, color, trail in zip(paths, colors, trails, strict=True):
+            trail.set_data(q[: k + 1, 0], q[: k + 1, 1])
+            if q.shape[1] >= 3:
+                drawer(ax, q[k, :3], size=size, color=color)
+            else:
+                ax.plot(q[k, 0], q[k, 1], "o", color=color, markersize=6, zorder=4)
+            if circle_radius is not None:
+                centre = (float(q[k, 0]), float(q[k, 1]))
+                ax.add_patch(Circle(centre, circle_radius, fill=False, color=color,
+                                    linewidth=0.8, linestyle="--", zorder=3))
+        moving.extend(ax.patches[patches_before:])
+        moving.extend(ax.lines[lines_before:])
+        ax.set_title(f"{title}{', ' if title else ''}t = {t[k]:.1f} s")
+        return []
+
+    animation = FuncAnimation(fig, draw, frames=indices, interval=1e3 * duration / len(indices),
+                              blit=False)
+    # JPEG frames: a third of the size of PNG ones for these flat-coloured plots
+    with mpl.rc_context({"animation.embed_limit": 40.0, "animation.frame_format": "jpeg"}):
+        html = animation.to_jshtml(default_mode="once")
+    plt.close(fig)
+    return HTML(html)

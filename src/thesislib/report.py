@@ -23,6 +23,7 @@ from __future__ import annotations
 import html
 import math
 import numbers
+import time
 from collections.abc import Sequence
 from dataclasses import dataclass, field
 from enum import StrEnum
@@ -385,6 +386,12 @@ class Ledger:
         self._glue = _in_kernel() if glue is None else bool(glue)
         self.claims: list[Claim] = []
         self._keys: set[str] = set()
+        self._started = time.perf_counter()
+
+    @property
+    def elapsed(self) -> float:
+        """Seconds since the ledger was created (at the top of a notebook: its run time)."""
+        return time.perf_counter() - self._started
 
     def claim(self, key: str, statement: str, value, expect: Expectation, *, thesis: str = "",
               verdict: Verdict | str = Verdict.REPRODUCED, note: str = "",

@@ -1,0 +1,58 @@
+"""thesislib.sweep: the same results serially, on local processes and on a Dask cluster."""
+
+import numpy as np
+import pytest
+
+from thesislib import reorg, sweep
+
+
+def study_case(n, rng):
+    """One seeded random reorganisation, solved by the DP with a separation."""
+    starts, targets, _ = reorg.random_instance(rng, n, spacing=15.0)
+    return reorg.reorganize(starts, targets, (1.0, 0.5), separation=15.0).time
+
+
+CASES = [3, 4, 3, 5, 4, 3]
+
+
+def test_serial_and_two_processes_give_the_same_results_in_order():
+    serial = sweep.map(study_case, CASES, seed=7, n_jobs=1)
+    parallel = sweep.map(study_case, CASES, seed=7, n_jobs=2)
+    assert parallel == serial
+    assert len(set(serial)) > 1               # the cases differ: the order is really checked
+
+
+def test_a_local_dask_cluster_gives_the_same_results():
+    distributed = pytest.importorskip("dask.distributed")
+    serial = sweep.map(study_case, CASES, seed=7, n_jobs=1)
+    with distributed.LocalCluster(n_workers=2, threads_per_worker=1, processes=True,
+                                  dashboard_address=None) as cluster, \
+            distributed.Client(cluster) as client:
+        on_cluster = sweep.map(study_case, CASES, seed=7, client=client)
+        by_address = sweep.map(study_case, CASES, seed=7, client=cluster.scheduler_address)
+    assert on_cluster == serial
+    assert by_address == serial
+
+
+def test_generators_depend_on_the_seed_and_the_index_only():
+    first = [g.random() for g in sweep.case_generators(3, 4)]
+    again = [g.random() for g in sweep.case_generators(3, 4)[:2]]
+    assert first[:2] == again and len(set(first)) == 4
+    assert first != [g.random() for g in sweep.case_generators(4, 4)]
+
+
+def test_without_a_seed_the_function_gets_the_case_only():
+    assert sweep.map(np.square, [1, 2, 3], n_jobs=2) == [1, 4, 9]
+
+
+@pytest.mark.parametrize("arguments, message", [
+    (dict(func=3, cases=[1]), "func"),
+    (dict(func=abs, cases=[1], n_jobs=0), "n_jobs"),
+    (dict(func=abs, cases=[1], n_jobs=-1), "n_jobs"),
+    (dict(func=abs, cases=[1], n_jobs=2, client="tcp://localhost:1"), "not both"),
+    (dict(func=abs, cases=[1], client=42), "client"),
+    (dict(func=abs, cases=[1], seed=-1), "seed"),
+])
+def test_bad_arguments_name_themselves(arguments, message):
+    with pytest.raises(ValueError, match=message):
+        sweep.map(**arguments)
