@@ -30,6 +30,8 @@ def test_a_local_dask_cluster_gives_the_same_results():
             distributed.Client(cluster) as client:
         on_cluster = sweep.map(study_case, CASES, seed=7, client=client)
         by_address = sweep.map(study_case, CASES, seed=7, client=cluster.scheduler_address)
+        with_setup = sweep.map(_square_with, range(7), setup=lambda: 10, client=client)
+    assert with_setup == [10 + k**2 for k in range(7)]
     assert on_cluster == serial
     assert by_address == serial
 
@@ -56,3 +58,21 @@ def test_without_a_seed_the_function_gets_the_case_only():
 def test_bad_arguments_name_themselves(arguments, message):
     with pytest.raises(ValueError, match=message):
         sweep.map(**arguments)
+
+
+def _square_with(offset, case):
+    return offset + case**2
+
+
+def test_setup_runs_once_per_chunk_and_keeps_the_order():
+    built = []
+
+    def setup():
+        built.append(1)
+        return 10
+
+    serial = sweep.map(_square_with, range(7), setup=setup, n_jobs=1)
+    assert serial == [10 + k**2 for k in range(7)] and len(built) == 1
+    assert sweep.map(_square_with, range(7), setup=lambda: 10, n_jobs=2) == serial
+    with pytest.raises(ValueError, match="setup"):
+        sweep.map(_square_with, range(3), setup=5)

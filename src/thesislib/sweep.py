@@ -52,42 +52,57 @@ def case_generators(seed: int, count: int) -> list[np.random.Generator]:
     return [np.random.default_rng(child) for child in children]
 
 
+def _run_chunk(setup, func, chunk):
+    """One worker's share of a sweep with a ``setup``: build once, apply to every case."""
+    resource = setup()
+    return [func(resource, *args) for args in chunk]
+
+
 def map(func: Callable, cases: Iterable, *, seed: int | None = None, n_jobs: int | None = None,
-        client: Any = None, progress: bool = False) -> list:
+        client: Any = None, setup: Callable | None = None, progress: bool = False) -> list:
     """Apply ``func`` to every case, possibly in parallel, and return the results in order.
 
     Parameters
     ----------
     func : callable
-        ``func(case)``, or ``func(case, rng)`` when a ``seed`` is given.  It must be picklable
-        by cloudpickle (functions defined in a notebook are) when it runs in other processes.
+        ``func(case)``, or ``func(case, rng)`` when a ``seed`` is given; with a ``setup``, its
+        result comes first: ``func(resource, case[, rng])``.  It must be picklable by cloudpickle
+        (functions defined in a notebook are) when it runs in other processes.
     cases : iterable
         The cases; consumed once.
     seed : int, optional
         With a seed, case ``k`` receives generator ``k`` of :func:`case_generators`.
     n_jobs : int, optional
         Local worker processes: default one per core (``os.cpu_count()``); 1 runs in this
-        process, with no pool.  Ignored with a ``client`` (the cluster decides); giving both is
-        refused.
+        process, with no pool.  Giving it together with a ``client`` is refused (the cluster
+        decides).
     client : dask.distributed.Client or str, optional
         A Dask client, or the address of a scheduler (``"tcp://host:8786"``) to connect to for
         this call.  The cases then run on the cluster's workers through joblib's Dask backend.
+    setup : callable, optional
+        ``setup()`` builds what every case needs and is expensive or cannot travel between
+        processes (a CasADi solver, say).  The cases are then split into one contiguous chunk
+        per worker (``n_jobs`` chunks, or four per cluster worker thread), and each chunk calls
+        ``setup`` once.
     progress : bool, default False
         Print joblib's progress messages.
 
     Returns
     -------
     list
-        ``[func(case) for case in cases]`` (or with the generators), in the cases' order.
+        ``[func(case) for case in cases]`` (or with the generators and the resource), in the
+        cases' order.
 
     Raises
     ------
     ValueError
-        If ``func`` is not callable, ``n_jobs`` is not a positive integer, or both ``n_jobs``
-        and ``client`` are given.
+        If ``func`` or ``setup`` is not callable, ``n_jobs`` is not a positive integer, or both
+        ``n_jobs`` and ``client`` are given.
     """
     if not callable(func):
         raise ValueError(f"func must be callable; got {short(func)}")
+    if setup is not None and not callable(setup):
+        raise ValueError(f"setup must be callable (or None); got {short(setup)}")
     cases = list(cases)
     if n_jobs is not None:
         n_jobs = nonnegative_integer(n_jobs, "n_jobs")
@@ -100,26 +115,40 @@ def map(func: Callable, cases: Iterable, *, seed: int | None = None, n_jobs: int
         arguments = [(case, rng) for case, rng in zip(cases, case_generators(seed, len(cases)),
                                                       strict=True)]
     if client is None and (n_jobs == 1 or len(cases) <= 1):
-        return [func(*args) for args in arguments]
+        if setup is None:
+            return [func(*args) for args in arguments]
+        return _run_chunk(setup, func, arguments)
 
     import joblib
 
     verbose = 5 if progress else 0
     if client is None:
         jobs = n_jobs or os.cpu_count() or 1
-        return builtins.list(joblib.Parallel(n_jobs=jobs, verbose=verbose)(
-            joblib.delayed(func)(*args) for args in arguments))
+        return _parallel(joblib.Parallel(n_jobs=jobs, verbose=verbose), func, setup, arguments,
+                         jobs)
 
     from dask.distributed import Client
 
     if isinstance(client, str):
         # joblib connects to the scheduler for this call (and closes nothing of the caller's)
         config: dict[str, Any] = {"scheduler_host": client}
+        threads = 1
     elif isinstance(client, Client):
         config = {"client": client}
+        threads = max(1, sum(client.nthreads().values()))
     else:
         raise ValueError(f"client must be a dask.distributed.Client or a scheduler address; "
                          f"got {short(client)}")
     with joblib.parallel_config(backend="dask", wait_for_workers_timeout=60, **config):
-        return builtins.list(joblib.Parallel(verbose=verbose)(
-            joblib.delayed(func)(*args) for args in arguments))
+        return _parallel(joblib.Parallel(verbose=verbose), func, setup, arguments, 4 * threads)
+
+
+def _parallel(parallel, func, setup, arguments, chunks):
+    import joblib
+
+    if setup is None:
+        return builtins.list(parallel(joblib.delayed(func)(*args) for args in arguments))
+    bounds = np.linspace(0, len(arguments), min(chunks, len(arguments)) + 1).round().astype(int)
+    parts = parallel(joblib.delayed(_run_chunk)(setup, func, arguments[a:b])
+                     for a, b in zip(bounds[:-1], bounds[1:], strict=True) if b > a)
+    return [result for part in parts for result in part]
