@@ -40,7 +40,7 @@ def test_animation_embeds_its_frames_in_the_page():
     dots = np.column_stack([-t, t])
     html = plotting_module.animate_motion([poses, dots], t, frames=5, circle_radius=0.2).data
     assert html.count("data:image/jpeg;base64") == 5          # one embedded frame per frame
-    assert "http" not in html.split("<script", 1)[1][:200]     # its player is inline
+    assert "http" not in html and "font-awesome" not in html   # nothing fetched: offline
     with pytest.raises(ValueError, match="trajectories"):
         plotting_module.animate_motion([poses[:-1]], t)
     with pytest.raises(ValueError, match="frames"):

@@ -1,5 +1,5 @@
 """The built book in a real browser, offline: math typeset, tables parsed, figures loaded,
-links resolved, no JavaScript error, nothing fetched from outside.
+animations playing, links resolved, no JavaScript error, nothing fetched from outside.
 
 Run by ``make test-book`` after ``make book``; it needs Chromium and its driver (Debian's
 ``chromium`` and ``chromium-driver``).  Without a built book the tests skip, unless
@@ -79,6 +79,17 @@ if (!window.MathJax || !MathJax.startup || !MathJax.startup.promise) { done('no 
 else { MathJax.startup.promise.then(() => done('typeset'), e => done('error: ' + e)); }
 """
 
+# Each embedded animation: does its frame image load, and does "next frame" change it?
+_ANIMATIONS = """
+return Array.from(document.querySelectorAll('img[id^="_anim_img"]')).map(img => {
+  const before = img.src;
+  const next = Array.from(document.querySelectorAll('button'))
+      .find(b => (b.getAttribute('onclick') || '').includes(img.id.slice(9) + '.next_frame'));
+  if (next) { next.click(); }
+  return [img.complete && img.naturalWidth > 0, Boolean(next) && img.src !== before];
+});
+"""
+
 _FIGURES = """
 return Array.from(document.querySelectorAll('figure')).map(f => {
   const caption = f.querySelector('figcaption');
@@ -103,6 +114,7 @@ def rendered(browser):
             "source_math": "math notranslate" in page.read_text(encoding="utf-8"),
             "prose": browser.execute_script(_PROSE),
             "figures": browser.execute_script(_FIGURES),
+            "animations": browser.execute_script(_ANIMATIONS),
             "links": browser.execute_script(
                 "return Array.from(document.querySelectorAll('a[href]')).map(a => a.href)"),
             "resources": browser.execute_script(
@@ -139,6 +151,15 @@ def test_every_thesis_figure_loads_with_its_caption(rendered):
                 assert loaded, f"{page.name}: the image of Thesis Figure {match[1]} did not load"
                 numbers.add(match[1])
     assert len(numbers) == THESIS_FIGURES, sorted(numbers)
+
+
+def test_the_animations_play(rendered):
+    players = 0
+    for page, seen in rendered.items():
+        for loaded, advances in seen["animations"]:
+            players += 1
+            assert loaded and advances, f"{page.name}: an animation does not show or advance"
+    assert players >= 4                      # parking, figure eight, formation, reorganisation
 
 
 def test_internal_links_resolve(rendered):

@@ -7,6 +7,8 @@ Figures 2.4 and 2.5 of the thesis.
 
 from __future__ import annotations
 
+import re
+
 import matplotlib as mpl
 import matplotlib.pyplot as plt
 import numpy as np
@@ -579,4 +581,20 @@ def animate_motion(trajectories, t, *, background=None, drawer=draw_unicycle, si
     with mpl.rc_context({"animation.embed_limit": 40.0, "animation.frame_format": "jpeg"}):
         html = animation.to_jshtml(default_mode="once")
     plt.close(fig)
+    # the player links Font Awesome 4 from a CDN for its button icons: the book stays offline,
+    # so the link goes and the icons become characters
+    html = re.sub(r'<link rel="stylesheet"[^>]*font-awesome[^>]*>', "", html)
+    for icon, symbol in _PLAYER_ICONS.items():
+        html = html.replace(f'<i class="fa {icon}"></i>', symbol)
+    if '<i class="fa ' in html or re.search(r'(?:href|src)="(?:https?:)?//', html):
+        raise RuntimeError("the animation player changed: it still needs an external resource")
     return HTML(html)
+
+
+#: Characters for the buttons of Matplotlib's JavaScript animation player.
+_PLAYER_ICONS = {
+    "fa-minus": "&minus;", "fa-plus": "+", "fa-fast-backward": "|&#x25C0;",
+    "fa-step-backward": "&#x25C0;|", "fa-play fa-flip-horizontal": "&#x25C0;",
+    "fa-pause": "||", "fa-play": "&#x25B6;", "fa-step-forward": "|&#x25B6;",
+    "fa-fast-forward": "&#x25B6;|",
+}
