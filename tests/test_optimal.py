@@ -54,3 +54,63 @@ def test_bad_input():
         optimal.double_integrator_direct("fast", 0, 0, 1)
     with pytest.raises(ValueError, match="q0"):
         optimal.min_time_double_integrator(np.nan, 0, 1)
+
+
+# ---------------------------------------------------------------------------------------------
+# The indirect method and the minimum-time function
+# ---------------------------------------------------------------------------------------------
+
+starts = st.tuples(st.floats(-3, 3), st.floats(-2, 2)).filter(lambda s: abs(s[0]) + abs(s[1]) > 0.1)
+
+
+@settings(max_examples=25, deadline=None)
+@given(starts, st.sampled_from(["shooting", "bvp"]))
+def test_indirect_min_time_equals_the_closed_form(start, method):
+    q0, v0 = start
+    closed = optimal.min_time_double_integrator(q0, v0, 0.0)
+    found = optimal.indirect_double_integrator("min_time", q0, v0, 0.0, method=method)
+    assert found.success
+    assert found.T == pytest.approx(closed.T, rel=1e-8, abs=1e-9)
+    # the control is u_max sign(p2), and p2 changes sign at most once, at the switch
+    signs = np.sign(found.switching[np.abs(found.switching) > 1e-9])
+    assert np.count_nonzero(np.diff(signs)) <= 1
+    away = np.abs(found.t - closed.t_switch) > found.T / (len(found.t) - 1)
+    assert np.array_equal(found.u[away], closed.control(found.t[away]))
+
+
+@settings(max_examples=20, deadline=None)
+@given(starts, st.floats(1.0, 6.0), st.sampled_from(["shooting", "bvp"]))
+def test_indirect_min_energy_equals_the_closed_form(start, T, method):
+    q0, v0 = start
+    closed = optimal.min_energy_double_integrator(q0, v0, 0.0, T)
+    found = optimal.indirect_double_integrator("min_energy", q0, v0, 0.0, T=T, method=method)
+    assert found.success
+    assert np.allclose(found.u, closed.control(found.t), atol=1e-7)
+    assert np.allclose(found.x, closed.state(found.t), atol=1e-7)
+
+
+@settings(max_examples=50, deadline=None)
+@given(starts)
+def test_min_time_value_is_the_closed_form_time_and_solves_hjb(start):
+    q, v = start
+    assert optimal.min_time_value(q, v) == pytest.approx(
+        optimal.min_time_double_integrator(q, v, 0.0).T, rel=1e-12)
+    curve = q + v * abs(v) / 2
+    if abs(curve) > 1e-2:           # away from the switching curve the value is smooth
+        h = 1e-6
+        dq = (optimal.min_time_value(q + h, v) - optimal.min_time_value(q - h, v)) / (2 * h)
+        dv = (optimal.min_time_value(q, v + h) - optimal.min_time_value(q, v - h)) / (2 * h)
+        assert dq * v - abs(dv) + 1 == pytest.approx(0.0, abs=1e-5)
+
+
+@pytest.mark.parametrize("arguments, message", [
+    (dict(kind="min_fuel", q0=0, v0=0, qf=1), "kind"),
+    (dict(kind="min_time", q0=0, v0=0, qf=1, method="collocation"), "method"),
+    (dict(kind="min_energy", q0=0, v0=0, qf=1), "T must be given"),
+    (dict(kind="min_time", q0=0, v0=0, qf=1, T=2.0), "do not give it"),
+    (dict(kind="min_time", q0=1, v0=0, qf=1), "already at rest"),
+    (dict(kind="min_time", q0=0, v0=0, qf=1, u_max=0.0), "u_max"),
+])
+def test_indirect_method_refuses_bad_input(arguments, message):
+    with pytest.raises(ValueError, match=message):
+        optimal.indirect_double_integrator(**arguments)
