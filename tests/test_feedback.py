@@ -85,3 +85,12 @@ def test_target_set():
 def test_bad_input_names_the_argument(call, argument):
     with pytest.raises(ValueError, match=argument):
         call()
+
+
+def test_normalized_switching_parameters_fix_the_constant_term():
+    Lambda = np.array([[-2.0, 1.0, 0.5, 3.0], [0.0, 1.0, -1.0, 2.0]])
+    normalized, scales = feedback.normalize_switching_parameters(Lambda)
+    assert normalized[0, 0] == -1.0 and normalized[1, 0] == 0.0
+    assert np.allclose(normalized, Lambda * scales[:, None]) and np.all(scales > 0)
+    with pytest.raises(ValueError, match="Lambda"):
+        feedback.normalize_switching_parameters([[1.0]])

@@ -30,6 +30,7 @@ __all__ = [
     "k_aux_scalar",
     "k_aux_law",
     "BangBangFeedback",
+    "normalize_switching_parameters",
     "default_sigma_aux",
 ]
 
@@ -380,3 +381,34 @@ class BangBangFeedback:
 
 def _state(q) -> np.ndarray:
     return real_array(q, "q", shape=(3,))
+
+
+def normalize_switching_parameters(Lambda) -> tuple[np.ndarray, np.ndarray]:
+    """Scale each row of Lambda so that its constant term is -1, 0 or 1 (Section 5.3).
+
+    The half-spaces ``Lambda_j [1; q] >= 0`` do not change when a row is multiplied by a
+    positive number, which is the thesis' reason to fix ``lambda_j0`` in ``{-1, 0, 1}``.  With a
+    fixed part ``sigma_aux`` in the switching function (5.15) the scaling does change
+    ``sigma_aux + Lambda_j [1; q]``, so the normalised and the original parameters can give
+    different feedbacks; chapter 5 measures how often.
+
+    Parameters
+    ----------
+    Lambda : array_like, shape (m, n + 1)
+        Switching parameters, the constant term first in each row.
+
+    Returns
+    -------
+    normalized : numpy.ndarray, shape (m, n + 1)
+        ``Lambda_j / |lambda_j0|`` for the rows with ``lambda_j0 != 0``, the other rows as given.
+    scales : numpy.ndarray, shape (m,)
+        The positive factors applied (1 for rows left alone).
+    """
+    Lambda = real_array(Lambda, "Lambda", ndim=2)
+    if Lambda.shape[1] < 2:
+        raise ValueError(f"Lambda must have a constant term and at least one state column; "
+                         f"got shape {Lambda.shape}")
+    constant = np.abs(Lambda[:, 0])
+    scales = np.where(constant > 0, 1.0 / np.where(constant > 0, constant, 1.0), 1.0)
+    return Lambda * scales[:, None], scales
+
