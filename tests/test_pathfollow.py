@@ -110,3 +110,22 @@ def test_a_prebuilt_speed_optimising_controller_starts_afresh_on_every_run():
     first = pathfollow.follow(path, [0.55, 0.1, 0.0], 2.0, noise=False, controller=controller)
     second = pathfollow.follow(path, [0.55, 0.1, 0.0], 2.0, noise=False, controller=controller)
     np.testing.assert_array_equal(first.nu, second.nu)
+
+
+def test_whole_path_problem_with_a_free_start_is_no_worse_than_the_closest_point():
+    path = pathfollow.figure_eight()
+    problem = pathfollow.WholePathProblem(path, nu=3.0, horizon=6.0, N=60)
+    q0 = np.array([0.55, 0.1, 0.0])
+    closest = geometry.closest_point(path.point, q0[:2], path.tau_range).tau
+    fixed = problem.solve(q0, tau0=closest)
+    free = problem.solve(q0)          # the same problem object, tau0 a decision variable
+    assert fixed.success and free.success
+    assert fixed.tau0 == pytest.approx(closest)
+    assert free.cost <= fixed.cost + 1e-9
+    assert np.allclose(free.q[0], q0)
+    with pytest.raises(ValueError, match="symbolic"):
+        pathfollow.WholePathProblem(pathfollow.Path(path.function, path.tau_range))
+    with pytest.raises(ValueError, match="horizon"):
+        pathfollow.WholePathProblem(path, nu=3.0, horizon=100.0)
+    with pytest.raises(ValueError, match="tau0"):
+        problem.solve(q0, tau0=1e6)

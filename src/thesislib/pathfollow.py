@@ -23,7 +23,9 @@ from __future__ import annotations
 import time
 from collections.abc import Callable
 from dataclasses import dataclass, field
+from typing import Any
 
+import casadi as ca
 import control
 import daqp
 import numpy as np
@@ -34,6 +36,7 @@ from ._validate import (
     positive_integer,
     positive_number,
     real_array,
+    real_number,
     short,
     steps_of,
 )
@@ -44,6 +47,8 @@ from .mpc import Recorder
 from .tracking import discretized_error_model, linearized_error_model, tracking_error
 
 __all__ = [
+    "WholePathSolution",
+    "WholePathProblem",
     "Path",
     "figure_eight",
     "NoiseModel",
@@ -66,18 +71,23 @@ class Path:
     derivative, second_derivative : callable, optional
         ``d/dtau`` and ``d^2/dtau^2`` of ``function``, with the same signature; central
         differences when omitted.
+    symbolic : callable, optional
+        ``symbolic(tau) -> (x, y)`` on a CasADi scalar, for problems that optimise over the
+        path parameter (:func:`whole_path_ocp`).
     """
 
     function: Callable
     tau_range: tuple[float, float]
     derivative: Callable | None = None
     second_derivative: Callable | None = None
+    symbolic: Callable | None = None
 
     def __post_init__(self):
         if not callable(self.function):
             raise ValueError("path must be callable: path(tau) -> array of shape (2, K)")
         callable_or_none(self.derivative, "derivative")
         callable_or_none(self.second_derivative, "second_derivative")
+        callable_or_none(self.symbolic, "symbolic")
         lo, hi = real_array(self.tau_range, "tau_range", shape=(2,))
         if not (np.isfinite(lo) and np.isfinite(hi) and lo < hi):
             raise ValueError(f"tau_range must be finite and increasing; got {self.tau_range}")
@@ -194,6 +204,7 @@ def figure_eight() -> Path:
         tau_range=(0.0, 38 * np.pi),
         derivative=lambda t: np.vstack([np.cos(t / 10) / 10, np.cos(t / 20) / 20]),
         second_derivative=lambda t: np.vstack([-np.sin(t / 10) / 100, -np.sin(t / 20) / 400]),
+        symbolic=lambda t: (ca.sin(t / 10), ca.sin(t / 20)),
     )
 
 
@@ -671,3 +682,181 @@ def follow(path: Path, q0, t_final: float, seed: int = 0, noise: NoiseModel | No
                                nu=record.array("nu"), distance=distance,
                                solve_times=record.array("solve_time"),
                                statuses=record.items("status"))
+
+
+@dataclass(frozen=True)
+class WholePathSolution:
+    """Solution of the whole-path problem (6.14)-(6.15), the result of :func:`whole_path_ocp`.
+
+    Attributes
+    ----------
+    tau0 : float
+        The starting path parameter of the reference vehicle.
+    cost : float
+        The optimal value of (6.14).
+    t : numpy.ndarray, shape (N + 1,)
+        Times (s).
+    q : numpy.ndarray, shape (N + 1, 3)
+        The robot's predicted poses.
+    u : numpy.ndarray, shape (N, 2)
+        Its controls ``(v, w)``, piecewise constant.
+    reference : numpy.ndarray, shape (N + 1, 2)
+        The reference vehicle's positions ``q_d(tau0 + nu t)``.
+    status : str
+        IPOPT's return status.
+    success : bool
+    """
+
+    tau0: float
+    cost: float
+    t: np.ndarray
+    q: np.ndarray
+    u: np.ndarray
+    reference: np.ndarray
+    status: str
+    success: bool
+
+
+class WholePathProblem:
+    """The open-loop problem (6.14)-(6.15) over a fixed horizon, built once.
+
+    Minimise ``int_0^T (|q - q_d(tau(t))|_Q^2 + |u|_R^2) dt + |q(T) - q_d(tau(T))|_P^2`` over
+    the controls (``|v| <= v_max``, ``|w| <= w_max``) with ``tau(t) = tau0 + nu t`` and the
+    unicycle (2.17) from ``q0``.  The thesis fixes ``tau0`` beforehand as the closest path
+    point (6.15); here ``tau0`` can also be a decision variable of the same problem.  The
+    heading error enters as ``2 (1 - cos(theta - theta_d))`` (smooth, zero when aligned), with
+    ``theta_d`` the path's tangent direction.  The thesis prints the terminal cost on
+    ``q(T)``; the book puts it on the error at ``T``, as path following needs.  Multiple
+    shooting with RK4 on ``N`` intervals, IPOPT.
+
+    Parameters
+    ----------
+    path : Path
+        With a ``symbolic`` form.
+    nu : float, default 3.0
+        Path speed ``d tau / dt``.
+    horizon : float, default 10.0
+        ``T`` (s).
+    N : int, default 100
+        Intervals.
+    Q, P : sequence of 3 floats, default (1, 1, 0.1) and (10, 10, 1)
+        Weights of the position and heading errors, running and terminal.
+    R : sequence of 2 floats, default (0.1, 0.1)
+    v_max, w_max : float, default 1.0
+        The robot's limits.
+
+    Raises
+    ------
+    ValueError
+        If the path has no symbolic form, or for bad input.
+    """
+
+    def __init__(self, path: Path, nu: float = 3.0, horizon: float = 10.0, N: int = 100,
+                 Q=(1.0, 1.0, 0.1), R=(0.1, 0.1), P=(10.0, 10.0, 1.0), v_max: float = 1.0,
+                 w_max: float = 1.0):
+        if not isinstance(path, Path) or path.symbolic is None:
+            raise ValueError("path must be a Path with a symbolic form (symbolic=...)")
+        self.path = path
+        self.nu = positive_number(nu, "nu")
+        self.horizon = positive_number(horizon, "horizon")
+        self.N = positive_integer(N, "N")
+        Q = real_array(Q, "Q", shape=(3,))
+        R = real_array(R, "R", shape=(2,))
+        P = real_array(P, "P", shape=(3,))
+        v_max, w_max = positive_number(v_max, "v_max"), positive_number(w_max, "w_max")
+        lo, hi = path.tau_range
+        if self.nu * self.horizon >= hi - lo:
+            raise ValueError(f"nu * horizon = {self.nu * self.horizon} must be shorter than the "
+                             f"path's parameter range {hi - lo}")
+        tau = ca.SX.sym("tau")
+        x_d, y_d = path.symbolic(tau)
+        heading_d = ca.atan2(ca.jacobian(y_d, tau), ca.jacobian(x_d, tau))
+        desired = ca.Function("desired", [tau], [ca.vertcat(x_d, y_d, heading_d)])
+        q, u = ca.SX.sym("q", 3), ca.SX.sym("u", 2)
+        unicycle = ca.Function("f", [q, u], [ca.vertcat(u[0] * ca.cos(q[2]), u[0] * ca.sin(q[2]), u[1])])
+
+        def error_cost(state, tau_value, weights):
+            d = desired(tau_value)
+            return (weights[0] * (state[0] - d[0]) ** 2 + weights[1] * (state[1] - d[1]) ** 2
+                    + weights[2] * 2 * (1 - ca.cos(state[2] - d[2])))
+
+        h = self.horizon / self.N
+        opti = ca.Opti()
+        X, U = opti.variable(3, self.N + 1), opti.variable(2, self.N)
+        tau0 = opti.variable()
+        self._q0, self._tau_low, self._tau_high = opti.parameter(3), opti.parameter(), opti.parameter()
+        cost = 0
+        for k in range(self.N):
+            x_k, u_k = X[:, k], U[:, k]
+            k1 = unicycle(x_k, u_k)
+            k2 = unicycle(x_k + h / 2 * k1, u_k)
+            k3 = unicycle(x_k + h / 2 * k2, u_k)
+            k4 = unicycle(x_k + h * k3, u_k)
+            opti.subject_to(X[:, k + 1] == x_k + h / 6 * (k1 + 2 * k2 + 2 * k3 + k4))
+            # trapezoid in time for the error, the control held on the interval
+            cost += h / 2 * (error_cost(x_k, tau0 + self.nu * k * h, Q)
+                             + error_cost(X[:, k + 1], tau0 + self.nu * (k + 1) * h, Q))
+            cost += h * (R[0] * u_k[0] ** 2 + R[1] * u_k[1] ** 2)
+        cost += error_cost(X[:, self.N], tau0 + self.nu * self.horizon, P)
+        opti.subject_to(X[:, 0] == self._q0)
+        opti.subject_to(opti.bounded(-v_max, U[0, :], v_max))
+        opti.subject_to(opti.bounded(-w_max, U[1, :], w_max))
+        opti.subject_to(opti.bounded(self._tau_low, tau0, self._tau_high))
+        opti.minimize(cost)
+        opti.solver("ipopt", {"print_time": False}, {"print_level": 0, "tol": 1e-8,
+                                                    "max_iter": 3000, "sb": "yes"})
+        self._opti, self._X, self._U, self._tau0, self._cost = opti, X, U, tau0, cost
+        self._desired = desired
+
+    def solve(self, q0, tau0: float | None = None, tau_guess: float | None = None
+              ) -> WholePathSolution:
+        """Solve from ``q0``, with ``tau0`` fixed (the thesis' (6.15)) or free (``None``).
+
+        Parameters
+        ----------
+        q0 : array_like, shape (3,)
+            The robot's pose.
+        tau0 : float, optional
+            Fix the reference's starting parameter; None makes it a decision variable.
+        tau_guess : float, optional
+            Initial guess of ``tau0`` when free (default: the closest path point).
+
+        Returns
+        -------
+        WholePathSolution
+            ``success`` False (with IPOPT's status) when the solver failed.
+        """
+        q0 = real_array(q0, "q0", shape=(3,))
+        lo, hi = self.path.tau_range
+        top = hi - self.nu * self.horizon
+        closest = closest_point(self.path.point, q0[:2], (lo, top)).tau
+        if tau0 is not None:
+            tau0 = real_number(tau0, "tau0")
+            if not lo <= tau0 <= top:
+                raise ValueError(f"tau0 must lie in [{lo}, {top}] (the horizon must fit on the "
+                                 f"path); got {tau0}")
+        start = float(tau0 if tau0 is not None else (tau_guess if tau_guess is not None else closest))
+        opti = self._opti
+        opti.set_value(self._q0, q0)
+        opti.set_value(self._tau_low, start if tau0 is not None else lo)
+        opti.set_value(self._tau_high, start if tau0 is not None else top)
+        t = np.linspace(0.0, self.horizon, self.N + 1)
+        guess = np.array([np.array(self._desired(start + self.nu * tk)).ravel() for tk in t]).T
+        opti.set_initial(self._X, guess)
+        opti.set_initial(self._U, 0.0)
+        opti.set_initial(self._tau0, start)
+        values: Any
+        try:
+            values = opti.solve()
+            stats = values.stats()
+            success = bool(stats.get("success", False))
+        except RuntimeError:  # IPOPT failed: its last iterate, and the status says so
+            values, stats, success = opti.debug, opti.stats(), False
+        tau_value = float(values.value(self._tau0))
+        reference = np.array([np.array(self._desired(tau_value + self.nu * tk)).ravel()[:2]
+                              for tk in t])
+        return WholePathSolution(tau_value, float(values.value(self._cost)), t,
+                                 np.array(values.value(self._X)).T,
+                                 np.array(values.value(self._U)).T.reshape(self.N, 2),
+                                 reference, str(stats.get("return_status", "unknown")), success)
+
