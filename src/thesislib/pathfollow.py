@@ -73,7 +73,7 @@ class Path:
         differences when omitted.
     symbolic : callable, optional
         ``symbolic(tau) -> (x, y)`` on a CasADi scalar, for problems that optimise over the
-        path parameter (:func:`whole_path_ocp`).
+        path parameter (:class:`WholePathProblem`).
     """
 
     function: Callable
@@ -686,7 +686,7 @@ def follow(path: Path, q0, t_final: float, seed: int = 0, noise: NoiseModel | No
 
 @dataclass(frozen=True)
 class WholePathSolution:
-    """Solution of the whole-path problem (6.14)-(6.15), the result of :func:`whole_path_ocp`.
+    """Solution of the whole-path problem (6.14)-(6.15), the result of :class:`WholePathProblem`.
 
     Attributes
     ----------
