@@ -153,3 +153,62 @@ def test_docstring_examples_run(module_name):
         runner.run(test)
     result = runner.summarize(verbose=False)
     assert result.failed == 0, f"{result.failed} of {result.attempted} examples failed"
+
+
+_ROLE = re.compile(r":(?:func|class|meth|attr|data|mod):`~?([A-Za-z_][\w.]*)`")
+
+
+def _resolves(target: str, module, owner=None) -> bool:
+    """Whether a cross-reference names something as Sphinx would find it: in the class the
+    docstring belongs to, its module, thesislib, or an importable module."""
+    target = target.removeprefix("thesislib.")
+    for base in (owner, module, thesislib):
+        if base is None:
+            continue
+        obj = base
+        for part in target.split("."):
+            obj = getattr(obj, part, None)
+            if obj is None:
+                break
+        if obj is not None:
+            return True
+    for name in (f"thesislib.{target}", target):
+        try:
+            importlib.import_module(name)
+            return True
+        except ImportError:
+            head, _, tail = name.rpartition(".")
+            try:
+                if head and hasattr(importlib.import_module(head), tail):
+                    return True
+            except ImportError:
+                pass
+    return False
+
+
+def test_cross_references_in_docstrings_resolve():
+    # the book builds with nitpicky Sphinx: an unresolved :func:`...` fails it, so catch it here
+    missing = []
+    for module_name in MODULES:
+        module = importlib.import_module(f"thesislib.{module_name}")
+        texts = [(module_name, module.__doc__ or "", None)]
+        texts += list(_public_docstrings(module_name, module))
+        for where, text, owner in texts:
+            for target in _ROLE.findall(text):
+                if not _resolves(target, module, owner):
+                    missing.append(f"{where}: {target}")
+    assert not missing, "unresolved cross-references:\n" + "\n".join(missing)
+
+
+def _public_docstrings(module_name, module):
+    for name in module.__all__:
+        obj = getattr(module, name)
+        owner = obj if inspect.isclass(obj) else None if inspect.isroutine(obj) else type(obj)
+        yield f"{module_name}.{name}", getattr(obj, "__doc__", None) or "", owner
+        if inspect.isclass(obj):
+            for attribute, member in vars(obj).items():
+                if not attribute.startswith("_") and getattr(member, "__doc__", None):
+                    plain = inspect.isroutine(member) or isinstance(member, property | staticmethod
+                                                                     | classmethod)
+                    yield f"{module_name}.{name}.{attribute}", member.__doc__, \
+                        obj if plain else type(member)
