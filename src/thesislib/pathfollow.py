@@ -42,7 +42,7 @@ from ._validate import (
 )
 from ._validate import seed as seed_value
 from .geometry import closest_point, wrap_angle
-from .models import rk4_step
+from .models import rk4_step, unicycle
 from .mpc import Recorder
 from .tracking import discretized_error_model, linearized_error_model, tracking_error
 
@@ -772,8 +772,7 @@ class WholePathProblem:
         x_d, y_d = path.symbolic(tau)
         heading_d = ca.atan2(ca.jacobian(y_d, tau), ca.jacobian(x_d, tau))
         desired = ca.Function("desired", [tau], [ca.vertcat(x_d, y_d, heading_d)])
-        q, u = ca.SX.sym("q", 3), ca.SX.sym("u", 2)
-        unicycle = ca.Function("f", [q, u], [ca.vertcat(u[0] * ca.cos(q[2]), u[0] * ca.sin(q[2]), u[1])])
+        f = unicycle.casadi_function()      # the library's (2.17)
 
         def error_cost(state, tau_value, weights):
             d = desired(tau_value)
@@ -788,11 +787,7 @@ class WholePathProblem:
         cost = 0
         for k in range(self.N):
             x_k, u_k = X[:, k], U[:, k]
-            k1 = unicycle(x_k, u_k)
-            k2 = unicycle(x_k + h / 2 * k1, u_k)
-            k3 = unicycle(x_k + h / 2 * k2, u_k)
-            k4 = unicycle(x_k + h * k3, u_k)
-            opti.subject_to(X[:, k + 1] == x_k + h / 6 * (k1 + 2 * k2 + 2 * k3 + k4))
+            opti.subject_to(X[:, k + 1] == rk4_step(lambda x, u_k=u_k: f(x, u_k), x_k, h))
             # trapezoid in time for the error, the control held on the interval
             cost += h / 2 * (error_cost(x_k, tau0 + self.nu * k * h, Q)
                              + error_cost(X[:, k + 1], tau0 + self.nu * (k + 1) * h, Q))

@@ -1696,9 +1696,8 @@ def _milp(inst: _Instance, time_limit: float | None) -> Reorganization:
     lower_z = []
     if epigraph:
         # the bottleneck assignment ignores the separation: a valid lower bound on z that
-        # tightens the relaxation
-        relaxed = _assignment(_Instance(inst.A, inst.F, inst.speeds, None, inst.objective,
-                                        inst.obstacles))
+        # tightens the relaxation (computed on the same paths)
+        relaxed = _assignment(inst)    # uses the instance's path lengths only, not its conflicts
         lower_z = [relaxed.time if relaxed.feasible else 0.0]
     result = milp(objective, integrality=np.concatenate([np.ones(n), np.zeros(n_var - n)]),
                   bounds=Bounds(np.concatenate([np.zeros(n), lower_z]),
