@@ -1,9 +1,11 @@
 """Chapter 6 and 7 loops per step, per solver, against do-mpc and a plain CasADi script.
 
 1. Point stabilisation (Section 6.2) from (0, 1, pi/2) for 20 s, the thesis' design: for every
-   solver of ``thesislib.nlp`` (and FATROP with its functions compiled), the median, 95th
+   solver of ``thesislib.nlp`` as the library builds it (compiled when a C compiler is found)
+   and for FATROP interpreted by CasADi's virtual machine (``jit=False``), the median, 95th
    percentile and largest time of one step (the optimiser's whole ``solve``: initial guess,
-   solver, plan), the whole loop's wall time, the time to Sigma and the closed-loop cost.
+   solver, plan), the whole loop's wall time, the time to Sigma, the closed-loop cost and the
+   build time (the first build compiles into an empty cache, the second loads from it).
    Beside them, in the same run: do-mpc 5.1 on the same OCP as far as it can state it, and a
    plain CasADi script (no library) solving the same NLP with IPOPT.
 2. Where the time of one step goes, for the default solver.
@@ -15,6 +17,8 @@ Each figure is printed with its ratio to delta = 100 ms; the goals of the projec
 beside the figures they judge.
 """
 
+import os
+import tempfile
 import time
 import warnings
 
@@ -27,7 +31,9 @@ warnings.filterwarnings("ignore", module="do_mpc")
 DELTA, T_FINAL = 0.1, 20.0
 Q0 = np.array([0.0, 1.0, np.pi / 2])
 SIGMA = feedback.TargetSet()
-JIT = nlp._c_compiler() is not None
+COMPILED = nlp.can_compile()
+# An empty compile cache, so that the first build of each problem shows what compiling costs.
+os.environ["THESISLIB_CACHE_DIR"] = tempfile.mkdtemp(prefix="thesislib-bench-")
 
 
 def timed(optimizer):
@@ -59,22 +65,26 @@ def line(name, steps, wall, entry=None, cost=None, extra=""):
 print(f"1. point stabilisation (Section 6.2) from (0, 1, pi/2), {T_FINAL:.0f} s, "
       f"{int(T_FINAL / DELTA)} steps; times per step")
 figures = {}
-variants = [(solver, False) for solver in nlp.SOLVERS] + ([("fatrop", True)] if JIT else [])
+variants = [(solver, None) for solver in nlp.SOLVERS] + [("fatrop", False)]
 for solver, jit in variants:
     start = time.perf_counter()
     optimizer = mpc.stabilizer(solver=solver, jit=jit)
     build = time.perf_counter() - start
+    start = time.perf_counter()
+    mpc.stabilizer(solver=solver, jit=jit)
+    rebuild = time.perf_counter() - start
     steps = timed(optimizer)
     start = time.perf_counter()
     run = mpc.run_mpc(optimizer, Q0, T_FINAL)
     wall = time.perf_counter() - start
-    name = f"{solver}{' + compiled' if jit else ''}"
+    name = f"{solver}{'' if optimizer.compiled else ', interpreted'}"
     figures[name] = line(name, steps, wall, run.first_entry(SIGMA), run.closed_loop_cost,
-                         f", {int(run.fallback.sum())} failed; build {build:.1f} s")
-    if solver == "ipopt" and not jit:
+                         f", {int(run.fallback.sum())} failed; build {build:.1f} s, "
+                         f"again {rebuild:.2f} s")
+    if solver == "ipopt":
         reference_run = run
-    if solver == "fatrop":
-        default_optimizer, default_steps, default_run = optimizer, steps, run
+    if solver == "fatrop" and jit is None:
+        default_name, default_steps, default_run = name, steps, run
 
 # do-mpc on the same OCP.
 try:
@@ -155,20 +165,23 @@ for _ in range(int(round(T_FINAL / DELTA))):
     state = models.simulate(models.unicycle, state, control_k[None, :], DELTA, 20).final
 figures["plain"] = line("plain CasADi script, IPOPT", steps, time.perf_counter() - start)
 
-for name in ("fatrop", "fatrop + compiled") if JIT else ("fatrop",):
-    default = figures[name]
-    role = "library default" if name == "fatrop" else "fastest, jit=True"
-    print(f"  {name} ({role}): median {1e3 * default[0]:.2f} ms, p95 {1e3 * default[1]:.2f} ms "
-          f"(goals: median <= 1 ms, p95 <= 2 ms); "
-          f"{figures['do-mpc'][0] / default[0]:.1f}x faster than do-mpc at the median "
-          f"(goal: at least 5x), {figures['ipopt'][0] / default[0]:.1f}x faster than IPOPT")
+default = figures[default_name]
+print(f"  {default_name} (library default): median {1e3 * default[0]:.2f} ms, p95 "
+      f"{1e3 * default[1]:.2f} ms (goals: median <= 1 ms, p95 <= 2 ms); "
+      f"{figures['do-mpc'][0] / default[0]:.1f}x faster than do-mpc at the median "
+      f"(goal: at least 5x), {figures['ipopt'][0] / default[0]:.1f}x faster than IPOPT, "
+      f"{figures['plain'][0] / default[0]:.1f}x faster than the plain script")
+if COMPILED:
+    interpreted = figures["fatrop, interpreted"]
+    print(f"  compiled / interpreted FATROP: {default[0] / interpreted[0]:.2f} at the median, "
+          f"{default[1] / interpreted[1]:.2f} at the 95th percentile")
 same = (abs(default_run.closed_loop_cost / reference_run.closed_loop_cost - 1),
         abs(default_run.first_entry(SIGMA) - reference_run.first_entry(SIGMA)))
 print(f"  same closed loop as IPOPT: cost within {100 * same[0]:.2f} % (tolerance 1 %), time "
       f"to Sigma within {same[1]:.1f} s (tolerance 0.3 s)")
 
 # -- 2. where the time goes ------------------------------------------------------------------
-print("2. one step of the default solver (FATROP, not compiled), averaged over the run")
+print(f"2. one step of the default solver ({default_name}), averaged over steps 1-39 of the run")
 stats_optimizer = mpc.stabilizer()
 plans = [stats_optimizer.solve(0.0, Q0)]
 for q in default_run.q[1:40]:
@@ -178,7 +191,7 @@ for k in range(1, 40):
     tic = time.perf_counter()
     plan = stats_optimizer.solve(0.0, default_run.q[k], plans[k - 1])
     steps.append(time.perf_counter() - tic)
-    stats = stats_optimizer._nlp._function.stats()
+    stats = stats_optimizer._nlp.stats()
     evaluations += sum(v for key, v in stats.items() if key.startswith("t_wall_nlp_"))
     solver_total += plan.solve_time
 step_mean, count = float(np.mean(steps)), len(steps)
@@ -193,7 +206,7 @@ diamond = formation.Formation.diamond()
 laws = formation.formation_laws(diamond)
 goal = (16.0, 4.0, 0.245)
 layer_figures = {}
-for solver, jit in [("ipopt", False), ("fatrop", False)] + ([("fatrop", True)] if JIT else []):
+for solver, jit in [("ipopt", None), ("fatrop", None), ("fatrop", False)]:
     layer = formation.TrajectoryLayer(goal, formation.TrajectoryLayerDesign(solver=solver,
                                                                             jit=jit))
     start = time.perf_counter()
@@ -201,15 +214,13 @@ for solver, jit in [("ipopt", False), ("fatrop", False)] + ([("fatrop", True)] i
                              t_final=20.0, laws=laws, trajectory_layer=layer,
                              check_online=False)
     solves = run.solve_times[np.array([s != "arrived" for s in run.statuses])]
-    name = f"{solver}{' + compiled' if jit else ''}"
+    name = f"{solver}{'' if layer.optimizer.compiled else ', interpreted'}"
     layer_figures[name] = line(name, solves, time.perf_counter() - start,
                                extra=f", arrival {run.arrival_time:.1f} s, "
                                      f"{int(run.fallback.sum())} failed")
-for name in ("fatrop", "fatrop + compiled") if JIT else ("fatrop",):
-    best = layer_figures[name]
-    role = "library default" if name == "fatrop" else "fastest, jit=True"
-    print(f"  {name} ({role}): median {1e3 * best[0]:.2f} ms (goal <= 2 ms), "
-          f"p95 {1e3 * best[1]:.2f} ms (goal <= 5 ms)")
+best = layer_figures[default_name]
+print(f"  {default_name} (library default): median {1e3 * best[0]:.2f} ms (goal <= 2 ms), "
+      f"p95 {1e3 * best[1]:.2f} ms (goal <= 5 ms)")
 
 # -- 4. path following -----------------------------------------------------------------------
 print("4. path following (Section 6.3), figure eight, 36 s, noisy plant; times per step")

@@ -7,12 +7,16 @@ Chapter 6 every solver ends within 1e-4 of the cost IPOPT reaches at a tolerance
 do not all find the same one; the chapter reports IPOPT's.)
 """
 
+import os
+import subprocess
+import sys
 import warnings
+from pathlib import Path
 
 import numpy as np
 import pytest
 
-from thesislib import feedback, mpc, nlp, ocp
+from thesislib import feedback, formation, mpc, nlp, ocp
 from thesislib.models import double_integrator, unicycle
 
 Q0 = np.array([0.0, 1.0, np.pi / 2])
@@ -105,13 +109,96 @@ def test_a_missing_compiler_falls_back_to_the_virtual_machine_with_a_warning(mon
     assert controller.solve(0.0, Q0).success
 
 
-@pytest.mark.skipif(nlp._c_compiler() is None, reason="no C compiler on this machine")
+COMPILER = pytest.mark.skipif(not nlp.can_compile(), reason="no C compiler on this machine")
+
+
+@COMPILER
 def test_a_compiled_solver_gives_the_same_plan():
-    compiled, interpreted = stabilizing("fatrop", jit=True), stabilizing("fatrop")
-    assert compiled._nlp.compiled
+    compiled, interpreted = stabilizing("fatrop", jit=True), stabilizing("fatrop", jit=False)
+    assert compiled.compiled and not interpreted.compiled
     first, second = compiled.solve(0.0, Q0), interpreted.solve(0.0, Q0)
     assert first.success and second.success
     assert first.cost == pytest.approx(second.cost, rel=1e-9)
+    assert np.allclose(first.u, second.u, atol=1e-7)
+
+
+@COMPILER
+def test_by_default_the_mpc_compiles_when_a_compiler_is_found(monkeypatch):
+    assert stabilizing("fatrop").compiled
+    assert mpc.stabilizer().build_options["jit"] is True
+    assert formation.TrajectoryLayer((1.0, 0.0, 0.0)).optimizer.compiled
+    with pytest.raises(ValueError, match="jit"):
+        formation.TrajectoryLayerDesign(jit="yes")
+    monkeypatch.setattr(nlp, "_c_compiler", lambda: None)
+    with warnings.catch_warnings():
+        warnings.simplefilter("error")          # no compiler and no request: no warning
+        controller = stabilizing("fatrop")
+    assert not controller.compiled
+    with pytest.raises(ValueError, match="jit"):
+        stabilizing("fatrop", jit="yes")
+
+
+def _counting_compiles(monkeypatch):
+    calls = []
+    compile_once = nlp._compile
+
+    def counted(source, library, compiler):
+        calls.append(library.name)
+        compile_once(source, library, compiler)
+
+    monkeypatch.setattr(nlp, "_compile", counted)
+    return calls
+
+
+@COMPILER
+def test_a_compiled_problem_is_built_again_from_the_cache(monkeypatch, tmp_path):
+    monkeypatch.setenv("THESISLIB_CACHE_DIR", str(tmp_path))
+    assert nlp.compile_cache() == tmp_path
+    calls = _counting_compiles(monkeypatch)
+    first = stabilizing("fatrop", jit=True)
+    second = stabilizing("fatrop", jit=True)
+    assert len(calls) == 1 and [p.name for p in tmp_path.glob("*.so")] == calls
+    assert first.solve(0.0, Q0).cost == second.solve(0.0, Q0).cost
+    other = mpc.stabilizer(Tp=2.0)                   # another problem: another library
+    assert other.compiled and len(calls) == 2
+
+
+@COMPILER
+@pytest.mark.parametrize("damage", ["truncated", "another problem's library"])
+def test_a_damaged_or_stale_cached_library_is_compiled_again(monkeypatch, tmp_path, damage):
+    # Another process fills the cache (a library loaded here could not be damaged safely).
+    env = {**os.environ, "THESISLIB_CACHE_DIR": str(tmp_path)}
+    fill = "from thesislib import mpc; mpc.stabilizer(); mpc.stabilizer(Tp=2.0)"
+    subprocess.run([sys.executable, "-c", fill], env=env, check=True, capture_output=True)
+    library, stranger = sorted(tmp_path.glob("*.so"), key=lambda f: f.stat().st_mtime)
+    if damage == "truncated":        # caught by the digest, before the library is loaded
+        content = library.read_bytes()[:1000]
+    else:                            # digest and all: caught by the values of its functions
+        content = stranger.read_bytes()
+        digest = Path(f"{stranger}.sha256").read_text()
+        Path(f"{library}.sha256").write_text(digest)
+    library.unlink()
+    library.write_bytes(content)
+    monkeypatch.setenv("THESISLIB_CACHE_DIR", str(tmp_path))
+    calls = _counting_compiles(monkeypatch)
+    rebuilt = mpc.stabilizer()
+    assert rebuilt.compiled and calls == [library.name]
+    reference = mpc.stabilizer(jit=False).solve(0.0, Q0)
+    assert rebuilt.solve(0.0, Q0).cost == pytest.approx(reference.cost, rel=1e-9)
+
+
+def test_one_call_returns_what_the_solver_returns():
+    controller = stabilizing("fatrop", jit=False, backup_solver=None)
+    solver = controller._nlp
+    w0, lam_x0, lam_g0 = controller._initial_guess(Q0, None)
+    solution = solver(w0, Q0, lam_x0, lam_g0)
+    x, f, g, lam_x, lam_g, _ = solver._function(w0, Q0, solver.lbx, solver.ubx, solver.lbg,
+                                                solver.ubg, solver._zero_x, solver._zero_g)
+    assert np.allclose(solution.x, np.array(x).ravel(), atol=1e-12)
+    assert solution.f == pytest.approx(float(f), rel=1e-12)
+    assert np.allclose(solution.lam_g, np.array(lam_g).ravel(), atol=1e-12)
+    assert np.allclose(solution.lam_x, np.array(lam_x).ravel(), atol=1e-12)
+    assert solution.iterations == solver._function.stats()["iter_count"] > 0
 
 
 def test_nlp_solver_checks_its_arguments():

@@ -792,8 +792,9 @@ class TrajectoryLayerDesign:
         spot and the followers leave their boxes (7.25); Chapter 7 of the book shows both).
     solver : str, default "fatrop"
         The NLP solver of :class:`~thesislib.mpc.SampledDataMPC` (with IPOPT as its backup).
-    jit : bool, default False
-        Compile the problem's functions, see :class:`~thesislib.mpc.SampledDataMPC`.
+    jit : bool or None, default None
+        Compile the problem's functions (``None``: when a C compiler is found), see
+        :class:`~thesislib.mpc.SampledDataMPC`.
     """
 
     delta: float = 0.1
@@ -805,12 +806,12 @@ class TrajectoryLayerDesign:
     obstacle_clearance: float | None = None
     control_weight: float = 0.5
     solver: str = "fatrop"
-    jit: bool = False
+    jit: bool | None = None
 
     def __post_init__(self):
         check_solver(self.solver)
-        if not isinstance(self.jit, bool):
-            raise ValueError(f"jit must be True or False; got {self.jit!r}")
+        if self.jit is not None and not isinstance(self.jit, bool):
+            raise ValueError(f"jit must be True, False or None; got {self.jit!r}")
         object.__setattr__(self, "delta", positive_number(self.delta, "delta"))
         object.__setattr__(self, "Tp", positive_number(self.Tp, "Tp"))
         object.__setattr__(self, "share", real_number(self.share, "share"))

@@ -64,7 +64,7 @@ from .feedback import (
 )
 from .geometry import Disc, wrap_angle
 from .models import KinematicModel, rk4_step, unicycle
-from .nlp import NLPConstraints, NLPSolver, check_solver
+from .nlp import NLPConstraints, NLPSolver, can_compile, check_solver
 from .ocp import running_cost as thesis_running_cost
 from .ocp import terminal_cost
 
@@ -821,9 +821,13 @@ class SampledDataMPC:
         Since every solve but the first starts next to the solution, FATROP starts its barrier
         parameter at ``mu_init = 1e-5`` here, and IPOPT warm-starts (``warm_start_init_point``)
         with the adaptive barrier update.
-    jit : bool, default False
-        Compile the problem's functions with the system's C compiler (a few seconds when the
-        optimiser is built, about half the time per solve); see :mod:`thesislib.nlp`.
+    jit : bool or None, default None
+        Compile the problem's functions with the system's C compiler: about half the time per
+        solve, at the price of a second or two when a problem is built for the first time (the
+        compiled library is cached, see :func:`thesislib.nlp.compile_cache`, so building it
+        again costs milliseconds).  ``None`` compiles when a C compiler is found
+        (:func:`thesislib.nlp.can_compile`) and runs in CasADi's virtual machine otherwise;
+        ``False`` never compiles.  :attr:`compiled` says which happened.
     backup_solver : str or None, default "default"
         A second solver tried, from the same initial guess, when ``solver`` fails: by default
         IPOPT behind any other solver, and none behind IPOPT.  FATROP stops at its iteration
@@ -858,7 +862,7 @@ class SampledDataMPC:
                  timed_constraint: Callable | None = None, n_parameters: int = 0,
                  solver: str = "fatrop",
                  tolerance: float | None = None, max_iter: int = 200,
-                 solver_options: dict | None = None, jit: bool = False,
+                 solver_options: dict | None = None, jit: bool | None = None,
                  backup_solver: str | None = "default"):
         if not isinstance(model, KinematicModel):
             raise ValueError(f"model must be a KinematicModel; got {short(model)}")
@@ -914,7 +918,11 @@ class SampledDataMPC:
             if backup_solver == self.solver:
                 raise ValueError(f"backup_solver must differ from solver ({self.solver!r})")
         self.backup_solver = backup_solver
-        self._build(self.solver, tolerance, max_iter, options, jit, backup_solver)
+        if jit is not None and not isinstance(jit, bool):
+            raise ValueError(f"jit must be True, False or None (compile when a C compiler is "
+                             f"found); got {short(jit)}")
+        self._build(self.solver, tolerance, max_iter, options,
+                    can_compile() if jit is None else jit, backup_solver)
 
     # -- laws ------------------------------------------------------------------------------
     def fallback_law(self, q) -> np.ndarray:
@@ -997,16 +1005,45 @@ class SampledDataMPC:
 
     def _build(self, solver: str, tolerance: float, max_iter: int, options: dict,
                jit: bool, backup: str | None) -> None:
+        """Build the solver (and its backup) once; see :meth:`_transcribe` for the layout.
+
+        A compiled problem is written in MX symbols, so that its C code holds the interval
+        function once (called at every stage) rather than once per stage.  The backup, which
+        runs rarely and in CasADi's virtual machine (so it costs no compilation), and
+        everything evaluated from Python use SX."""
+        self._step = self._interval()
+        scalar = self._transcribe(ca.SX.sym)
+        compiled = jit and can_compile()
+        nlp, constraints, lbx, ubx = (self._transcribe(ca.MX.sym) if compiled else scalar)[:4]
+        self._nlp = NLPSolver(nlp, constraints, lbx, ubx, solver=solver, tolerance=tolerance,
+                              max_iter=max_iter, options=options, jit=jit, name="mpc")
+        nlp, constraints, lbx, ubx, w_all, X, controls, x_index, u_index, g_blocks = scalar
+        self._backup = None if backup is None else NLPSolver(
+            nlp, constraints, lbx, ubx, solver=backup, tolerance=DEFAULT_TOLERANCES[backup],
+            max_iter=max(max_iter, 500), name="mpc_backup")
+        # Everything a plan needs from a solution, in one call: states, every control of the
+        # prediction horizon (the tail law's included) and the running cost of each interval.
+        self._unpack = ca.Function("unpack", [w_all], [ca.horzcat(*X), ca.horzcat(*controls)])
+        self._x_index, self._u_index = np.array(x_index), np.array(u_index)
+        self._shift_w = self._stagewise_shift(x_index, u_index, len(lbx))
+        self._shift_g = self._block_shift(g_blocks, len(constraints))
+        # The last stage's prediction in the warm start, with one argument (one conversion
+        # from NumPy instead of two: each costs about 15 us).
+        q_u = ca.SX.sym("q_u", self.model.n + self.model.m)
+        self._step_joined = ca.Function("interval_joined", [q_u], [self._step(
+            q_u[: self.model.n], q_u[self.model.n:])[0]])
+
+    def _transcribe(self, symbol: Callable):
         """Lay the problem out stage by stage, ``x_0, u_0, x_1, u_1, ..., x_Np``, with the
         dynamics as gap-closing constraints, so that every solver (FATROP's structure
-        detection included) sees the optimal control structure."""
+        detection included) sees the optimal control structure.  ``symbol`` is ``ca.SX.sym``
+        or ``ca.MX.sym``; the layout is the same for both."""
         n, m, Nc, Np = self.model.n, self.model.m, self.Nc, self.Np
-        self._step = self._interval()
-        q_t = ca.SX.sym("q_t", n)
-        t_0 = ca.SX.sym("t_0")      # the solve's time, a parameter only with a timed constraint
-        p_scene = ca.SX.sym("p", self.n_parameters)
-        X = [ca.SX.sym(f"x{k}", n) for k in range(Np + 1)]
-        U = [ca.SX.sym(f"u{k}", m) for k in range(Nc)]
+        q_t = symbol("q_t", n)
+        t_0 = symbol("t_0", 1)      # the solve's time, a parameter only with a timed constraint
+        p_scene = symbol("p", self.n_parameters)
+        X = [symbol(f"x{k}", n) for k in range(Np + 1)]
+        U = [symbol(f"u{k}", m) for k in range(Nc)]
         w: list = []
         lbx: list[float] = []
         ubx: list[float] = []
@@ -1067,17 +1104,12 @@ class SampledDataMPC:
         self._timed = self.timed_constraint is not None
         parameters = ca.vertcat(q_t, t_0, p_scene) if self._timed else q_t
         nlp = {"x": w_all, "p": parameters, "f": objective, "g": constraints.g}
-        self._nlp = NLPSolver(nlp, constraints, lbx, ubx, solver=solver, tolerance=tolerance,
-                              max_iter=max_iter, options=options, jit=jit, name="mpc")
-        self._backup = None if backup is None else NLPSolver(
-            nlp, constraints, lbx, ubx, solver=backup, tolerance=DEFAULT_TOLERANCES[backup],
-            max_iter=max(max_iter, 500), name="mpc_backup")
-        # Everything a plan needs from a solution, in one call: states, every control of the
-        # prediction horizon (the tail law's included) and the running cost of each interval.
-        self._unpack = ca.Function("unpack", [w_all], [ca.horzcat(*X), ca.horzcat(*controls)])
-        self._x_index, self._u_index = np.array(x_index), np.array(u_index)
-        self._shift_w = self._stagewise_shift(x_index, u_index, len(lbx))
-        self._shift_g = self._block_shift(g_blocks, len(constraints))
+        return nlp, constraints, lbx, ubx, w_all, X, controls, x_index, u_index, g_blocks
+
+    @property
+    def compiled(self) -> bool:
+        """Whether the solver's functions run as compiled C (see the ``jit`` argument)."""
+        return self._nlp.compiled
 
     @property
     def interval(self) -> ca.Function:
@@ -1141,7 +1173,7 @@ class SampledDataMPC:
             w[self._x_index[0]] = q
             if self.Nc == self.Np:   # the last stage: one more interval with the last control
                 last = self._x_index[-1]
-                w[last] = np.asarray(self._step(w[last], w[self._u_index[-1]])[0]).ravel()
+                w[last] = self._step_joined(np.r_[w[last], w[self._u_index[-1]]]).elements()
             return w, warm.lam_x[self._shift_w], warm.lam_g[self._shift_g]
         w = np.empty(self._nlp.lbx.size)
         state = np.asarray(q, dtype=float)
@@ -1901,7 +1933,7 @@ def _check_clear_of(discs, q0, clearance: float, t_final: float) -> None:
 def stabilizer(delta: float = 0.1, Tp: float = DEFAULT_TP, Tc: float | None = None,
                u_bound: float = 1.0, substeps: int = 2,
                design: StabilizingDesign = THESIS_DESIGN, solver: str = "fatrop",
-               jit: bool = False, obstacle_slots: int = 0, max_obstacle_speed: float = 0.0,
+               jit: bool | None = None, obstacle_slots: int = 0, max_obstacle_speed: float = 0.0,
                margin: float | None = None) -> SampledDataMPC:
     """The unicycle's point-stabilising optimiser of :func:`stabilize` (Section 6.2), built once.
 
@@ -1930,8 +1962,9 @@ def stabilizer(delta: float = 0.1, Tp: float = DEFAULT_TP, Tc: float | None = No
         Terminal cost, terminal set and k_aux (tail and fallback).
     solver : {"fatrop", "ipopt", "sqp", "rti"}, default "fatrop"
         The NLP solver, see :class:`SampledDataMPC`.
-    jit : bool, default False
-        Compile the problem's functions, see :class:`SampledDataMPC`.
+    jit : bool or None, default None
+        Compile the problem's functions (``None``: when a C compiler is found), see
+        :class:`SampledDataMPC`.
     obstacle_slots : int, default 0
         How many disc obstacles (:class:`~thesislib.geometry.Disc`) the problem has room for.
     max_obstacle_speed : float, default 0
@@ -1983,7 +2016,7 @@ def stabilizer(delta: float = 0.1, Tp: float = DEFAULT_TP, Tc: float | None = No
     optimizer.build_options = {"delta": float(delta), "Tp": float(Tp),
                                "Tc": float(Tp if Tc is None else Tc), "u_bound": float(u_bound),
                                "substeps": int(substeps), "design": design, "solver": solver,
-                               "jit": jit, "obstacle_slots": slots,
+                               "jit": optimizer.compiled, "obstacle_slots": slots,
                                "max_obstacle_speed": fastest, "margin": float(margin)}
     return optimizer
 

@@ -28,23 +28,40 @@ gathers the constraints (:class:`NLPConstraints`) and wraps the solvers behind o
     ``feasibility_tolerance``.
 
 Every solver returns the multipliers of its solution for the next warm start and reports
-failure in ``success`` (never by raising), so a loop can fall back on its own law.  FATROP and
-the SQP methods take the multipliers back as a dual initial guess; IPOPT is warm-started in
-the primal variables only, because on the MPC of Chapter 6 its multiplier warm start doubled
-the iterations (the benchmark ``benchmarks/bench_mpc_vehicles.py`` measures both).
+failure in ``success`` (never by raising), so a loop can fall back on its own law.  The SQP
+methods take the multipliers back as a dual initial guess.  IPOPT is warm-started in the
+primal variables only, because on the MPC of Chapter 6 its multiplier warm start doubled the
+iterations, and so is FATROP, whose CasADi interface (CasADi 3.8) hands FATROP a primal guess
+only and lets it initialise its multipliers itself (the result does not depend on the dual
+guess passed).
 
-With ``jit=True`` the problem's functions (objective, constraints and their derivatives) are
-compiled to machine code by the system's C compiler when the solver is built, which takes a
-few seconds and halves FATROP's time per iteration; without a compiler the solver falls back
-to CasADi's virtual machine, with a warning, and says so in its ``compiled`` attribute.
+With ``jit=True`` the problem's functions (objective, constraints and their derivatives, the
+ones the chosen solver evaluates) are written out as C by CasADi's code generator, compiled by
+the system's C compiler into a shared library and loaded back, which halves FATROP's time per
+iteration.  A compiled library is kept in :func:`compile_cache`, named by a hash of its C
+source, the compiler and its flags, so a problem built again (in another process, or another
+session) loads in milliseconds instead of compiling again.  Before a cached library is loaded
+its bytes are checked against the SHA-256 recorded when it was compiled (loading a damaged
+shared library can crash the process), and its problem function against the symbolic one at a
+seeded point; a library that fails either check is compiled again.  Without a compiler, or if
+compiling fails, the solver falls back to CasADi's virtual machine with a warning and says so
+in its ``compiled`` attribute.  Problems meant to be compiled are best written with MX
+symbols and calls of one small function per stage (as :class:`thesislib.mpc.SampledDataMPC`
+does): the C source then holds that function once instead of once per stage, and compiles in
+about a second rather than several.
 """
 
 from __future__ import annotations
 
+import hashlib
+import os
 import shutil
+import subprocess
+import tempfile
 import time
 import warnings
 from dataclasses import dataclass, field
+from pathlib import Path
 from typing import Any
 
 import casadi as ca
@@ -52,7 +69,8 @@ import numpy as np
 
 from ._validate import positive_integer, positive_number, real_array, short
 
-__all__ = ["SOLVERS", "NLPConstraints", "NLPSolution", "NLPSolver", "check_solver"]
+__all__ = ["SOLVERS", "NLPConstraints", "NLPSolution", "NLPSolver", "can_compile", "check_solver",
+           "compile_cache"]
 
 #: The solvers :class:`NLPSolver` knows, by name.
 SOLVERS = ("ipopt", "fatrop", "sqp", "rti")
@@ -251,24 +269,50 @@ class NLPSolver:
             raise ValueError(f"jit must be True or False; got {short(jit)}")
         self.lbg, self.ubg = constraints.lbg, constraints.ubg
         self._zero_x, self._zero_g = np.zeros(self.lbx.size), np.zeros(self.lbg.size)
-        self.warm_duals = self.solver != "ipopt"
+        self._lower, self._upper = np.r_[self.lbx, self.lbg], np.r_[self.ubx, self.ubg]
+        self.warm_duals = self.solver in ("sqp", "rti")
         solver_options = self._options(constraints, dict(options or {}))
         compiler = _c_compiler() if jit else None
         if jit and compiler is None:
             warnings.warn("jit=True but no C compiler (gcc, cc or clang) was found: the NLP "
                           "functions run in CasADi's virtual machine", stacklevel=2)
+        plugin = _PLUGIN[self.solver]
         self.compiled = False
         if compiler is not None:
             try:
-                self._function = ca.nlpsol(name, _PLUGIN[self.solver], nlp, {
-                    **solver_options, "jit": True, "compiler": "shell",
-                    "jit_options": {"compiler": compiler, "flags": ["-O1"], "verbose": False}})
+                self._function = _compiled_nlpsol(name, plugin, nlp, solver_options, compiler)
                 self.compiled = True
-            except RuntimeError as error:
-                warnings.warn(f"compiling the NLP functions failed ({str(error)[:200]}); they "
+            except (RuntimeError, OSError, subprocess.SubprocessError) as error:
+                warnings.warn(f"compiling the NLP functions failed ({str(error)[:300]}); they "
                               "run in CasADi's virtual machine", stacklevel=2)
         if not self.compiled:
-            self._function = ca.nlpsol(name, _PLUGIN[self.solver], nlp, solver_options)
+            self._function = ca.nlpsol(name, plugin, nlp, solver_options)
+        self._call = self._with_bounds(name, int(nlp["p"].shape[0]) if "p" in nlp else 0)
+        n_x, n_g = self.lbx.size, self.lbg.size
+        self._splits = np.cumsum([n_x, 1, n_g, n_x])
+
+    def stats(self) -> dict:
+        """CasADi's statistics of the last solve (iterations, status, time per function).
+
+        Returns
+        -------
+        dict
+        """
+        return self._call.stats()
+
+    def _with_bounds(self, name: str, n_p: int) -> ca.Function:
+        """The solver with the bounds built in, one argument and one result,
+        ``[x0; p; lam_x0; lam_g0] -> [x; f; g; lam_x; lam_g]``: every conversion of a NumPy
+        array to CasADi costs about 15 us whatever its size, so one instead of eight saves
+        about a tenth of a millisecond per solve of the Chapter 6 MPC."""
+        n_x, n_g = self.lbx.size, self.lbg.size
+        data = ca.MX.sym("data", 2 * n_x + n_p + n_g)
+        x0, p, lam_x0, lam_g0 = ca.vertsplit(data, np.cumsum([0, n_x, n_p, n_x, n_g]).tolist())
+        out = self._function(x0=x0, p=p, lbx=self.lbx, ubx=self.ubx, lbg=self.lbg,
+                             ubg=self.ubg, lam_x0=lam_x0, lam_g0=lam_g0)
+        return ca.Function(f"{name}_call", [data],
+                           [ca.vertcat(out["x"], out["f"], out["g"], out["lam_x"],
+                                       out["lam_g"])])
 
     def _options(self, constraints: NLPConstraints, extra: dict) -> dict[str, Any]:
         common: dict[str, Any] = {"print_time": False}
@@ -322,15 +366,15 @@ class NLPSolver:
         if lam_g0 is None or not self.warm_duals:
             lam_g0 = self._zero_g
         start = time.perf_counter()
-        x, f, g, lam_x, lam_g, _ = self._function(x0, p, self.lbx, self.ubx, self.lbg, self.ubg,
-                                                   lam_x0, lam_g0)
+        result = _vector(self._call(np.concatenate((x0, p, lam_x0, lam_g0), axis=None)))
         solve_time = time.perf_counter() - start
-        stats = self._function.stats()
-        x, g = _vector(x), _vector(g)
-        infeasibility = float(max(
-            np.max(self.lbx - x, initial=0.0), np.max(x - self.ubx, initial=0.0),
-            np.max(self.lbg - g, initial=0.0), np.max(g - self.ubg, initial=0.0)))
-        finite = bool(np.all(np.isfinite(x)) and np.isfinite(float(f)))
+        stats = self._call.stats()
+        x, objective, g, lam_x, lam_g = np.split(result, self._splits)
+        z = np.concatenate((x, g))
+        infeasibility = max(float(np.maximum(self._lower - z, z - self._upper).max(initial=0.0)),
+                            0.0)
+        f = float(objective[0])
+        finite = bool(np.all(np.isfinite(x)) and np.isfinite(f))
         status = str(stats.get("return_status", ""))
         success = bool(stats.get("success", False)) and finite
         if self.solver == "fatrop":  # FATROP reports a number; say what it means
@@ -340,8 +384,7 @@ class NLPSolver:
             success = success and infeasibility <= self.feasibility_tolerance
         iterations = int(stats.get("iter_count", stats.get("iterations", {}).get("sqp_iter", [0])[-1]
                                    if isinstance(stats.get("iterations"), dict) else 0))
-        return NLPSolution(x=x, f=float(f), lam_x=_vector(lam_x),
-                           lam_g=_vector(lam_g), status=status, success=success,
+        return NLPSolution(x=x, f=f, lam_x=lam_x, lam_g=lam_g, status=status, success=success,
                            iterations=iterations, solve_time=solve_time,
                            infeasibility=infeasibility)
 
@@ -361,3 +404,118 @@ def _c_compiler() -> str | None:
         if path:
             return path
     return None
+
+
+def can_compile() -> bool:
+    """Whether ``jit=True`` would compile: a C compiler (gcc, cc or clang) is on the PATH.
+
+    Returns
+    -------
+    bool
+    """
+    return _c_compiler() is not None
+
+
+#: Flags of the compiled NLP functions: -O1 is as fast as -O2 or -O3 on the book's MPC
+#: (measured by benchmarks/bench_mpc_vehicles.py) and compiles in half the time.
+COMPILE_FLAGS = ("-O1", "-fPIC", "-shared")
+
+
+def compile_cache() -> Path:
+    """The directory that keeps compiled NLP functions between builds and sessions.
+
+    ``$THESISLIB_CACHE_DIR`` if set, else ``thesislib`` under ``$XDG_CACHE_HOME`` (by default
+    ``~/.cache``).  Deleting it is always safe: a missing library is compiled again.
+
+    Returns
+    -------
+    pathlib.Path
+    """
+    explicit = os.environ.get("THESISLIB_CACHE_DIR")
+    if explicit:
+        return Path(explicit)
+    base = os.environ.get("XDG_CACHE_HOME") or os.path.join(os.path.expanduser("~"), ".cache")
+    return Path(base) / "thesislib"
+
+
+def _compiled_nlpsol(name: str, plugin: str, nlp: dict, options: dict,
+                     compiler: str) -> ca.Function:
+    """``nlpsol`` whose functions are compiled C, from the cache when they were compiled before.
+
+    The solver is first built in CasADi's virtual machine, which creates exactly the functions
+    the plugin evaluates (``nlp_f``, ``nlp_jac_g``, ``nlp_hess_l``, ...); those and the problem
+    itself are generated as one C file, compiled into a shared library named by the hash of
+    the source and the compiler, and handed back to ``nlpsol``.
+    """
+    interpreted = ca.nlpsol(name, plugin, nlp, options)
+    generator = ca.CodeGenerator(f"{name}.c", {"with_header": False})
+    oracle = interpreted.oracle()
+    generator.add(oracle)
+    for dependency in interpreted.get_function():
+        generator.add(interpreted.get_function(dependency))
+    source = generator.dump()
+    key = hashlib.sha256("\n".join(
+        [source, compiler, *COMPILE_FLAGS, ca.CasadiMeta.version()]).encode()).hexdigest()[:24]
+    cache = compile_cache()
+    cache.mkdir(parents=True, exist_ok=True)
+    library = cache / f"{name}_{key}.so"
+    for attempt in range(2):
+        # A library is loaded only if its bytes are those written when it was compiled
+        # (loading a damaged shared library can crash the process) and it computes what the
+        # symbolic problem computes.
+        if attempt or not _intact(library):
+            _compile(source, library, compiler)
+        if _intact(library) and _same_functions(oracle, library):
+            return ca.nlpsol(name, plugin, str(library), options)
+    raise RuntimeError(f"the compiled library {library} does not reproduce the NLP's functions")
+
+
+def _digest(library: Path) -> Path:
+    """The file that keeps the SHA-256 of ``library``'s bytes."""
+    return library.with_name(library.name + ".sha256")
+
+
+def _intact(library: Path) -> bool:
+    """Whether ``library`` exists and its bytes hash to what :func:`_compile` recorded."""
+    try:
+        recorded = _digest(library).read_text().strip()
+        return hashlib.sha256(library.read_bytes()).hexdigest() == recorded
+    except OSError:
+        return False
+
+
+def _compile(source: str, library: Path, compiler: str) -> None:
+    """Compile C ``source`` into the shared ``library``, atomically (another process may be
+    compiling the same one)."""
+    with tempfile.TemporaryDirectory(dir=library.parent) as scratch:
+        c_file, output = Path(scratch) / "nlp.c", Path(scratch) / library.name
+        c_file.write_text(source)
+        subprocess.run([compiler, *COMPILE_FLAGS, str(c_file), "-o", str(output)], check=True,
+                       capture_output=True, timeout=900)
+        digest = Path(scratch) / "digest"
+        digest.write_text(hashlib.sha256(output.read_bytes()).hexdigest())
+        # The library first, its digest last: a library without its digest is never loaded.
+        _digest(library).unlink(missing_ok=True)
+        os.replace(output, library)
+        os.replace(digest, _digest(library))
+
+
+def _same_functions(oracle: ca.Function, library: Path) -> bool:
+    """Whether the problem function in ``library`` has the oracle's inputs and gives its values
+    at a seeded point (False also for a library that cannot be loaded)."""
+    try:
+        compiled = ca.external(oracle.name(), str(library))
+    except RuntimeError:
+        return False
+    if (compiled.n_in(), compiled.n_out()) != (oracle.n_in(), oracle.n_out()) or any(
+            compiled.sparsity_in(i) != oracle.sparsity_in(i) for i in range(oracle.n_in())):
+        return False
+    rng = np.random.default_rng(0)
+    point = [ca.DM(oracle.sparsity_in(i), rng.uniform(-1.0, 1.0, oracle.sparsity_in(i).nnz()))
+             for i in range(oracle.n_in())]
+    for expected, got in zip(oracle.call(point), compiled.call(point), strict=True):
+        want, have = np.array(ca.densify(expected)), np.array(ca.densify(got))
+        if want.shape != have.shape or not np.allclose(want, have, rtol=1e-9, atol=1e-12,
+                                                       equal_nan=True):
+            return False
+    return True
