@@ -416,8 +416,9 @@ def can_compile() -> bool:
     return _c_compiler() is not None
 
 
-#: Flags of the compiled NLP functions: -O1 is as fast as -O2 or -O3 on the book's MPC
-#: (measured by benchmarks/bench_mpc_vehicles.py) and compiles in half the time.
+#: Flags of the compiled NLP functions.  On the Chapter 6 MPC, measured once while choosing
+#: them, -O2 and -O3 gave the same step times as -O1 (within the run-to-run spread) and took two
+#: to three times as long to compile.
 COMPILE_FLAGS = ("-O1", "-fPIC", "-shared")
 
 
