@@ -187,18 +187,25 @@ def test_a_damaged_or_stale_cached_library_is_compiled_again(monkeypatch, tmp_pa
     assert rebuilt.solve(0.0, Q0).cost == pytest.approx(reference.cost, rel=1e-9)
 
 
-def test_one_call_returns_what_the_solver_returns():
-    controller = stabilizing("fatrop", jit=False, backup_solver=None)
+@pytest.mark.parametrize("max_iter", [2, 200])
+def test_one_call_returns_what_the_solver_returns(max_iter):
+    # Stopped after two iterations the solve is not feasible yet: its violation is measured too.
+    controller = stabilizing("fatrop", jit=False, backup_solver=None, max_iter=max_iter)
     solver = controller._nlp
     w0, lam_x0, lam_g0 = controller._initial_guess(Q0, None)
     solution = solver(w0, Q0, lam_x0, lam_g0)
     x, f, g, lam_x, lam_g, _ = solver._function(w0, Q0, solver.lbx, solver.ubx, solver.lbg,
                                                 solver.ubg, solver._zero_x, solver._zero_g)
-    assert np.allclose(solution.x, np.array(x).ravel(), atol=1e-12)
+    x, g = np.array(x).ravel(), np.array(g).ravel()
+    assert np.allclose(solution.x, x, atol=1e-12)
     assert solution.f == pytest.approx(float(f), rel=1e-12)
     assert np.allclose(solution.lam_g, np.array(lam_g).ravel(), atol=1e-12)
     assert np.allclose(solution.lam_x, np.array(lam_x).ravel(), atol=1e-12)
     assert solution.iterations == solver._function.stats()["iter_count"] > 0
+    violation = max(0.0, *(solver.lbx - x), *(x - solver.ubx), *(solver.lbg - g),
+                    *(g - solver.ubg))
+    assert solution.infeasibility == pytest.approx(violation, rel=1e-9, abs=1e-15)
+    assert solution.success == (max_iter == 200) and (violation > 1e-3) == (max_iter == 2)
 
 
 def test_nlp_solver_checks_its_arguments():

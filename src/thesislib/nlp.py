@@ -54,6 +54,7 @@ about a second rather than several.
 from __future__ import annotations
 
 import hashlib
+import math
 import os
 import shutil
 import subprocess
@@ -269,7 +270,6 @@ class NLPSolver:
             raise ValueError(f"jit must be True or False; got {short(jit)}")
         self.lbg, self.ubg = constraints.lbg, constraints.ubg
         self._zero_x, self._zero_g = np.zeros(self.lbx.size), np.zeros(self.lbg.size)
-        self._lower, self._upper = np.r_[self.lbx, self.lbg], np.r_[self.ubx, self.ubg]
         self.warm_duals = self.solver in ("sqp", "rti")
         solver_options = self._options(constraints, dict(options or {}))
         compiler = _c_compiler() if jit else None
@@ -289,7 +289,7 @@ class NLPSolver:
             self._function = ca.nlpsol(name, plugin, nlp, solver_options)
         self._call = self._with_bounds(name, int(nlp["p"].shape[0]) if "p" in nlp else 0)
         n_x, n_g = self.lbx.size, self.lbg.size
-        self._splits = np.cumsum([n_x, 1, n_g, n_x])
+        self._splits = np.cumsum([n_x, 1, n_x, n_g])
 
     def stats(self) -> dict:
         """CasADi's statistics of the last solve (iterations, status, time per function).
@@ -302,17 +302,25 @@ class NLPSolver:
 
     def _with_bounds(self, name: str, n_p: int) -> ca.Function:
         """The solver with the bounds built in, one argument and one result,
-        ``[x0; p; lam_x0; lam_g0] -> [x; f; g; lam_x; lam_g]``: every conversion of a NumPy
-        array to CasADi costs about 15 us whatever its size, so one instead of eight saves
+        ``[x0; p; lam_x0; lam_g0] -> [x; f; lam_x; lam_g; violation; magnitude]``: every
+        conversion of a NumPy array to CasADi costs about 15 us whatever its size, and NumPy
+        work right after a solve runs on cold caches, so one call that does everything saves
         about a tenth of a millisecond per solve of the Chapter 6 MPC."""
         n_x, n_g = self.lbx.size, self.lbg.size
         data = ca.MX.sym("data", 2 * n_x + n_p + n_g)
         x0, p, lam_x0, lam_g0 = ca.vertsplit(data, np.cumsum([0, n_x, n_p, n_x, n_g]).tolist())
         out = self._function(x0=x0, p=p, lbx=self.lbx, ubx=self.ubx, lbg=self.lbg,
                              ubg=self.ubg, lam_x0=lam_x0, lam_g0=lam_g0)
+        x, g = out["x"], out["g"]
+        # The largest violation of the bounds (zero if none), and a sum that is finite exactly
+        # when x, f and g are (NaN and infinity propagate through it), computed with the solve
+        # so that Python does no array work after it.
+        violation = ca.mmax(ca.vertcat(0, self.lbx - x, x - self.ubx, self.lbg - g,
+                                       g - self.ubg))
+        magnitude = ca.sum1(ca.fabs(x)) + ca.fabs(out["f"]) + ca.sum1(ca.fabs(g))
         return ca.Function(f"{name}_call", [data],
-                           [ca.vertcat(out["x"], out["f"], out["g"], out["lam_x"],
-                                       out["lam_g"])])
+                           [ca.vertcat(x, out["f"], out["lam_x"], out["lam_g"], violation,
+                                       magnitude)])
 
     def _options(self, constraints: NLPConstraints, extra: dict) -> dict[str, Any]:
         common: dict[str, Any] = {"print_time": False}
@@ -369,12 +377,9 @@ class NLPSolver:
         result = _vector(self._call(np.concatenate((x0, p, lam_x0, lam_g0), axis=None)))
         solve_time = time.perf_counter() - start
         stats = self._call.stats()
-        x, objective, g, lam_x, lam_g = np.split(result, self._splits)
-        z = np.concatenate((x, g))
-        infeasibility = max(float(np.maximum(self._lower - z, z - self._upper).max(initial=0.0)),
-                            0.0)
-        f = float(objective[0])
-        finite = bool(np.all(np.isfinite(x)) and np.isfinite(f))
+        x, objective, lam_x, lam_g, checks = np.split(result, self._splits)
+        f, infeasibility = float(objective[0]), float(checks[0])
+        finite = math.isfinite(float(checks[1]))
         status = str(stats.get("return_status", ""))
         success = bool(stats.get("success", False)) and finite
         if self.solver == "fatrop":  # FATROP reports a number; say what it means
