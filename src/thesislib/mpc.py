@@ -810,8 +810,10 @@ class SampledDataMPC:
         Length of ``p``.
     solver : {"fatrop", "ipopt", "sqp", "rti"}, default "fatrop"
         The NLP solver (see :mod:`thesislib.nlp`): every solve is warm-started from the
-        shifted previous solution.  FATROP, the default, is the fastest on the loops of the
-        book with the smallest spread of step times (``benchmarks/bench_mpc_vehicles.py``).
+        shifted previous solution.  FATROP, the default, has the smallest spread of step times
+        on the loops of the book; the SQP methods are quicker once the solution changes little
+        from step to step, and much slower while it changes a lot
+        (``benchmarks/bench_mpc_vehicles.py``).
     tolerance : float, optional
         Convergence tolerance of the solver; default :data:`DEFAULT_TOLERANCES`.
     max_iter : int, default 200
@@ -822,10 +824,10 @@ class SampledDataMPC:
         parameter at ``mu_init = 1e-5`` here, and IPOPT warm-starts (``warm_start_init_point``)
         with the adaptive barrier update.
     jit : bool or None, default None
-        Compile the problem's functions with the system's C compiler: about half the time per
-        solve, at the price of a second or two when a problem is built for the first time (the
-        compiled library is cached, see :func:`thesislib.nlp.compile_cache`, so building it
-        again costs milliseconds).  ``None`` compiles when a C compiler is found
+        Compile the problem's functions with the system's C compiler: less time per solve
+        (``benchmarks/bench_mpc_vehicles.py`` measures it), at the price of compiling when a
+        problem is built for the first time (the compiled library is cached, see
+        :func:`thesislib.nlp.compile_cache`, so building the same problem again is quick).  ``None`` compiles when a C compiler is found
         (:func:`thesislib.nlp.can_compile`) and runs in CasADi's virtual machine otherwise;
         ``False`` never compiles.  :attr:`compiled` says which happened.
     backup_solver : str or None, default "default"
@@ -1028,7 +1030,7 @@ class SampledDataMPC:
         self._shift_w = self._stagewise_shift(x_index, u_index, len(lbx))
         self._shift_g = self._block_shift(g_blocks, len(constraints))
         # The last stage's prediction in the warm start, with one argument (one conversion
-        # from NumPy instead of two: each costs about 15 us).
+        # from NumPy instead of two).
         q_u = ca.SX.sym("q_u", self.model.n + self.model.m)
         self._step_joined = ca.Function("interval_joined", [q_u], [self._step(
             q_u[: self.model.n], q_u[self.model.n:])[0]])

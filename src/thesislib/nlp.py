@@ -37,18 +37,18 @@ guess passed).
 
 With ``jit=True`` the problem's functions (objective, constraints and their derivatives, the
 ones the chosen solver evaluates) are written out as C by CasADi's code generator, compiled by
-the system's C compiler into a shared library and loaded back, which halves FATROP's time per
-iteration.  A compiled library is kept in :func:`compile_cache`, named by a hash of its C
+the system's C compiler into a shared library and loaded back, which makes every iteration
+cheaper (``benchmarks/bench_mpc_vehicles.py`` measures by how much).  A compiled library is kept in :func:`compile_cache`, named by a hash of its C
 source, the compiler and its flags, so a problem built again (in another process, or another
-session) loads in milliseconds instead of compiling again.  Before a cached library is loaded
+session) is loaded instead of compiled again.  Before a cached library is loaded
 its bytes are checked against the SHA-256 recorded when it was compiled (loading a damaged
 shared library can crash the process), and its problem function against the symbolic one at a
 seeded point; a library that fails either check is compiled again.  Without a compiler, or if
 compiling fails, the solver falls back to CasADi's virtual machine with a warning and says so
 in its ``compiled`` attribute.  Problems meant to be compiled are best written with MX
 symbols and calls of one small function per stage (as :class:`thesislib.mpc.SampledDataMPC`
-does): the C source then holds that function once instead of once per stage, and compiles in
-about a second rather than several.
+does): the C source then holds that function once instead of once per stage, and compiles
+much faster.
 """
 
 from __future__ import annotations
@@ -303,9 +303,9 @@ class NLPSolver:
     def _with_bounds(self, name: str, n_p: int) -> ca.Function:
         """The solver with the bounds built in, one argument and one result,
         ``[x0; p; lam_x0; lam_g0] -> [x; f; lam_x; lam_g; violation; magnitude]``: every
-        conversion of a NumPy array to CasADi costs about 15 us whatever its size, and NumPy
-        work right after a solve runs on cold caches, so one call that does everything saves
-        about a tenth of a millisecond per solve of the Chapter 6 MPC."""
+        conversion of a NumPy array to CasADi has a fixed cost whatever its size, and NumPy
+        work right after a solve runs on cold caches, so one call that does everything is
+        measurably quicker than eight arguments and work on the results in Python."""
         n_x, n_g = self.lbx.size, self.lbg.size
         data = ca.MX.sym("data", 2 * n_x + n_p + n_g)
         x0, p, lam_x0, lam_g0 = ca.vertsplit(data, np.cumsum([0, n_x, n_p, n_x, n_g]).tolist())
