@@ -827,9 +827,10 @@ class SampledDataMPC:
         Compile the problem's functions with the system's C compiler: less time per solve
         (``benchmarks/bench_mpc_vehicles.py`` measures it), at the price of compiling when a
         problem is built for the first time (the compiled library is cached, see
-        :func:`thesislib.nlp.compile_cache`, so building the same problem again is quick).  ``None`` compiles when a C compiler is found
-        (:func:`thesislib.nlp.can_compile`) and runs in CasADi's virtual machine otherwise;
-        ``False`` never compiles.  :attr:`compiled` says which happened.
+        :func:`thesislib.nlp.compile_cache`, so building the same problem again is quick).
+        ``None`` compiles when a C compiler is found (:func:`thesislib.nlp.can_compile`) and
+        runs in CasADi's virtual machine otherwise; ``False`` never compiles. :attr:`compiled`
+        says which happened.
     backup_solver : str or None, default "default"
         A second solver tried, from the same initial guess, when ``solver`` fails: by default
         IPOPT behind any other solver, and none behind IPOPT.  FATROP stops at its iteration

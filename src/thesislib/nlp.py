@@ -38,17 +38,17 @@ guess passed).
 With ``jit=True`` the problem's functions (objective, constraints and their derivatives, the
 ones the chosen solver evaluates) are written out as C by CasADi's code generator, compiled by
 the system's C compiler into a shared library and loaded back, which makes every iteration
-cheaper (``benchmarks/bench_mpc_vehicles.py`` measures by how much).  A compiled library is kept in :func:`compile_cache`, named by a hash of its C
-source, the compiler and its flags, so a problem built again (in another process, or another
-session) is loaded instead of compiled again.  Before a cached library is loaded
-its bytes are checked against the SHA-256 recorded when it was compiled (loading a damaged
-shared library can crash the process), and its problem function against the symbolic one at a
-seeded point; a library that fails either check is compiled again.  Without a compiler, or if
-compiling fails, the solver falls back to CasADi's virtual machine with a warning and says so
-in its ``compiled`` attribute.  Problems meant to be compiled are best written with MX
-symbols and calls of one small function per stage (as :class:`thesislib.mpc.SampledDataMPC`
-does): the C source then holds that function once instead of once per stage, and compiles
-much faster.
+cheaper (``benchmarks/bench_mpc_vehicles.py`` measures by how much). A compiled library is kept
+in :func:`compile_cache`, named by a hash of its C source, the compiler and its flags, so a
+problem built again (in another process, or another session) is loaded instead of compiled
+again. Before a cached library is loaded its bytes are checked against the SHA-256 recorded
+when it was compiled (loading a damaged shared library can crash the process), and its problem
+function against the symbolic one at a seeded point; a library that fails either check is
+compiled again. Without a compiler, or if compiling fails, the solver falls back to CasADi's
+virtual machine with a warning and says so in its ``compiled`` attribute. Problems meant to be
+compiled are best written with MX symbols and calls of one small function per stage (as
+:class:`thesislib.mpc.SampledDataMPC` does): the C source then holds that function once instead
+of once per stage, and compiles much faster.
 """
 
 from __future__ import annotations
