@@ -187,6 +187,19 @@ def test_a_damaged_or_stale_cached_library_is_compiled_again(monkeypatch, tmp_pa
     assert rebuilt.solve(0.0, Q0).cost == pytest.approx(reference.cost, rel=1e-9)
 
 
+@COMPILER
+def test_an_unwritable_cache_falls_back_to_the_virtual_machine_with_a_warning(monkeypatch,
+                                                                              tmp_path):
+    blocker = tmp_path / "a file"
+    blocker.write_text("")
+    monkeypatch.setenv("THESISLIB_CACHE_DIR", str(blocker / "cache"))   # cannot be created
+    with pytest.warns(UserWarning, match="compiling the NLP functions failed"):
+        controller = mpc.stabilizer()
+    assert not controller.compiled
+    assert controller._nlp._function.oracle().is_a("SXFunction")   # the faster interpreted form
+    assert controller.solve(0.0, Q0).success
+
+
 @pytest.mark.parametrize("max_iter", [2, 200])
 def test_one_call_returns_what_the_solver_returns(max_iter):
     # Stopped after two iterations the solve is not feasible yet: its violation is measured too.

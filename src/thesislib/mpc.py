@@ -1021,6 +1021,10 @@ class SampledDataMPC:
         self._nlp = NLPSolver(nlp, constraints, lbx, ubx, solver=solver, tolerance=tolerance,
                               max_iter=max_iter, options=options, jit=jit, name="mpc")
         nlp, constraints, lbx, ubx, w_all, X, controls, x_index, u_index, g_blocks = scalar
+        if compiled and not self._nlp.compiled:   # compiling failed (warned): SX runs faster
+            self._nlp = NLPSolver(nlp, constraints, lbx, ubx, solver=solver,
+                                  tolerance=tolerance, max_iter=max_iter, options=options,
+                                  name="mpc")
         self._backup = None if backup is None else NLPSolver(
             nlp, constraints, lbx, ubx, solver=backup, tolerance=DEFAULT_TOLERANCES[backup],
             max_iter=max(max_iter, 500), name="mpc_backup")
