@@ -32,8 +32,10 @@ DELTA, T_FINAL = 0.1, 20.0
 Q0 = np.array([0.0, 1.0, np.pi / 2])
 SIGMA = feedback.TargetSet()
 COMPILED = nlp.can_compile()
-# An empty compile cache, so that the first build of each problem shows what compiling costs.
-os.environ["THESISLIB_CACHE_DIR"] = tempfile.mkdtemp(prefix="thesislib-bench-")
+# An empty compile cache, so that the first build of each problem shows what compiling costs
+# (removed when the benchmark ends).
+CACHE = tempfile.TemporaryDirectory(prefix="thesislib-bench-")
+os.environ["THESISLIB_CACHE_DIR"] = CACHE.name
 
 
 def timed(optimizer):
@@ -65,7 +67,8 @@ def line(name, steps, wall, entry=None, cost=None, extra=""):
 print(f"1. point stabilisation (Section 6.2) from (0, 1, pi/2), {T_FINAL:.0f} s, "
       f"{int(T_FINAL / DELTA)} steps; times per step")
 figures = {}
-variants = [(solver, None) for solver in nlp.SOLVERS] + [("fatrop", False)]
+# The interpreted FATROP beside the default, unless the default is interpreted already.
+variants = [(solver, None) for solver in nlp.SOLVERS] + [("fatrop", False)] * COMPILED
 for solver, jit in variants:
     start = time.perf_counter()
     optimizer = mpc.stabilizer(solver=solver, jit=jit)
@@ -82,7 +85,7 @@ for solver, jit in variants:
                          f", {int(run.fallback.sum())} failed; build {build:.1f} s, "
                          f"again {rebuild:.2f} s")
     if solver == "ipopt":
-        reference_run = run
+        reference_name, reference_run = name, run
     if solver == "fatrop" and jit is None:
         default_name, default_steps, default_run = name, steps, run
 
@@ -169,7 +172,7 @@ default = figures[default_name]
 print(f"  {default_name} (library default): median {1e3 * default[0]:.2f} ms, p95 "
       f"{1e3 * default[1]:.2f} ms (goals: median <= 1 ms, p95 <= 2 ms); "
       f"{figures['do-mpc'][0] / default[0]:.1f}x faster than do-mpc at the median "
-      f"(goal: at least 5x), {figures['ipopt'][0] / default[0]:.1f}x faster than IPOPT, "
+      f"(goal: at least 5x), {figures[reference_name][0] / default[0]:.1f}x faster than IPOPT, "
       f"{figures['plain'][0] / default[0]:.1f}x faster than the plain script")
 if COMPILED:
     interpreted = figures["fatrop, interpreted"]
@@ -206,7 +209,7 @@ diamond = formation.Formation.diamond()
 laws = formation.formation_laws(diamond)
 goal = (16.0, 4.0, 0.245)
 layer_figures = {}
-for solver, jit in [("ipopt", None), ("fatrop", None), ("fatrop", False)]:
+for solver, jit in [("ipopt", None), ("fatrop", None)] + [("fatrop", False)] * COMPILED:
     layer = formation.TrajectoryLayer(goal, formation.TrajectoryLayerDesign(solver=solver,
                                                                             jit=jit))
     start = time.perf_counter()
