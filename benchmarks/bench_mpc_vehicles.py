@@ -28,6 +28,9 @@ import numpy as np
 from thesislib import feedback, formation, models, mpc, nlp, ocp, pathfollow
 
 warnings.filterwarnings("ignore", module="do_mpc")
+# do-mpc's setup calls NumPy on CasADi values, which CasADi 3.8 warns about once.
+warnings.filterwarnings("ignore", message=r"\s*casadi: a numpy function was called",
+                        category=FutureWarning)
 DELTA, T_FINAL = 0.1, 20.0
 Q0 = np.array([0.0, 1.0, np.pi / 2])
 SIGMA = feedback.TargetSet()
@@ -236,3 +239,10 @@ for label, options in (("constant nu = 3", {}),
     path_figures[label] = line(label, run.solve_times, time.perf_counter() - start)
 ratio = path_figures["nu optimised in the QP"][0] / path_figures["constant nu = 3"][0]
 print(f"  optimised / constant speed, median step: {ratio:.2f} (goal: at most 1.5)")
+
+# -- the spread of every loop as the book runs it (default solver) --------------------------
+loops = {"point stabilisation": default[1], "Chapter 7 layer": best[1],
+         **{f"path following, {label}": figure[1] for label, figure in path_figures.items()}}
+print("95th percentile of each loop with the library's default solver: "
+      + ", ".join(f"{name} {1e3 * p95:.2f} ms" for name, p95 in loops.items())
+      + f" (goal: none above 5 ms; largest {1e3 * max(loops.values()):.2f} ms)")

@@ -72,6 +72,17 @@ def test_every_solver_finds_the_optimum_of_one_warm_started_mpc_step():
         plan = best
 
 
+def test_fatrop_plans_meet_the_model_to_the_stated_constraint_tolerance():
+    # FATROP's own constr_viol_tol (1e-4) leaves gaps of several 1e-5 in these plans.
+    controller = stabilizing("fatrop", backup_solver=None)
+    run = mpc.run_mpc(controller, Q0, 6.0)
+    gaps = [np.abs(states[k + 1] - np.asarray(controller.interval(states[k], u_k)[0]).ravel())
+            for states, controls in zip(run.predictions, run.predicted_controls, strict=True)
+            for k, u_k in enumerate(controls)]
+    assert not run.fallback.any()
+    assert np.max(gaps) <= mpc.FATROP_CONSTRAINT_TOLERANCE
+
+
 def test_the_real_time_iteration_alone_still_enters_sigma():
     run = mpc.run_mpc(stabilizing("rti", backup_solver=None), Q0, 10.0)
     assert not run.fallback.any(), set(run.statuses)
@@ -236,7 +247,14 @@ def test_nlp_solver_checks_its_arguments():
         nlp.NLPSolver(problem, constraints, [0, 0], [1, 1], options="fast")
     with pytest.raises(ValueError, match="jit"):
         nlp.NLPSolver(problem, constraints, [0, 0], [1, 1], jit="yes")
-    solution = nlp.NLPSolver(problem, constraints, [-1, -1], [1, 1])(np.array([0.5, 0.5]), [])
+    solver = nlp.NLPSolver(problem, constraints, [-1, -1], [1, 1])
+    with pytest.raises(ValueError, match="x0 must have 2 entries; got 1"):
+        solver(0.5, [])                     # would broadcast into both entries unchecked
+    with pytest.raises(ValueError, match="p must have 0 entries; got 1"):
+        solver(np.array([0.5, 0.5]), [1.0])
+    with pytest.raises(ValueError, match="one input and one output"):
+        nlp._BoundBuffer(ca.Function("two", [x, ca.SX.sym("y")], [x]))
+    solution = solver(np.array([0.5, 0.5]), [])
     assert solution.success and solution.infeasibility <= 1e-9
     assert np.allclose(solution.x, 0.0, atol=1e-7)
     assert constraints.equality == [False]

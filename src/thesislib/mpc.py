@@ -64,7 +64,7 @@ from .feedback import (
 )
 from .geometry import Disc, wrap_angle
 from .models import KinematicModel, rk4_step, unicycle
-from .nlp import NLPConstraints, NLPSolver, can_compile, check_solver
+from .nlp import NLPConstraints, NLPSolver, _BoundBuffer, can_compile, check_solver
 from .ocp import running_cost as thesis_running_cost
 from .ocp import terminal_cost
 
@@ -86,6 +86,7 @@ __all__ = [
     "Optimizer",
     "MPCResult",
     "DEFAULT_TOLERANCES",
+    "FATROP_CONSTRAINT_TOLERANCE",
     "SampledDataMPC",
     "BangBangMPC",
     "SwitchingSearch",
@@ -759,7 +760,13 @@ class MPCResult:
 
 #: Convergence tolerance of each solver in :class:`SampledDataMPC`: every solver then finds the
 #: optimum of an MPC step of Chapter 6 to within 1e-4 of its cost (``tests/test_nlp.py``).
-DEFAULT_TOLERANCES = {"ipopt": 1e-8, "fatrop": 1e-6, "sqp": 1e-5, "rti": 1e-5}
+#: FATROP's is its scaled optimality error; it also meets the constraints to
+#: :data:`FATROP_CONSTRAINT_TOLERANCE`.
+DEFAULT_TOLERANCES = {"ipopt": 1e-8, "fatrop": 1e-4, "sqp": 1e-5, "rti": 1e-5}
+
+#: FATROP's ``constr_viol_tol`` in :class:`SampledDataMPC` (its own default is 1e-4): a plan's
+#: dynamics and constraints hold to 1e-5, the primal tolerance of the SQP methods.
+FATROP_CONSTRAINT_TOLERANCE = 1e-5
 
 
 class SampledDataMPC:
@@ -821,7 +828,8 @@ class SampledDataMPC:
     solver_options : dict, optional
         Extra options of the solver itself (``{"mu_strategy": "monotone"}`` for IPOPT, ...).
         Since every solve but the first starts next to the solution, FATROP starts its barrier
-        parameter at ``mu_init = 1e-5`` here, and IPOPT warm-starts (``warm_start_init_point``)
+        parameter at ``mu_init = 1e-6`` here and meets the constraints to
+        :data:`FATROP_CONSTRAINT_TOLERANCE`, and IPOPT warm-starts (``warm_start_init_point``)
         with the adaptive barrier update.
     jit : bool or None, default None
         Compile the problem's functions with the system's C compiler: less time per solve
@@ -906,10 +914,12 @@ class SampledDataMPC:
         if solver_options is not None and not isinstance(solver_options, dict):
             raise ValueError(f"solver_options must be a dict; got {short(solver_options)}")
         # Every solve but the first starts next to the solution: FATROP starts its barrier
-        # parameter low, and IPOPT starts from the guess (the adaptive barrier update halves the
-        # iterations of its warm-started solves).
+        # parameter low (with the tolerance of DEFAULT_TOLERANCES it then stops at the first
+        # barrier problem it solves, instead of driving the barrier further down), and IPOPT
+        # starts from the guess (the adaptive barrier update halves the iterations of its
+        # warm-started solves).
         defaults: dict[str, dict[str, Any]] = {
-            "fatrop": {"mu_init": 1e-5},
+            "fatrop": {"mu_init": 1e-6, "constr_viol_tol": FATROP_CONSTRAINT_TOLERANCE},
             "ipopt": {"warm_start_init_point": "yes", "mu_strategy": "adaptive"}}
         options = dict(defaults.get(self.solver, {}))
         options.update(solver_options or {})
@@ -1039,6 +1049,8 @@ class SampledDataMPC:
         q_u = ca.SX.sym("q_u", self.model.n + self.model.m)
         self._step_joined = ca.Function("interval_joined", [q_u], [self._step(
             q_u[: self.model.n], q_u[self.model.n:])[0]])
+        # ... evaluated through a buffer bound to two arrays (no conversion to CasADi and back)
+        self._last_stage = _BoundBuffer(self._step_joined)
 
     def _transcribe(self, symbol: Callable):
         """Lay the problem out stage by stage, ``x_0, u_0, x_1, u_1, ..., x_Np``, with the
@@ -1179,8 +1191,11 @@ class SampledDataMPC:
             w = warm.w[self._shift_w]
             w[self._x_index[0]] = q
             if self.Nc == self.Np:   # the last stage: one more interval with the last control
-                last = self._x_index[-1]
-                w[last] = self._step_joined(np.r_[w[last], w[self._u_index[-1]]]).elements()
+                last, n = self._x_index[-1], self.model.n
+                stage = self._last_stage
+                stage.inputs[:n], stage.inputs[n:] = w[last], w[self._u_index[-1]]
+                stage.evaluate()
+                w[last] = stage.outputs
             return w, warm.lam_x[self._shift_w], warm.lam_g[self._shift_g]
         w = np.empty(self._nlp.lbx.size)
         state = np.asarray(q, dtype=float)
@@ -1217,7 +1232,8 @@ class SampledDataMPC:
         """
         q = self.model.wrap(real_array(q, "q", shape=(self.model.n,)))
         w0, lam_x0, lam_g0 = self._initial_guess(q, previous)
-        p = (np.r_[q, real_number(t, "t"), self._parameters(parameters)] if self._timed else q)
+        p = (np.concatenate((q, [real_number(t, "t")], self._parameters(parameters)))
+             if self._timed else q)
         solution = self._nlp(w0, p, lam_x0, lam_g0)
         status, iterations, solve_time = solution.status, solution.iterations, solution.solve_time
         if not solution.success and self._backup is not None:

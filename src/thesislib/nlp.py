@@ -54,6 +54,7 @@ of once per stage, and compiles much faster.
 from __future__ import annotations
 
 import hashlib
+import itertools
 import math
 import os
 import shutil
@@ -248,6 +249,12 @@ class NLPSolver:
     ------
     ValueError
         For an unknown solver, bad tolerances, or options that are not a dict.
+
+    Notes
+    -----
+    A solver evaluates its problem through one buffer of its own (see
+    :meth:`__call__`), so an ``NLPSolver`` serves one thread at a time; build one per thread
+    (processes, as :mod:`thesislib.sweep` uses, each build their own anyway).
     """
 
     def __init__(self, nlp: dict, constraints: NLPConstraints, lbx, ubx, *,
@@ -287,9 +294,15 @@ class NLPSolver:
                               "run in CasADi's virtual machine", stacklevel=2)
         if not self.compiled:
             self._function = ca.nlpsol(name, plugin, nlp, solver_options)
-        self._call = self._with_bounds(name, int(nlp["p"].shape[0]) if "p" in nlp else 0)
+        n_p = int(nlp["p"].shape[0]) if "p" in nlp else 0
+        self._call = self._with_bounds(name, n_p)
         n_x, n_g = self.lbx.size, self.lbg.size
-        self._splits = np.cumsum([n_x, 1, n_x, n_g])
+        self._slices = [slice(a, b) for a, b in
+                        itertools.pairwise(np.cumsum([0, n_x, n_p, n_x, n_g]).tolist())]
+        # The call is evaluated through a buffer bound once to two arrays, which skips
+        # converting NumPy arrays to CasADi and back at every solve.  An NLPSolver therefore
+        # serves one thread at a time.
+        self._bound = _BoundBuffer(self._call)
 
     def stats(self) -> dict:
         """CasADi's statistics of the last solve (iterations, status, time per function).
@@ -298,14 +311,15 @@ class NLPSolver:
         -------
         dict
         """
-        return self._call.stats()
+        return self._bound.buffer.stats()
 
     def _with_bounds(self, name: str, n_p: int) -> ca.Function:
         """The solver with the bounds built in, one argument and one result,
         ``[x0; p; lam_x0; lam_g0] -> [x; f; lam_x; lam_g; violation; magnitude]``: every
         conversion of a NumPy array to CasADi has a fixed cost whatever its size, and NumPy
         work right after a solve runs on cold caches, so one call that does everything is
-        measurably quicker than eight arguments and work on the results in Python."""
+        measurably quicker than eight arguments and work on the results in Python.  It is
+        evaluated through a CasADi buffer bound to two fixed arrays (no conversion at all)."""
         n_x, n_g = self.lbx.size, self.lbg.size
         data = ca.MX.sym("data", 2 * n_x + n_p + n_g)
         x0, p, lam_x0, lam_g0 = ca.vertsplit(data, np.cumsum([0, n_x, n_p, n_x, n_g]).tolist())
@@ -368,18 +382,34 @@ class NLPSolver:
         Returns
         -------
         NLPSolution
+
+        Raises
+        ------
+        ValueError
+            If an argument has the wrong number of entries.
         """
         if lam_x0 is None or not self.warm_duals:
             lam_x0 = self._zero_x
         if lam_g0 is None or not self.warm_duals:
             lam_g0 = self._zero_g
+        for name, part, value in zip(("x0", "p", "lam_x0", "lam_g0"), self._slices,
+                                     (x0, p, lam_x0, lam_g0), strict=True):
+            if np.size(value) != part.stop - part.start:
+                raise ValueError(f"{name} must have {part.stop - part.start} entries; got "
+                                 f"{np.size(value)}")
+            self._bound.inputs[part] = np.ravel(value)
         start = time.perf_counter()
-        result = _vector(self._call(np.concatenate((x0, p, lam_x0, lam_g0), axis=None)))
+        self._bound.evaluate()
+        result = self._bound.outputs.copy()
         solve_time = time.perf_counter() - start
-        stats = self._call.stats()
-        x, objective, lam_x, lam_g, checks = np.split(result, self._splits)
-        f, infeasibility = float(objective[0]), float(checks[0])
-        finite = math.isfinite(float(checks[1]))
+        if self._bound.buffer.ret():
+            raise RuntimeError(f"evaluating the {self.solver} solve failed (CasADi return code "
+                               f"{self._bound.buffer.ret()})")
+        stats = self._bound.buffer.stats()
+        n_x = self.lbx.size
+        x, lam_x, lam_g = result[:n_x], result[n_x + 1: 2 * n_x + 1], result[2 * n_x + 1: -2]
+        f, infeasibility = float(result[n_x]), float(result[-2])
+        finite = math.isfinite(float(result[-1]))
         status = str(stats.get("return_status", ""))
         success = bool(stats.get("success", False)) and finite
         if self.solver == "fatrop":  # FATROP reports a number; say what it means
@@ -397,9 +427,47 @@ class NLPSolver:
 _PLUGIN = {"ipopt": "ipopt", "fatrop": "fatrop", "sqp": "sqpmethod", "rti": "sqpmethod"}
 
 
-def _vector(dm) -> np.ndarray:
-    """A CasADi column as a NumPy vector (``elements`` is the fastest way out of a DM)."""
-    return np.array(dm.elements())
+class _BoundBuffer:
+    """A CasADi buffer of a function of one dense vector to one dense vector, bound to two
+    arrays of its own: write the input into ``inputs``, call ``evaluate()``, read ``outputs``.
+
+    This skips the conversions of a NumPy argument to CasADi and of the result back, which
+    cost a fixed 15 us or so each per call, more than a small function takes to evaluate.
+    The arrays must stay the same objects (write into them, never rebind them), and one
+    buffer serves one thread at a time.  The object keeps the CasADi buffer alive: the
+    ``evaluate`` callable alone holds only a raw pointer to it.
+
+    Parameters
+    ----------
+    function : casadi.Function
+        One input and one output, both dense column vectors.
+
+    Attributes
+    ----------
+    buffer : casadi.FunctionBuffer
+        Its ``stats()`` and ``ret()`` describe the last evaluation.
+    evaluate : callable
+        ``evaluate()`` evaluates the function; CasADi errors are raised as ``RuntimeError``.
+    inputs, outputs : numpy.ndarray
+        The bound input and output arrays.
+    """
+
+    __slots__ = ("buffer", "evaluate", "inputs", "outputs")
+
+    def __init__(self, function: ca.Function):
+        if function.n_in() != 1 or function.n_out() != 1:
+            raise ValueError(f"function must have one input and one output; {function.name()} "
+                             f"has {function.n_in()} and {function.n_out()}")
+        if not (function.sparsity_in(0).is_dense() and function.sparsity_out(0).is_dense()
+                and function.size2_in(0) == 1 and function.size2_out(0) == 1):
+            raise ValueError(f"function {function.name()} must map a dense column to a dense "
+                             "column")
+        self.inputs = np.zeros(function.size1_in(0))
+        self.outputs = np.zeros(function.size1_out(0))
+        self.buffer, self.evaluate = function.buffer()
+        # CasADi's stubs ask for a byte size too; the binding takes it from the memoryview.
+        self.buffer.set_arg(0, memoryview(self.inputs))   # type: ignore[call-arg, arg-type]
+        self.buffer.set_res(0, memoryview(self.outputs))  # type: ignore[call-arg, arg-type]
 
 
 def _c_compiler() -> str | None:
