@@ -252,9 +252,9 @@ class NLPSolver:
 
     Notes
     -----
-    A solver evaluates its problem through one buffer of its own (see
-    :meth:`__call__`), so an ``NLPSolver`` serves one thread at a time; build one per thread
-    (processes, as :mod:`thesislib.sweep` uses, each build their own anyway).
+    Every solve evaluates the problem through one buffer of the solver's own, so an
+    ``NLPSolver`` serves one thread at a time; build one per thread (processes, as
+    :mod:`thesislib.sweep` uses, each build their own anyway).
     """
 
     def __init__(self, nlp: dict, constraints: NLPConstraints, lbx, ubx, *,
