@@ -83,6 +83,26 @@ def test_fatrop_plans_meet_the_model_to_the_stated_constraint_tolerance():
     assert np.max(gaps) <= mpc.FATROP_CONSTRAINT_TOLERANCE
 
 
+def test_a_pickled_or_copied_optimiser_solves_with_buffers_of_its_own():
+    # Pickling (cloudpickle, as thesislib.sweep's processes use) is how a prebuilt optimiser
+    # reaches another process; each copy must bind its own CasADi buffers (they cannot be
+    # pickled), and solve as the original does.
+    import copy
+    import pickle
+
+    import cloudpickle
+
+    controller = stabilizing("fatrop", jit=False, backup_solver=None)
+    plan = controller.solve(0.0, Q0)
+    for twin in (pickle.loads(cloudpickle.dumps(controller)), copy.deepcopy(controller)):
+        assert twin._nlp._bound.buffer is not controller._nlp._bound.buffer
+        again = twin.solve(0.0, Q0)
+        assert again.success and np.allclose(again.u, plan.u, atol=1e-10)
+        step = twin.solve(0.1, plan.q[1], plan)          # the warm start's buffer too
+        assert step.success and np.allclose(step.u, controller.solve(0.1, plan.q[1], plan).u,
+                                            atol=1e-10)
+
+
 def test_the_real_time_iteration_alone_still_enters_sigma():
     run = mpc.run_mpc(stabilizing("rti", backup_solver=None), Q0, 10.0)
     assert not run.fallback.any(), set(run.statuses)

@@ -452,7 +452,7 @@ class _BoundBuffer:
         The bound input and output arrays.
     """
 
-    __slots__ = ("buffer", "evaluate", "inputs", "outputs")
+    __slots__ = ("function", "buffer", "evaluate", "inputs", "outputs")
 
     def __init__(self, function: ca.Function):
         if function.n_in() != 1 or function.n_out() != 1:
@@ -462,12 +462,17 @@ class _BoundBuffer:
                 and function.size2_in(0) == 1 and function.size2_out(0) == 1):
             raise ValueError(f"function {function.name()} must map a dense column to a dense "
                              "column")
+        self.function = function
         self.inputs = np.zeros(function.size1_in(0))
         self.outputs = np.zeros(function.size1_out(0))
         self.buffer, self.evaluate = function.buffer()
         # CasADi's stubs ask for a byte size too; the binding takes it from the memoryview.
         self.buffer.set_arg(0, memoryview(self.inputs))   # type: ignore[call-arg, arg-type]
         self.buffer.set_res(0, memoryview(self.outputs))  # type: ignore[call-arg, arg-type]
+
+    def __reduce__(self):
+        # A buffer cannot be pickled or copied: a copy binds a new one to the same function.
+        return (_BoundBuffer, (self.function,))
 
 
 def _c_compiler() -> str | None:
