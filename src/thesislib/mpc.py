@@ -1044,13 +1044,11 @@ class SampledDataMPC:
         self._x_index, self._u_index = np.array(x_index), np.array(u_index)
         self._shift_w = self._stagewise_shift(x_index, u_index, len(lbx))
         self._shift_g = self._block_shift(g_blocks, len(constraints))
-        # The last stage's prediction in the warm start, with one argument (one conversion
-        # from NumPy instead of two).
+        # The last stage's prediction in the warm start, as a function of one vector [q; u]
+        # evaluated through a buffer bound to two arrays (no conversion to CasADi and back).
         q_u = ca.SX.sym("q_u", self.model.n + self.model.m)
-        self._step_joined = ca.Function("interval_joined", [q_u], [self._step(
-            q_u[: self.model.n], q_u[self.model.n:])[0]])
-        # ... evaluated through a buffer bound to two arrays (no conversion to CasADi and back)
-        self._last_stage = _BoundBuffer(self._step_joined)
+        self._last_stage = _BoundBuffer(ca.Function("interval_joined", [q_u], [self._step(
+            q_u[: self.model.n], q_u[self.model.n:])[0]]))
 
     def _transcribe(self, symbol: Callable):
         """Lay the problem out stage by stage, ``x_0, u_0, x_1, u_1, ..., x_Np``, with the

@@ -295,10 +295,10 @@ class NLPSolver:
         if not self.compiled:
             self._function = ca.nlpsol(name, plugin, nlp, solver_options)
         n_p = int(nlp["p"].shape[0]) if "p" in nlp else 0
-        self._call = self._with_bounds(name, n_p)
-        n_x, n_g = self.lbx.size, self.lbg.size
-        self._slices = [slice(a, b) for a, b in
-                        itertools.pairwise(np.cumsum([0, n_x, n_p, n_x, n_g]).tolist())]
+        # Where x0, p, lam_x0 and lam_g0 lie in the call's one input vector.
+        offsets = np.cumsum([0, self.lbx.size, n_p, self.lbx.size, self.lbg.size]).tolist()
+        self._slices = [slice(a, b) for a, b in itertools.pairwise(offsets)]
+        self._call = self._with_bounds(name, offsets)
         # The call is evaluated through a buffer bound once to two arrays, which skips
         # converting NumPy arrays to CasADi and back at every solve.  An NLPSolver therefore
         # serves one thread at a time.
@@ -313,16 +313,15 @@ class NLPSolver:
         """
         return self._bound.buffer.stats()
 
-    def _with_bounds(self, name: str, n_p: int) -> ca.Function:
+    def _with_bounds(self, name: str, offsets: list[int]) -> ca.Function:
         """The solver with the bounds built in, one argument and one result,
         ``[x0; p; lam_x0; lam_g0] -> [x; f; lam_x; lam_g; violation; magnitude]``: every
         conversion of a NumPy array to CasADi has a fixed cost whatever its size, and NumPy
         work right after a solve runs on cold caches, so one call that does everything is
         measurably quicker than eight arguments and work on the results in Python.  It is
         evaluated through a CasADi buffer bound to two fixed arrays (no conversion at all)."""
-        n_x, n_g = self.lbx.size, self.lbg.size
-        data = ca.MX.sym("data", 2 * n_x + n_p + n_g)
-        x0, p, lam_x0, lam_g0 = ca.vertsplit(data, np.cumsum([0, n_x, n_p, n_x, n_g]).tolist())
+        data = ca.MX.sym("data", offsets[-1])
+        x0, p, lam_x0, lam_g0 = ca.vertsplit(data, offsets)
         out = self._function(x0=x0, p=p, lbx=self.lbx, ubx=self.ubx, lbg=self.lbg,
                              ubg=self.ubg, lam_x0=lam_x0, lam_g0=lam_g0)
         x, g = out["x"], out["g"]
