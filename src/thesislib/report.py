@@ -23,6 +23,7 @@ from __future__ import annotations
 import html
 import math
 import numbers
+import string
 import time
 from collections.abc import Sequence
 from dataclasses import dataclass, field
@@ -32,6 +33,10 @@ import numpy as np
 
 __all__ = [
     "Verdict",
+    "COMPARES_WITH_THESIS",
+    "NEEDS_NOTE",
+    "MAX_QUOTE",
+    "TWO_SIDED",
     "Expectation",
     "close",
     "between",
@@ -51,12 +56,45 @@ __all__ = [
 
 
 class Verdict(StrEnum):
-    """How a claim of the thesis fares in this book."""
+    """How a claim fares in this book, under the rules :meth:`Ledger.claim` enforces.
 
-    REPRODUCED = "reproduced"      #: the book computes what the thesis states
-    DIFFERS = "differs"            #: the book computes something else; the note says why
-    SLIP = "thesis slip"           #: the printed statement is wrong; the book shows the right one
-    BEYOND = "beyond the thesis"   #: a result the thesis does not state (an addition, a check)
+    ``reproduced``
+        The thesis prints this value or statement (``thesis=``, quoted, with ``where=``), and
+        the book's value meets it: the check accepts the thesis' value (``thesis_value=``) and
+        is two-sided, so that a value that contradicts the thesis fails it.
+    ``cross-checked``
+        The book against an independent computation of its own (a closed form against a
+        solver, a PWA law against its QP, DP against exhaustive search); the note names it.
+    ``differs``
+        The book computes something else than the thesis prints; the check excludes the
+        thesis' value and the note says why.
+    ``thesis slip``
+        The printed statement is wrong (a typo, a sign, a derivation); the check excludes the
+        printed value and the note gives the right one.
+    ``beyond the thesis``
+        A result the thesis does not state (an addition, a study, a check of the book's own).
+    ``regression guard``
+        A range fitted around the value the book computed, with no reference outside the
+        book: it fails when a rerun moves the result, and says nothing more.
+    """
+
+    REPRODUCED = "reproduced"
+    CROSS_CHECKED = "cross-checked"
+    DIFFERS = "differs"
+    SLIP = "thesis slip"
+    BEYOND = "beyond the thesis"
+    GUARD = "regression guard"
+
+
+#: The verdicts that compare the book with a value the thesis prints (``thesis_value`` needed).
+COMPARES_WITH_THESIS = frozenset({Verdict.REPRODUCED, Verdict.DIFFERS, Verdict.SLIP})
+#: The verdicts that need a note: what differs, what was cross-checked, what is guarded.
+NEEDS_NOTE = frozenset({Verdict.CROSS_CHECKED, Verdict.DIFFERS, Verdict.SLIP, Verdict.GUARD})
+#: Longest thesis quote (characters): a quote is a phrase or a value, not a paragraph.
+MAX_QUOTE = 240
+#: Expectation kinds that bound the value on both sides (a ``reproduced`` check must be one).
+TWO_SIDED = frozenset({"close", "between", "equals", "holds"})
+_MISSING = object()
 
 
 # ---------------------------------------------------------------------------------------------
@@ -289,21 +327,40 @@ def holds() -> Expectation:
 def _number(value) -> float:
     if isinstance(value, bool | np.bool_):
         raise ValueError("a numerical expectation needs a number, not a boolean (use holds())")
-    try:
-        return float(value)
-    except (TypeError, ValueError):
-        raise ValueError(f"a numerical expectation needs a real number; got {value!r}") from None
+    if isinstance(value, np.ndarray) and value.ndim == 0:
+        value = value.item()
+    # Strings ("3", "inf") and arrays are not numbers, even where float() would take them.
+    if not isinstance(value, numbers.Real):
+        raise ValueError(f"a numerical expectation needs a real number; got {value!r}")
+    return float(value)
+
+
+def _kind(value) -> str:
+    """The kind of a value for exact comparison: a boolean is not the number 1."""
+    if isinstance(value, bool | np.bool_):
+        return "bool"
+    if isinstance(value, numbers.Number):
+        return "number"
+    return "other"
 
 
 def _equal(value, target) -> bool:
-    if isinstance(target, float | np.floating) or isinstance(value, float | np.floating):
-        return float(value) == float(target)
+    if _kind(value) != _kind(target):
+        return False
+    if _kind(value) == "number":
+        return value == target
+    if isinstance(value, np.ndarray) or isinstance(target, np.ndarray):
+        # same shape and the same entries: no broadcasting of [1, 1, 1] against [1]
+        left, right = np.asarray(value), np.asarray(target)
+        return left.shape == right.shape and left.size > 0 and bool(np.all(left == right))
+    if isinstance(value, list | tuple) and isinstance(target, list | tuple):
+        return len(value) == len(target) and all(_equal(a, b) for a, b in zip(value, target))
     try:
         result = value == target
     except Exception:  # noqa: BLE001 - an incomparable pair is simply unequal
         return False
     if isinstance(result, np.ndarray):
-        return bool(result.all())
+        return False
     return bool(result)
 
 
@@ -335,16 +392,20 @@ class Claim:
     statement : str
         What is claimed, in words (plain text; it goes into HTML tables).
     thesis : str
-        The thesis' value or statement ("" where the thesis says nothing).
+        The thesis' value or statement, quoted ("" where the thesis says nothing).
+    where : str
+        Where the thesis prints it: page, equation, table or figure ("" without a quote).
     value : object
         The book's computed value.
     expectation : Expectation
         The comparison that was checked.
     verdict : Verdict
     note : str
-        Why, where the verdict is not "reproduced".
+        What differs, what was cross-checked or guarded, and why.
     shown : str
         ``value`` as the prose shows it (formatted by ``fmt``).
+    thesis_value : object
+        The thesis' value in the terms of ``value`` (``None`` where no comparison is made).
     """
 
     chapter: int
@@ -356,6 +417,8 @@ class Claim:
     verdict: Verdict
     note: str
     shown: str
+    where: str = ""
+    thesis_value: object = field(default=None, repr=False)
 
 
 class Ledger:
@@ -369,11 +432,19 @@ class Ledger:
         Glue every value for MyST-NB; ``None`` (default) glues when running inside an IPython
         kernel, so that the library also works in plain scripts and tests.
 
+    Raises
+    ------
+    ValueError
+        If ``chapter`` is not a positive integer.
+
     Examples
     --------
     >>> ledger = Ledger(chapter=1, glue=False)
-    >>> ledger.claim("circle", "circumference of the unit circle", 6.283185, close(6.2832, abs=1e-4))
-    >>> ledger.claim("square", "area of the unit square", 2.0, equals(1.0))
+    >>> ledger.claim("circle", "circumference of the unit circle", 6.283185,
+    ...              close(6.2832, abs=1e-4), verdict="reproduced", thesis="2 pi = 6.2832",
+    ...              where="p. 1", thesis_value=6.2832)
+    >>> ledger.claim("square", "area of the unit square", 2.0, equals(1.0),
+    ...              verdict="beyond the thesis")
     Traceback (most recent call last):
     ...
     thesislib.report.ClaimError: ...
@@ -393,13 +464,26 @@ class Ledger:
         """Seconds since the ledger was created (at the top of a notebook: its run time)."""
         return time.perf_counter() - self._started
 
-    def claim(self, key: str, statement: str, value, expect: Expectation, *, thesis: str = "",
-              verdict: Verdict | str = Verdict.REPRODUCED, note: str = "",
-              fmt=None) -> None:
-        """Record, check and glue one claim.
+    def claim(self, key: str, statement: str, value, expect: Expectation, *,
+              verdict: Verdict | str, thesis: str = "", where: str = "",
+              thesis_value=_MISSING, note: str = "", fmt=None) -> None:
+        """Record, check and glue one claim, under the rules of its verdict.
 
         Returns nothing, so that a claim at the end of a notebook cell adds no output to it
         (a figure cell must display its figure only).
+
+        The rules (each broken one is a ``ValueError`` that names it):
+
+        * every verdict is given explicitly; there is no default;
+        * a quote (``thesis``) is short (at most :data:`MAX_QUOTE` characters) and says where
+          it is printed (``where``);
+        * ``reproduced``, ``differs`` and ``thesis slip`` compare with the thesis: they need the
+          quote, its place and the thesis' value in the terms of ``value`` (``thesis_value``);
+          a ``reproduced`` check accepts ``thesis_value`` and is two-sided (:data:`TWO_SIDED`),
+          a ``differs`` or ``thesis slip`` check rejects it;
+        * ``cross-checked``, ``differs``, ``thesis slip`` and ``regression guard`` need a note;
+        * ``fmt`` formats the value and must depend on it (a format string without a field, or
+          a callable that shows two different values alike, is refused).
 
         Parameters
         ----------
@@ -411,12 +495,16 @@ class Ledger:
             The computed value.
         expect : Expectation
             What the value must satisfy.
+        verdict : Verdict or str
+            How the result relates to the thesis (see :class:`Verdict`).
         thesis : str, default ""
-            What the thesis prints, quoted.
-        verdict : Verdict or str, default Verdict.REPRODUCED
-            How the result relates to the thesis.
+            What the thesis prints, quoted verbatim (an ellipsis "..." may join two fragments).
+        where : str, default ""
+            Where the thesis prints it ("p. 89", "(6.9)", "Table 4.1", "Figure 6.3").
+        thesis_value : object, optional
+            The thesis' value in the terms of ``value`` (a number, a boolean, a string).
         note : str, default ""
-            Required for every verdict but "reproduced": what differs and why.
+            What differs, what independent computation was compared, what is guarded.
         fmt : str or callable, optional
             Formats the value for the prose and the table: a format string such as
             ``"{:.2f}"`` or a callable returning a string (default: six significant digits).
@@ -428,7 +516,7 @@ class Ledger:
             was expected.
         ValueError
             For a malformed claim: a duplicate or malformed key, an empty statement, an
-            unknown verdict, a verdict other than "reproduced" without a ``note``.
+            unknown verdict, or a broken rule of the verdict (listed above).
         """
         self._check_key(key)
         if not isinstance(statement, str) or not statement.strip():
@@ -440,15 +528,54 @@ class Ledger:
         except ValueError:
             raise ValueError(f"verdict must be one of {[v.value for v in Verdict]}; "
                              f"got {verdict!r}") from None
-        if verdict in (Verdict.DIFFERS, Verdict.SLIP) and not note.strip():
-            raise ValueError(f"a claim with verdict {verdict.value!r} needs a note saying why")
+        for name, text in (("thesis", thesis), ("where", where), ("note", note)):
+            if not isinstance(text, str):
+                raise ValueError(f"{name} must be a string; got {text!r}")
+        thesis, where = thesis.strip(), where.strip()
+        if len(thesis) > MAX_QUOTE:
+            raise ValueError(f"claim {key!r}: thesis must be a short quote (at most {MAX_QUOTE} "
+                             f"characters); got {len(thesis)}")
+        if thesis and not where:
+            raise ValueError(f"claim {key!r}: a thesis quote needs where= (page, equation, "
+                             f"table or figure)")
+        if where and not thesis:
+            raise ValueError(f"claim {key!r}: where= is given but thesis= is empty")
+        if verdict in NEEDS_NOTE and not note.strip():
+            raise ValueError(f"claim {key!r}: a claim with verdict {verdict.value!r} needs a "
+                             f"note saying why")
         value = _plain(value)
+        if verdict in COMPARES_WITH_THESIS:
+            if not thesis:
+                raise ValueError(f"claim {key!r}: verdict {verdict.value!r} needs the thesis' "
+                                 f"statement (thesis=) and its place (where=)")
+            if thesis_value is _MISSING:
+                raise ValueError(f"claim {key!r}: verdict {verdict.value!r} needs "
+                                 f"thesis_value=, the thesis' value in the terms of value")
+            thesis_value = _plain(thesis_value)
+            accepts = _accepts(expect, thesis_value)
+            if verdict is Verdict.REPRODUCED:
+                if expect.kind not in TWO_SIDED:
+                    raise ValueError(f"claim {key!r}: a 'reproduced' check must be two-sided "
+                                     f"(close, between, equals, holds); got {expect.kind}")
+                if not accepts:
+                    raise ValueError(f"claim {key!r}: the check ({expect.text}) rejects the "
+                                     f"thesis' value {thesis_value!r}: not 'reproduced'")
+            elif accepts:
+                raise ValueError(f"claim {key!r}: the check ({expect.text}) accepts the thesis' "
+                                 f"value {thesis_value!r}: a {verdict.value!r} check must "
+                                 f"exclude it")
+        elif thesis_value is _MISSING:
+            thesis_value = None
+        else:
+            thesis_value = _plain(thesis_value)
+        _check_format(key, value, fmt)
         shown = _format(value, fmt)
         if not expect.holds(value):
             raise ClaimError(f"claim {key!r} of chapter {self.chapter} failed: {statement}: "
                              f"computed {shown} ({value!r}), expected {expect.text}")
         self._keys.add(key)
-        record = Claim(self.chapter, key, statement, thesis, value, expect, verdict, note, shown)
+        record = Claim(self.chapter, key, statement, thesis, value, expect, verdict, note, shown,
+                       where, thesis_value)
         self.claims.append(record)
         if self._glue:
             glue(key, shown)
@@ -498,9 +625,10 @@ class Ledger:
         """
         if not self.claims:
             raise ValueError("the ledger holds no claim yet")
-        rows = [[c.key, c.statement, c.thesis or "—", c.shown, c.expectation.text,
-                 c.verdict.value + (f": {c.note}" if c.note else "")] for c in self.claims]
-        table = HTMLTable(["key", "claim", "thesis", "book", "check", "verdict"], rows,
+        rows = [[c.key, c.statement, c.thesis or "—", c.where or "—", c.shown,
+                 c.expectation.text, c.verdict.value + (f": {c.note}" if c.note else "")]
+                for c in self.claims]
+        table = HTMLTable(["key", "claim", "thesis", "where", "book", "check", "verdict"], rows,
                           caption=f"Claims ledger of Chapter {self.chapter}: "
                                   f"{len(self.claims)} claims, each checked when recorded.")
         counts = self.counts()
@@ -516,8 +644,9 @@ class Ledger:
         return table
 
     def _check_key(self, key) -> None:
-        if not isinstance(key, str) or not key or ":" in key or key.strip() != key:
-            raise ValueError(f"key must be a non-empty string without ':' or spaces at its ends; "
+        if (not isinstance(key, str) or not key or ":" in key or key.strip() != key
+                or any(ch.isspace() for ch in key)):
+            raise ValueError(f"key must be a non-empty string without ':' or white space; "
                              f"got {key!r}")
         if key in self._keys or key.startswith(("ledger-", "claims-")):
             raise ValueError(f"key {key!r} is already used in this chapter (or reserved)")
@@ -530,6 +659,52 @@ def _plain(value):
     if isinstance(value, np.ndarray) and value.ndim == 0:
         return value.item()
     return value
+
+
+def _accepts(expect: Expectation, value) -> bool:
+    """Whether ``expect`` accepts ``value``; a value of the wrong kind is not accepted."""
+    try:
+        return expect.holds(value)
+    except ValueError:
+        return False
+
+
+def _perturbed(value):
+    """A value unlike ``value`` of the same kind, to see whether a format depends on it."""
+    if isinstance(value, bool):
+        return not value
+    if isinstance(value, numbers.Integral):
+        return value * 7 + 13
+    if isinstance(value, numbers.Real):
+        x = float(value)
+        return 1e3 if not math.isfinite(x) else x * 7.0 + 13.0 * max(1.0, abs(x))
+    if isinstance(value, str):
+        return value + "-other"
+    return None
+
+
+def _check_format(key: str, value, fmt) -> None:
+    """Refuse a ``fmt`` that replaces the value instead of formatting it."""
+    if fmt is None:
+        return
+    if isinstance(fmt, str):
+        fields = [name for _, name, _, _ in string.Formatter().parse(fmt) if name is not None]
+        if not fields:
+            raise ValueError(f"claim {key!r}: fmt {fmt!r} has no replacement field; it would "
+                             f"show the same text whatever the value")
+        return
+    if not callable(fmt):
+        raise ValueError(f"claim {key!r}: fmt must be a format string or a callable; got {fmt!r}")
+    other = _perturbed(value)
+    if other is None:
+        return
+    try:
+        same = str(fmt(other)) == str(fmt(value))
+    except Exception:  # noqa: BLE001 - a format that cannot take the other value depends on it
+        return
+    if same:
+        raise ValueError(f"claim {key!r}: fmt shows {value!r} and {other!r} alike; it must "
+                         f"format the value, not replace it")
 
 
 def _format(value, fmt) -> str:
