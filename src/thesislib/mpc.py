@@ -797,6 +797,15 @@ class SampledDataMPC:
         The NumPy law ``fallback(q)`` that :func:`run_mpc` applies past the last accepted plan
         (and that builds the cold-start guess); default the tail, or, without a tail, the
         control closest to zero within the bounds.
+    candidate_law : callable, optional
+        ``candidate_law(q) -> u`` (NumPy), the auxiliary law of the decrease argument of
+        Theorem 18.  When given, every solve also builds the *candidate*: the previous plan
+        shifted by one interval and completed by this law at its terminal state, held over the
+        last interval.  Where the candidate meets the bounds, the state constraints and S and
+        costs less than the solver's plan (or the solver failed), the solve returns the
+        candidate (status ``"candidate: ..."``): the optimal cost then never rises by more than
+        the decrease argument allows (suboptimal MPC, Scokaert, Mayne and Rawlings 1999).
+        Needs ``Tc = Tp`` and a ``terminal_set``.
     u_min, u_max : sequence of float, optional
         Control bounds (default unbounded).
     substeps : int
@@ -874,7 +883,7 @@ class SampledDataMPC:
                  solver: str = "fatrop",
                  tolerance: float | None = None, max_iter: int = 200,
                  solver_options: dict | None = None, jit: bool | None = None,
-                 backup_solver: str | None = "default"):
+                 backup_solver: str | None = "default", candidate_law: Callable | None = None):
         if not isinstance(model, KinematicModel):
             raise ValueError(f"model must be a KinematicModel; got {short(model)}")
         if not callable(running_cost):
@@ -910,6 +919,11 @@ class SampledDataMPC:
         if self.n_parameters and timed_constraint is None:
             raise ValueError("n_parameters > 0 needs the timed_constraint that uses them")
         self._fallback = fallback
+        callable_or_none(candidate_law, "candidate_law")
+        if candidate_law is not None and (self.Nc != self.Np or terminal_set is None):
+            raise ValueError("candidate_law needs Tc = Tp and a terminal_set: the candidate is "
+                             "the previous plan shifted by one interval and completed by the law")
+        self.candidate_law = candidate_law
         self.solver = check_solver(solver)
         if solver_options is not None and not isinstance(solver_options, dict):
             raise ValueError(f"solver_options must be a dict; got {short(solver_options)}")
@@ -1244,10 +1258,52 @@ class SampledDataMPC:
             states, controls = solution.x[self._x_index], solution.x[self._u_index]
         else:
             states, controls = (np.asarray(a).T for a in self._unpack(solution.x))
-        return Plan(u=controls, control_horizon=self.Nc, q=states, cost=solution.f,
+        plan = Plan(u=controls, control_horizon=self.Nc, q=states, cost=solution.f,
                     status=status, success=solution.success, iterations=iterations,
                     solve_time=solve_time,
                     warm=_Warm(solution.x, solution.lam_x, solution.lam_g))
+        if self.candidate_law is not None and previous is not None and previous.success:
+            candidate = self._candidate(float(t), q, previous, plan, parameters)
+            if candidate is not None:
+                return candidate
+        return plan
+
+    def _candidate(self, t: float, q, previous: Plan, plan: Plan, parameters) -> Plan | None:
+        """The previous plan shifted and completed by ``candidate_law``, if it is admissible
+        and cheaper than ``plan`` (or ``plan`` failed); else None."""
+        law, terminal_set = self.candidate_law, self.terminal_set
+        assert law is not None and terminal_set is not None   # checked in the constructor
+        if previous.u.shape != (self.Np, self.model.m):
+            return None
+        last = np.asarray(law(previous.q[-1]), dtype=float).ravel()
+        if last.shape != (self.model.m,):
+            raise ValueError(f"candidate_law must return {self.model.m} controls; got "
+                             f"{last.shape[0]}")
+        controls = np.vstack([previous.u[1:], last])
+        if np.any(controls < self.u_min - 1e-12) or np.any(controls > self.u_max + 1e-12):
+            return None
+        augmented = self.rollout(q, controls)
+        states = augmented[:, : self.model.n]
+        if not np.all(np.isfinite(augmented)):
+            return None
+        tolerance = FATROP_CONSTRAINT_TOLERANCE
+        if terminal_set.violation(states[-1]) > tolerance:
+            return None
+        if any(self.constraint_violation(state, t + k * self.delta, parameters) > tolerance
+               for k, state in enumerate(states[1:], start=1)):
+            return None
+        cost = float(augmented[-1, -1])
+        if self.terminal_cost is not None:
+            cost += float(self.terminal_cost(states[-1], np))
+        if plan.success and cost >= plan.cost:
+            return None
+        w = np.zeros(self._nlp.lbx.size)
+        w[self._x_index] = states
+        w[self._u_index] = controls
+        return Plan(u=controls, control_horizon=self.Nc, q=states, cost=cost,
+                    status=f"candidate: cheaper than the solver's plan ({plan.status})",
+                    success=True, iterations=plan.iterations, solve_time=plan.solve_time,
+                    warm=_Warm(w, np.zeros_like(w), np.zeros(self._nlp.lbg.size)))
 
 
 @dataclass(frozen=True)
@@ -1955,7 +2011,7 @@ def stabilizer(delta: float = 0.1, Tp: float = DEFAULT_TP, Tc: float | None = No
                u_bound: float = 1.0, substeps: int = 2,
                design: StabilizingDesign = THESIS_DESIGN, solver: str = "fatrop",
                jit: bool | None = None, obstacle_slots: int = 0, max_obstacle_speed: float = 0.0,
-               margin: float | None = None) -> SampledDataMPC:
+               margin: float | None = None, safeguard: bool = False) -> SampledDataMPC:
     """The unicycle's point-stabilising optimiser of :func:`stabilize` (Section 6.2), built once.
 
     L (6.8), ``terminal_weight * W`` (6.9), S (6.6)/(7.21) and k_aux (6.5) as tail and
@@ -1993,6 +2049,11 @@ def stabilizer(delta: float = 0.1, Tp: float = DEFAULT_TP, Tc: float | None = No
     margin : float, optional
         Clearance (m) kept from every disc at the sampling instants; default
         ``(u_bound + max_obstacle_speed) delta / 2 + 0.02``.
+    safeguard : bool, default False
+        Keep the candidate of the decrease argument when it is cheaper than the solver's plan
+        (``candidate_law`` of :class:`SampledDataMPC`, with k_aux): the optimal cost then rises
+        by at most what SC5a allows between two samples, even where the solver lands in a
+        worse local minimum (Chapter 6, "What the checks prove").  Needs ``Tc = Tp``.
 
     Returns
     -------
@@ -2024,7 +2085,13 @@ def stabilizer(delta: float = 0.1, Tp: float = DEFAULT_TP, Tc: float | None = No
     def brake(q):
         return np.zeros(2)
 
+    if not isinstance(safeguard, bool):
+        raise ValueError(f"safeguard must be True or False; got {safeguard!r}")
     law = k_aux_law(design.kaux)
+
+    def candidate_law(q):
+        return np.asarray(law(q, np), dtype=float).ravel()
+
     optimizer = SampledDataMPC(
         unicycle, thesis_running_cost, delta=delta, Tc=Tc, Tp=Tp,
         terminal_set=design.terminal_set,
@@ -2032,13 +2099,15 @@ def stabilizer(delta: float = 0.1, Tp: float = DEFAULT_TP, Tc: float | None = No
         tail=law, fallback=brake if slots else None, u_min=(-u_bound, -u_bound),
         u_max=(u_bound, u_bound), substeps=substeps,
         timed_constraint=obstacle_constraint if slots else None,
-        n_parameters=OBSTACLE_PARAMETERS * slots, solver=solver, jit=jit)
+        n_parameters=OBSTACLE_PARAMETERS * slots, solver=solver, jit=jit,
+        candidate_law=candidate_law if safeguard else None)
     optimizer.design = design
     optimizer.build_options = {"delta": float(delta), "Tp": float(Tp),
                                "Tc": float(Tp if Tc is None else Tc), "u_bound": float(u_bound),
                                "substeps": int(substeps), "design": design, "solver": solver,
                                "jit": optimizer.compiled, "obstacle_slots": slots,
-                               "max_obstacle_speed": fastest, "margin": float(margin)}
+                               "max_obstacle_speed": fastest, "margin": float(margin),
+                               "safeguard": safeguard}
     return optimizer
 
 

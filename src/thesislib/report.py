@@ -354,7 +354,8 @@ def _equal(value, target) -> bool:
         left, right = np.asarray(value), np.asarray(target)
         return left.shape == right.shape and left.size > 0 and bool(np.all(left == right))
     if isinstance(value, list | tuple) and isinstance(target, list | tuple):
-        return len(value) == len(target) and all(_equal(a, b) for a, b in zip(value, target))
+        return len(value) == len(target) and all(
+            _equal(a, b) for a, b in zip(value, target, strict=True))
     try:
         result = value == target
     except Exception:  # noqa: BLE001 - an incomparable pair is simply unequal
@@ -674,7 +675,7 @@ def _perturbed(value):
     if isinstance(value, bool):
         return not value
     if isinstance(value, numbers.Integral):
-        return value * 7 + 13
+        return int(value) * 7 + 13
     if isinstance(value, numbers.Real):
         x = float(value)
         return 1e3 if not math.isfinite(x) else x * 7.0 + 13.0 * max(1.0, abs(x))

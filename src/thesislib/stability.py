@@ -49,7 +49,11 @@ __all__ = [
     "terminal_cost_gradient",
     "sc5a_margin",
     "sc5a_weight_bound",
+    "sampled_weight",
     "sample_terminal_set",
+    "sample_target_set",
+    "target_margin",
+    "value_decrease",
     "boundary_states",
     "differentiability_defect",
     "reach_time",
@@ -191,6 +195,49 @@ def sc5a_weight_bound(design: StabilizingDesign = StabilizingDesign()) -> dict:
     return {"outside": outside, "inside": inside, "bound": max(outside, inside)}
 
 
+def sampled_weight(design: StabilizingDesign = StabilizingDesign(), samples: int = 20_000,
+                   seed: int = 1) -> dict:
+    """The terminal weight SC5a needs on a sample of S outside Sigma: a numerical bound.
+
+    For a weight ``c`` SC5a reads ``c (-grad W . f) >= L``; on each state of
+    :func:`sample_terminal_set` where k_aux decreases W the weight needed is
+    ``L / (-grad W . f)`` (W with weight 1), and the largest over the sample is a lower bound
+    of the analytic :func:`sc5a_weight_bound`, computed without its derivation.
+
+    Parameters
+    ----------
+    design : StabilizingDesign, default StabilizingDesign()
+        The design (its terminal weight is ignored).
+    samples : int, default 20000
+        Number of states.
+    seed : int, default 1
+        Seed of the sample.
+
+    Returns
+    -------
+    dict
+        ``"outside"`` and ``"inside"``: the largest weight needed away from the turning ball and
+        in it (``nan`` where the sample has no state there); ``"increasing"``: the number of
+        states where k_aux does not decrease W (no weight helps there).
+    """
+    design = _design(design)
+    unit = StabilizingDesign(terminal_weight=1.0, heading_tolerance=design.heading_tolerance,
+                             ball_in_terminal_set=design.ball_in_terminal_set,
+                             corner=design.corner, kaux=design.kaux, target=design.target)
+    sample = sample_terminal_set(samples, unit, seed=seed)
+    sample = sample[np.hypot(sample[:, 0], sample[:, 1]) > 0]
+    L = np.sum(sample**2, axis=1)
+    flow = np.array([sc5a_margin(q, unit) for q in sample]) - L     # grad W . f, weight 1
+    decreasing = flow < 0
+    needed = np.where(decreasing, L / np.where(decreasing, -flow, 1.0), np.inf)
+    ball = np.hypot(sample[:, 0], sample[:, 1]) <= design.kaux.target_radius
+    def largest(mask):
+        chosen = needed[mask & decreasing]
+        return float(chosen.max()) if chosen.size else math.nan
+    return {"outside": largest(~ball), "inside": largest(ball),
+            "increasing": int(np.sum(~decreasing))}
+
+
 def sample_terminal_set(count: int, design: StabilizingDesign = StabilizingDesign(),
                         radius_max: float = 3.0, seed: int = 0) -> np.ndarray:
     """Seeded states of S outside Sigma, dense where SC5a is tight.
@@ -256,6 +303,116 @@ def sample_terminal_set(count: int, design: StabilizingDesign = StabilizingDesig
     return np.array(states)
 
 
+def sample_target_set(count: int, design: StabilizingDesign = StabilizingDesign(),
+                      seed: int = 0) -> np.ndarray:
+    """Seeded states of the target set Sigma (which S contains), dense where SC5a is worst.
+
+    Half uniform in Sigma (position uniform in its disc, heading uniform in its bounds), a
+    quarter on its rim ``r = radius`` and a quarter with ``theta = 0``: there ``grad W . f``
+    vanishes under k_aux (no turn, and no motion in the turning ball) while ``L = r^2 > 0``.
+    ``r = 0`` is left out, where W's gradient is not defined as printed.
+
+    Parameters
+    ----------
+    count : int
+        Number of states.
+    design : StabilizingDesign, default StabilizingDesign()
+        The design whose Sigma is sampled.
+    seed : int, default 0
+        Seed of the sample.
+
+    Returns
+    -------
+    numpy.ndarray, shape (count, 3)
+        Every state lies in Sigma and in S.
+    """
+    design = _design(design)
+    count = positive_integer(count, "count")
+    rng = np.random.default_rng(seed_value(seed, "seed"))
+    target = design.target
+    family = rng.integers(4, size=count)
+    r = target.radius * np.sqrt(rng.uniform(1e-12, 1.0, count))
+    r = np.where(family == 2, target.radius, r)
+    theta = rng.uniform(-target.heading, target.heading, count)
+    theta = np.where(family == 3, 0.0, theta)
+    angle = rng.uniform(-math.pi, math.pi, count)
+    states = np.column_stack([r * np.cos(angle), r * np.sin(angle), theta])
+    # on the rim, a rounding error may put the position just outside Sigma: pull it in
+    for q in states:
+        while math.hypot(q[0], q[1]) > target.radius:
+            q[0], q[1] = math.nextafter(q[0], 0.0), math.nextafter(q[1], 0.0)
+    return states
+
+
+def target_margin(design: StabilizingDesign = StabilizingDesign(), radii: int = 41,
+                  headings: int = 41, directions: int = 24) -> dict:
+    """The largest SC5a margin in Sigma, on a polar grid (``m_Sigma`` of chapter 6).
+
+    In Sigma the closed loop has reached its target, and no design that keeps k_aux can meet
+    SC5a there: where ``theta = 0`` and ``r > 0`` k_aux neither turns nor (in its turning
+    ball) moves, so ``grad W . f = 0`` while ``L = r^2 > 0``.  The largest margin bounds how
+    much the optimal cost can rise from one sample to the next when the predicted terminal
+    state lies in Sigma (the proposition of chapter 6).
+
+    Parameters
+    ----------
+    design : StabilizingDesign, default StabilizingDesign()
+        The design.
+    radii, headings, directions : int
+        Grid points in ``r`` (in ``(0, radius]``), ``theta`` (in ``[-heading, heading]``,
+        0 included for an odd count) and the direction of the position.
+
+    Returns
+    -------
+    dict
+        ``"max"``: the largest margin; ``"at"``: the state (array) where it is reached;
+        ``"rim"``: ``radius ** 2``, the margin at ``theta = 0`` on Sigma's rim, where the grid
+        finds the maximum for the thesis' and the book's designs.
+    """
+    design = _design(design)
+    radii, headings, directions = (positive_integer(radii, "radii"),
+                                   positive_integer(headings, "headings"),
+                                   positive_integer(directions, "directions"))
+    target = design.target
+    best, where = -math.inf, None
+    for r in np.linspace(target.radius / radii, target.radius, radii):
+        for angle in np.linspace(-math.pi, math.pi, directions, endpoint=False):
+            x, y = r * math.cos(angle), r * math.sin(angle)
+            while math.hypot(x, y) > target.radius:
+                x, y = math.nextafter(x, 0.0), math.nextafter(y, 0.0)
+            for theta in np.linspace(-target.heading, target.heading, headings):
+                margin = sc5a_margin((x, y, theta), design)
+                if margin > best:
+                    best, where = margin, np.array([x, y, theta])
+    return {"max": float(best), "at": where, "rim": target.radius**2}
+
+
+def value_decrease(result) -> np.ndarray:
+    """The one-step change of the optimal cost along a closed loop, plus the cost it paid.
+
+    ``V(t_{i+1}) - V(t_i) + int_{t_i}^{t_{i+1}} L`` for every pair of consecutive solved
+    problems: the quantity the decrease argument of Theorem 18 bounds by ``0`` (SC5a on all
+    of S) and the proposition of chapter 6 by ``delta * m_Sigma`` (SC5a outside Sigma only).
+    Pairs with a failed solve on either side are NaN.
+
+    Parameters
+    ----------
+    result : MPCResult
+        A closed loop of :func:`thesislib.mpc.stabilize` (it records ``predicted_costs``
+        and ``interval_costs``).
+
+    Returns
+    -------
+    numpy.ndarray, shape (K - 1,)
+    """
+    costs = np.asarray(getattr(result, "predicted_costs", None), dtype=float)
+    paid = np.asarray(getattr(result, "interval_costs", None), dtype=float)
+    if costs.ndim != 1 or paid.shape != costs.shape or costs.size < 2:
+        raise ValueError("result must be an MPCResult with predicted_costs and interval_costs "
+                         "of one entry per sampling interval (at least two)")
+    return costs[1:] - costs[:-1] + paid[:-1]
+
+
 def boundary_states(count: int, design: StabilizingDesign = StabilizingDesign(),
                     radius_max: float = 1.0, seed: int = 0) -> np.ndarray:
     """Seeded states on the boundary of S, where invariance (SC5b) is decided.
@@ -304,7 +461,7 @@ def boundary_states(count: int, design: StabilizingDesign = StabilizingDesign(),
 
 
 def differentiability_defect(q, design: StabilizingDesign = StabilizingDesign(),
-                             step: float = 1e-6) -> float:
+                             step: float = 1e-6, wrap: bool = True) -> float:
     """Second-difference test of the differentiability of ``c W`` at one state.
 
     ``max_e |W(q + h e) + W(q - h e) - 2 W(q)| / h`` over the coordinate directions ``e``
@@ -312,6 +469,11 @@ def differentiability_defect(q, design: StabilizingDesign = StabilizingDesign(),
     is not: at ``r = 0`` with W as printed it tends to ``2 c theta^2`` along ``x`` and ``y``
     (W grows like ``c r theta^2`` in every direction of the plane).  SC3 asks for W to be
     continuously differentiable, so a non-vanishing defect at a state of S breaks it.
+
+    With ``wrap`` (default) the heading of every perturbed state is wrapped to ``(-pi, pi]``
+    first, as the closed loop measures it: W, even in ``theta`` and increasing in
+    ``|theta|``, then has a ridge at ``theta = +-pi`` (the defect tends to
+    ``2 c |dW/dtheta|`` there), which states of S reach.
 
     Parameters
     ----------
@@ -322,6 +484,8 @@ def differentiability_defect(q, design: StabilizingDesign = StabilizingDesign(),
         the design as printed in the thesis).
     step : float, default 1e-6
         The difference step ``h``.
+    wrap : bool, default True
+        Wrap the heading of the perturbed states to ``(-pi, pi]``.
 
     Returns
     -------
@@ -330,11 +494,18 @@ def differentiability_defect(q, design: StabilizingDesign = StabilizingDesign(),
     design = _design(design)
     q = _state(q)
     step = positive_number(step, "step")
-    centre = design.terminal_cost(q)
+
+    def W(state):
+        state = np.array(state, dtype=float)
+        if wrap:
+            state[2] = wrap_angle(state[2])
+        return float(design.terminal_cost(state))
+
+    centre = W(q)
     worst = 0.0
     for e in np.eye(3):
-        second = design.terminal_cost(q + step * e) + design.terminal_cost(q - step * e) - 2 * centre
-        worst = max(worst, abs(float(second)) / step)
+        second = W(q + step * e) + W(q - step * e) - 2 * centre
+        worst = max(worst, abs(second) / step)
     return worst
 
 
@@ -428,13 +599,33 @@ class ConditionCheck:
     Attributes
     ----------
     sc1, sc2, sc3, sc4, sc5a, sc5b : bool
-        Whether each condition held on the states checked.
+        Whether each condition held on the states checked, *as Theorem 18 states it*: SC3
+        at ``r = 0`` and across ``theta = +-pi``, SC5a on all of S (Sigma included).
+    sc1_limits_outside : int
+        Limit points of sequences in S (on the heading boundary, at ``r = 0``, on the rims of
+        the ball and of Sigma) that lie outside S: ``> 0`` means S is not closed.
+    sc2_failures : tuple of str
+        What SC2 found wrong ("L(0) != 0", "L not positive", ...); empty where it holds.
     sc3_defect : float
         Largest differentiability defect (step 1e-8) at ``r = 0`` in S.
+    sc3_wrap_defect : float
+        Largest differentiability defect (step 1e-8) at ``theta = pi`` in S, the heading
+        wrapped as the closed loop measures it.
+    sc3_origin : bool
+        Whether the defect at ``r = 0`` shrinks with the step (W is C^1 there).
+    sc3_ridge : bool
+        Whether the defect at ``theta = pi`` shrinks with the step (it does not for W of
+        (6.9), whose wrapped heading has a ridge there).
     sc4_worst_time : float
         Longest time (s) to reach S by turning on the spot.
     sc5a_worst_margin : float
-        Largest SC5a margin on the sample (``<= 0`` where it holds).
+        Largest SC5a margin on S, Sigma included (``<= 0`` where it holds).
+    sc5a_outside : bool
+        Whether SC5a holds on the sample of S outside Sigma.
+    sc5a_outside_margin : float
+        Largest SC5a margin on S outside Sigma.
+    sc5a_target_margin : float
+        Largest SC5a margin on the sample of Sigma.
     sc5a_bound : dict
         :func:`sc5a_weight_bound` of the design.
     sc5b_worst : float
@@ -449,35 +640,114 @@ class ConditionCheck:
     sc4: bool
     sc5a: bool
     sc5b: bool
+    sc1_limits_outside: int
+    sc2_failures: tuple
     sc3_defect: float
+    sc3_wrap_defect: float
+    sc3_origin: bool
+    sc3_ridge: bool
     sc4_worst_time: float
     sc5a_worst_margin: float
+    sc5a_outside: bool
+    sc5a_outside_margin: float
+    sc5a_target_margin: float
     sc5a_bound: dict
     sc5b_worst: float
     sc5b_fraction: float
 
     @property
     def all_hold(self) -> bool:
-        """Whether SC1-SC5 all hold."""
+        """Whether SC1-SC5 all hold as Theorem 18 states them."""
         return all((self.sc1, self.sc2, self.sc3, self.sc4, self.sc5a, self.sc5b))
+
+    @property
+    def proposition_holds(self) -> bool:
+        """Whether the hypotheses of the proposition of chapter 6 hold on the states checked.
+
+        SC1, SC2, SC4 and SC5b as stated, SC5a on S outside Sigma only, and W continuously
+        differentiable at ``r = 0`` (its ridge at ``theta = +-pi`` is allowed: W is locally
+        Lipschitz, which is all the decrease argument needs of it).
+        """
+        return all((self.sc1, self.sc2, self.sc3_origin, self.sc4, self.sc5a_outside,
+                    self.sc5b))
+
+
+def _limit_points(design: StabilizingDesign, S, rng) -> np.ndarray:
+    """Limits of sequences of states of S, computed from formulas (not selected by S).
+
+    The heading boundary ``theta = phi +- tol`` (a limit of ``phi +- tol (1 - 1/k)``), the
+    origin of the plane with every heading (a limit of states facing the origin as
+    ``r -> 0``), the rim of the turning ball (if S holds it) and the rim of Sigma.
+    """
+    tol, target = design.heading_tolerance, design.target
+    points = []
+    for _ in range(400):
+        r = math.exp(rng.uniform(math.log(1e-4), math.log(3.0)))
+        angle = rng.uniform(-math.pi, math.pi)
+        x, y = r * math.cos(angle), r * math.sin(angle)
+        points.append((x, y, wrap_angle(heading_to_origin(x, y) + rng.choice([-tol, tol]))))
+    points += [(0.0, 0.0, theta) for theta in np.linspace(-math.pi, math.pi, 37)]
+    rims = [target.radius]
+    if S.ball_radius > 0:
+        rims.append(S.ball_radius)
+    for rim in rims:
+        for angle in np.linspace(-math.pi, math.pi, 24, endpoint=False):
+            theta = target.heading * rng.choice([-1.0, 1.0]) if rim == target.radius else \
+                rng.uniform(-math.pi, math.pi)
+            x, y = rim * math.cos(angle), rim * math.sin(angle)
+            while math.hypot(x, y) > rim:
+                x, y = math.nextafter(x, 0.0), math.nextafter(y, 0.0)
+            points.append((x, y, theta))
+    return np.array(points)
+
+
+def _sc2_failures(L, u_bound: float, rng) -> tuple:
+    """What is wrong with L for SC2: ``L(0) = 0``, positive elsewhere, radially unbounded."""
+    failures = []
+    if abs(float(L(np.zeros(3)))) > 1e-12:
+        failures.append(f"L(0) = {float(L(np.zeros(3))):.3g}, not 0")
+    directions = rng.normal(size=(200, 3))
+    directions /= np.linalg.norm(directions, axis=1, keepdims=True)
+    # the axes too: a cost that ignores one coordinate vanishes along it
+    directions = np.vstack([np.eye(3), -np.eye(3), directions])
+    small = [float(L(d * scale)) for d in directions for scale in (1e-3, 0.1, 1.0)]
+    if not all(value > 0 for value in small):
+        failures.append("L is not positive away from the origin")
+    # radially unbounded: the least value of L on spheres grows without bound
+    least = [min(float(L(d * radius)) for d in directions) for radius in (10.0, 100.0, 1000.0)]
+    if not (least[0] < least[1] < least[2] and least[2] > 100.0):
+        failures.append("L is not radially unbounded")
+    try:
+        unicycle.input_fields()     # raises for a model that is not control-affine
+    except ValueError as error:
+        failures.append(f"f is not affine in u: {error}")
+    if not u_bound > 0:
+        failures.append("the control set is empty")
+    return tuple(failures)
 
 
 def check_conditions(design: StabilizingDesign = StabilizingDesign(), Tp: float = 3.2,
                      samples: int = 20_000, boundary: int = 2_000, seed: int = 1,
-                     u_bound: float = 1.0) -> ConditionCheck:
+                     u_bound: float = 1.0, terminal_set=None,
+                     running_cost=running_cost, reach_states: int = 500) -> ConditionCheck:
     """Check SC1-SC5 for ``design`` numerically, on seeded states where they are tight.
 
-    * SC1: the origin and the boundary states (:func:`boundary_states`) lie in S (S is a union
-      of closed sets: the heading condition with ``r = 0`` added, Sigma, the ball).
-    * SC2: L is a positive definite quadratic form and the unicycle is affine in the bounded
-      box of controls: checked on the model's symbolic input fields (which raise if it is not
-      control-affine and driftless) and on L at the samples.
-    * SC3: :func:`differentiability_defect` at ``r = 0`` for headings in ``[0.05, pi]``, with
-      steps ``1e-6`` and ``1e-8``: held when the defect shrinks with the step (it stays at
-      ``2 c theta^2`` for W as printed, a kink).
-    * SC4: :func:`reach_time` from 500 seeded states of the whole plane, against ``Tp``.
+    * SC1: the origin lies in S, and so do the limits of sequences of states of S, computed
+      from formulas rather than picked by S (the heading boundary, ``r = 0`` with every
+      heading, the rims of the ball and of Sigma): a set that misses its limits is not closed.
+    * SC2: ``L(0) = 0``; L positive on 618 seeded states (the axes among them) near and away
+      from the origin; its least value on spheres of radius 10, 100 and 1000 growing
+      (radially unbounded); the unicycle affine in the controls (its symbolic input fields)
+      on a non-empty box, so the extended velocity set is convex.
+    * SC3: :func:`differentiability_defect` with steps ``1e-6`` and ``1e-8`` at ``r = 0`` for
+      headings in ``[0.05, 3]`` and at ``theta = pi`` (heading wrapped) at states of S on the
+      positive x axis: held when the defect shrinks with the step everywhere.
+    * SC4: :func:`reach_time` from ``reach_states`` seeded states of the whole plane, against
+      ``Tp``.
     * SC5a: the largest :func:`sc5a_margin` over :func:`sample_terminal_set` (``samples``
-      states; ``r = 0`` left out, where W's gradient is not defined as printed).
+      states of S outside Sigma; ``r = 0`` left out, where W's gradient is not defined as
+      printed) and over :func:`sample_target_set` (``samples // 4`` states of Sigma): SC5a
+      asks for it on all of S.
     * SC5b: :func:`invariance_violation` from ``boundary`` states of the boundary of S; held
       when no violation exceeds ``1e-9`` m.
 
@@ -488,51 +758,81 @@ def check_conditions(design: StabilizingDesign = StabilizingDesign(), Tp: float 
     Tp : float, default 3.2
         Prediction horizon (s) that SC4 is checked against.
     samples : int, default 20000
-        Number of states for SC5a.
+        Number of states for SC5a outside Sigma (and a quarter as many in Sigma).
     boundary : int, default 2000
-        Number of boundary states for SC1 and SC5b.
+        Number of boundary states for SC5b.
     seed : int, default 1
         Seed of every sample.
     u_bound : float, default 1.0
         Bound on ``|v|`` and ``|w|`` for SC2 and SC4.
+    terminal_set : object, optional
+        A terminal set (``contains(q)``) to check for SC1 in place of the design's S.
+    running_cost : callable, default thesislib.ocp.running_cost
+        ``L(q)`` to check for SC2 (the thesis' L (6.8) by default).
+    reach_states : int, default 500
+        Number of seeded states for SC4.
 
     Returns
     -------
     ConditionCheck
+
+    Raises
+    ------
+    ValueError
+        For a design that is not a StabilizingDesign, a non-positive ``Tp`` or ``u_bound``,
+        non-positive sample counts, or a ``terminal_set`` without ``contains``.
     """
     design = _design(design)
     Tp, u_bound = positive_number(Tp, "Tp"), positive_number(u_bound, "u_bound")
     samples, boundary = positive_integer(samples, "samples"), positive_integer(boundary, "boundary")
+    reach_states = positive_integer(reach_states, "reach_states")
     S = design.terminal_set
+    checked_set = S if terminal_set is None else terminal_set
+    if not callable(getattr(checked_set, "contains", None)):
+        raise ValueError("terminal_set must have a contains(q) method")
+    if not callable(running_cost):
+        raise ValueError("running_cost must be a callable L(q)")
     rng = np.random.default_rng(seed_value(seed, "seed"))
-    edge = boundary_states(boundary, design, seed=seed)
-    sc1 = S.contains((0.0, 0.0, 0.0)) and all(S.violation(q) <= 1e-12 for q in edge)
-    # SC2: L = x^2 + y^2 + theta^2 >= L itself (positive definite, radially unbounded), and
-    # f(q, .) affine (input_fields raises otherwise) on the box |u| <= u_bound (convex).
-    unicycle.input_fields()
-    sample = sample_terminal_set(samples, design, seed=seed)
-    L_values = np.sum(sample**2, axis=1)
-    sc2 = bool(running_cost(np.zeros(3)) == 0 and np.all(L_values > 0) and u_bound > 0)
+    limits = _limit_points(design, S, rng)
+    # a limit point computed in floating point may miss a closed set by a rounding error
+    # (1e-12 m); a set that is not closed misses its limits by the whole gap
+    measure = getattr(checked_set, "violation", None)
+    outside = sum((measure(q) > 1e-12) if callable(measure) else not checked_set.contains(q)
+                  for q in limits)
+    sc1 = bool(checked_set.contains((0.0, 0.0, 0.0))) and outside == 0
+    sc2_failures = _sc2_failures(running_cost, u_bound, rng)
     # A kink keeps the defect at its size as the step shrinks; a C1 function's defect shrinks
     # with the step (like W'' h).
-    headings = np.linspace(0.05, math.pi, 40)
-    coarse = [differentiability_defect((0.0, 0.0, h), design, step=1e-6) for h in headings]
-    fine = [differentiability_defect((0.0, 0.0, h), design, step=1e-8) for h in headings]
-    sc3_defect = float(max(fine))
-    sc3 = all(f <= 0.1 * c + 1e-6 for f, c in zip(fine, coarse, strict=True))
-    plane = np.column_stack([rng.uniform(-3, 3, 500), rng.uniform(-3, 3, 500),
-                             rng.uniform(-math.pi, math.pi, 500)])
+    def shrinks(states):
+        coarse = [differentiability_defect(q, design, step=1e-6) for q in states]
+        fine = [differentiability_defect(q, design, step=1e-8) for q in states]
+        return all(f <= 0.1 * c + 1e-6 for f, c in zip(fine, coarse, strict=True)), max(fine)
+
+    sc3_origin, sc3_defect = shrinks([(0.0, 0.0, h) for h in np.linspace(0.05, 3.0, 40)])
+    # theta = pi on the positive x axis faces the origin: these states lie in S
+    ridge = [(r, 0.0, math.pi) for r in (0.1, 0.5, 1.0, 2.0)]
+    sc3_ridge, sc3_wrap_defect = shrinks(ridge)
+    plane = np.column_stack([rng.uniform(-3, 3, reach_states), rng.uniform(-3, 3, reach_states),
+                             rng.uniform(-math.pi, math.pi, reach_states)])
     times = [reach_time(q, design, w_max=u_bound) for q in plane]
     sc4_worst = float(max(times))
-    sc4 = sc4_worst <= Tp
+    sample = sample_terminal_set(samples, design, seed=seed)
     usable = sample[np.hypot(sample[:, 0], sample[:, 1]) > 0]
-    margins = np.array([sc5a_margin(q, design) for q in usable])
-    worst_margin = float(margins.max())
+    outside_margin = float(max(sc5a_margin(q, design) for q in usable))
+    inner = sample_target_set(max(1, samples // 4), design, seed=seed)
+    target_margin_value = float(max(sc5a_margin(q, design) for q in inner))
+    edge = boundary_states(boundary, design, seed=seed)
     violations = np.array([invariance_violation(q, design) for q in edge])
     return ConditionCheck(
-        sc1=bool(sc1), sc2=sc2, sc3=bool(sc3), sc4=bool(sc4), sc5a=bool(worst_margin <= 0.0),
-        sc5b=bool(violations.max() <= 1e-9), sc3_defect=sc3_defect, sc4_worst_time=sc4_worst,
-        sc5a_worst_margin=worst_margin, sc5a_bound=sc5a_weight_bound(design),
+        sc1=sc1, sc2=not sc2_failures, sc3=bool(sc3_origin and sc3_ridge),
+        sc4=sc4_worst <= Tp, sc5a=max(outside_margin, target_margin_value) <= 0.0,
+        sc5b=bool(violations.max() <= 1e-9), sc1_limits_outside=int(outside),
+        sc2_failures=sc2_failures, sc3_defect=float(sc3_defect),
+        sc3_wrap_defect=float(sc3_wrap_defect), sc3_origin=bool(sc3_origin),
+        sc3_ridge=bool(sc3_ridge),
+        sc4_worst_time=sc4_worst, sc5a_worst_margin=max(outside_margin, target_margin_value),
+        sc5a_outside=outside_margin <= 0.0, sc5a_outside_margin=outside_margin,
+        sc5a_target_margin=target_margin_value, sc5a_bound=sc5a_weight_bound(design),
         sc5b_worst=float(violations.max()), sc5b_fraction=float(np.mean(violations > 1e-9)))
 
 
