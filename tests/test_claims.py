@@ -99,10 +99,12 @@ def test_every_claim_names_its_verdict(notebook, key, verdict, thesis, where):
 
 
 COMPARING_CLAIMS = [c for c in ALL_CLAIMS if c[2] in COMPARING]
+#: Every claim that quotes the thesis, whatever its verdict: the quote must be the thesis' words.
+QUOTING_CLAIMS = [c for c in ALL_CLAIMS if c[2] in COMPARING or (isinstance(c[3], str) and c[3])]
 
 
-@pytest.mark.parametrize(("notebook", "key", "verdict", "thesis", "where"), COMPARING_CLAIMS,
-                         ids=[f"{c[0]}:{c[1]}" for c in COMPARING_CLAIMS])
+@pytest.mark.parametrize(("notebook", "key", "verdict", "thesis", "where"), QUOTING_CLAIMS,
+                         ids=[f"{c[0]}:{c[1]}" for c in QUOTING_CLAIMS])
 def test_every_quote_is_printed_in_the_thesis(notebook, key, verdict, thesis, where):
     text = _thesis_text()
     if text is None:
@@ -110,8 +112,11 @@ def test_every_quote_is_printed_in_the_thesis(notebook, key, verdict, thesis, wh
     assert isinstance(thesis, str) and thesis, f"{notebook} {key}: a literal thesis= quote"
     assert isinstance(where, str) and where, f"{notebook} {key}: a literal where="
     haystack = normalise(text)
-    for fragment in re.split(r"\.\.\.|…", thesis):
-        needle = normalise(fragment)
+    fragments = [normalise(fragment) for fragment in re.split(r"\.\.\.|…", thesis)]
+    # a quote of symbols only normalises to nothing, and a short one is found anywhere
+    assert sum(len(f) for f in fragments) >= 4, (f"{notebook} {key}: the quote {thesis!r} has too "
+                                                 f"few words to be found in the thesis")
+    for fragment, needle in zip(re.split(r"\.\.\.|…", thesis), fragments, strict=True):
         if needle:
             assert needle in haystack, (f"{notebook} {key}: the quote {fragment.strip()!r} is "
                                         f"not in the thesis text")

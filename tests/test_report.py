@@ -226,3 +226,21 @@ def test_equals_is_exact(expectation, value):
 def test_numeric_checks_refuse_what_is_no_number(value):
     with pytest.raises(ValueError, match="real number"):
         report.between(0, 5).holds(value)
+
+
+def test_the_rules_refuse_what_would_defeat_them():
+    ledger = Ledger(chapter=6, glue=False)
+    differs = {"verdict": "differs", "thesis": "about 6 s", "where": "p. 114", "note": "solver"}
+    for bad in (math.nan, None, "6", True):
+        with pytest.raises(ValueError, match="thesis_value"):
+            ledger.claim("a", "entry", 4.4, report.between(3.5, 5.5), **differs, thesis_value=bad)
+    quote = {"verdict": "reproduced", "thesis": "after 6 seconds", "where": "p. 114"}
+    with pytest.raises(ValueError, match="as wide"):
+        ledger.claim("b", "entry", 6.0, report.between(-1e300, 1e300), **quote, thesis_value=6.0)
+    with pytest.raises(ValueError, match="as wide"):
+        ledger.claim("b", "entry", 6.0, report.close(6.0, rel=0.9), **quote, thesis_value=6.0)
+    ledger.claim("b", "entry", 6.2, report.close(6.0, abs=0.5), **quote, thesis_value=6.0)
+    beyond = {"verdict": "beyond the thesis"}
+    with pytest.raises(ValueError, match="alike"):       # a field that shows nothing
+        ledger.claim("c", "ratio", 0.9, report.close(0.9, abs=1e-6), **beyond,
+                     fmt="0.9 exactly{!s:.0}")

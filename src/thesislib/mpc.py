@@ -804,8 +804,9 @@ class SampledDataMPC:
         last interval.  Where the candidate meets the bounds, the state constraints and S and
         costs less than the solver's plan (or the solver failed), the solve returns the
         candidate (status ``"candidate: ..."``): the optimal cost then never rises by more than
-        the decrease argument allows (suboptimal MPC, Scokaert, Mayne and Rawlings 1999).
-        Needs ``Tc = Tp`` and a ``terminal_set``.
+        the decrease argument allows (suboptimal MPC, Scokaert, Mayne and Rawlings 1999).  Where
+        the candidate is inadmissible the solver's plan is returned with ``"; candidate
+        inadmissible (...)"`` added to its status.  Needs ``Tc = Tp`` and a ``terminal_set``.
     u_min, u_max : sequence of float, optional
         Control bounds (default unbounded).
     substeps : int
@@ -1008,6 +1009,33 @@ class SampledDataMPC:
                                  "timed constraint")
             return np.zeros(0)
         return real_array(parameters, "parameters", shape=(self.n_parameters,))
+
+    def step(self, q, u) -> tuple[np.ndarray, float]:
+        """One sampling interval of the optimiser's own discretisation (``substeps`` RK4 steps
+        of ``[f; L]`` with ``u`` held): the ``F_delta`` and ``l_delta`` of the sampled problem.
+
+        Parameters
+        ----------
+        q : array_like, shape (n,)
+            State at the start of the interval.
+        u : array_like, shape (m,)
+            The held control.
+
+        Returns
+        -------
+        next_state : numpy.ndarray, shape (n,)
+        cost : float
+            The integral of the running cost over the interval.
+
+        Raises
+        ------
+        ValueError
+            For a state or control of the wrong size or not finite.
+        """
+        q = real_array(q, "q", shape=(self.model.n,))
+        u = real_array(u, "u", shape=(self.model.m,))
+        q_next, cost = self._step(q, u)
+        return np.asarray(q_next, dtype=float).ravel(), float(cost)
 
     def _tail_numpy(self, q) -> np.ndarray:
         assert self.tail is not None  # only called when the horizons need a tail
@@ -1264,39 +1292,48 @@ class SampledDataMPC:
                     warm=_Warm(solution.x, solution.lam_x, solution.lam_g))
         if self.candidate_law is not None and previous is not None and previous.success:
             candidate = self._candidate(float(t), q, previous, plan, parameters)
-            if candidate is not None:
+            if isinstance(candidate, Plan):
                 return candidate
+            if candidate.startswith("inadmissible"):
+                # recorded, so that a loop can tell where the safeguard did not act
+                plan = replace(plan, status=f"{plan.status}; candidate {candidate}")
         return plan
 
-    def _candidate(self, t: float, q, previous: Plan, plan: Plan, parameters) -> Plan | None:
+    def _candidate(self, t: float, q, previous: Plan, plan: Plan, parameters) -> Plan | str:
         """The previous plan shifted and completed by ``candidate_law``, if it is admissible
-        and cheaper than ``plan`` (or ``plan`` failed); else None."""
+        and cheaper than ``plan`` (or ``plan`` failed); else why not, in words."""
         law, terminal_set = self.candidate_law, self.terminal_set
         assert law is not None and terminal_set is not None   # checked in the constructor
         if previous.u.shape != (self.Np, self.model.m):
-            return None
-        last = np.asarray(law(previous.q[-1]), dtype=float).ravel()
+            return "not built (the previous plan has another horizon)"
+        # the shifted controls from the measured state, then the law at the state they reach
+        states = np.empty((self.Np + 1, self.model.n))
+        states[0] = q
+        cost = 0.0
+        for k, u_k in enumerate(previous.u[1:]):
+            q_next, stage = self._step(states[k], u_k)
+            states[k + 1], cost = np.asarray(q_next, dtype=float).ravel(), cost + float(stage)
+        last = np.asarray(law(states[-2]), dtype=float).ravel()
         if last.shape != (self.model.m,):
             raise ValueError(f"candidate_law must return {self.model.m} controls; got "
                              f"{last.shape[0]}")
+        q_next, stage = self._step(states[-2], last)
+        states[-1], cost = np.asarray(q_next, dtype=float).ravel(), cost + float(stage)
         controls = np.vstack([previous.u[1:], last])
         if np.any(controls < self.u_min - 1e-12) or np.any(controls > self.u_max + 1e-12):
-            return None
-        augmented = self.rollout(q, controls)
-        states = augmented[:, : self.model.n]
-        if not np.all(np.isfinite(augmented)):
-            return None
+            return "inadmissible (outside the control bounds)"
+        if not np.all(np.isfinite(states)):
+            return "inadmissible (not finite)"
         tolerance = FATROP_CONSTRAINT_TOLERANCE
         if terminal_set.violation(states[-1]) > tolerance:
-            return None
+            return "inadmissible (terminal state outside S)"
         if any(self.constraint_violation(state, t + k * self.delta, parameters) > tolerance
                for k, state in enumerate(states[1:], start=1)):
-            return None
-        cost = float(augmented[-1, -1])
+            return "inadmissible (state constraints)"
         if self.terminal_cost is not None:
             cost += float(self.terminal_cost(states[-1], np))
         if plan.success and cost >= plan.cost:
-            return None
+            return "not cheaper"
         w = np.zeros(self._nlp.lbx.size)
         w[self._x_index] = states
         w[self._u_index] = controls

@@ -553,11 +553,25 @@ class Ledger:
                 raise ValueError(f"claim {key!r}: verdict {verdict.value!r} needs "
                                  f"thesis_value=, the thesis' value in the terms of value")
             thesis_value = _plain(thesis_value)
+            if expect.kind not in ("equals", "holds"):
+                if (isinstance(thesis_value, bool) or not isinstance(thesis_value, numbers.Real)
+                        or not math.isfinite(thesis_value)):
+                    raise ValueError(f"claim {key!r}: a numerical check needs a finite number as "
+                                     f"thesis_value; got {thesis_value!r}")
+            elif thesis_value is None:
+                raise ValueError(f"claim {key!r}: thesis_value must say what the thesis "
+                                 f"states (not None)")
             accepts = _accepts(expect, thesis_value)
             if verdict is Verdict.REPRODUCED:
                 if expect.kind not in TWO_SIDED:
                     raise ValueError(f"claim {key!r}: a 'reproduced' check must be two-sided "
                                      f"(close, between, equals, holds); got {expect.kind}")
+                width = _width(expect)
+                if thesis_value not in (0, 0.0) and width is not None and \
+                        width > abs(float(thesis_value)):
+                    raise ValueError(f"claim {key!r}: a 'reproduced' check as wide as "
+                                     f"{expect.text} admits values that contradict the thesis' "
+                                     f"{thesis_value!r}: keep its width within the thesis' value")
                 if not accepts:
                     raise ValueError(f"claim {key!r}: the check ({expect.text}) rejects the "
                                      f"thesis' value {thesis_value!r}: not 'reproduced'")
@@ -670,6 +684,16 @@ def _accepts(expect: Expectation, value) -> bool:
         return False
 
 
+def _width(expect: Expectation) -> float | None:
+    """The width of the values a numerical check admits (None for exact checks)."""
+    if expect.kind == "between" and expect.low is not None and expect.high is not None:
+        return expect.high - expect.low
+    if expect.kind == "close":
+        target = abs(float(expect.target))   # type: ignore[arg-type]
+        return 2 * max(expect.abs or 0.0, (expect.rel or 0.0) * target)
+    return None
+
+
 def _perturbed(value):
     """A value unlike ``value`` of the same kind, to see whether a format depends on it."""
     if isinstance(value, bool):
@@ -693,14 +717,16 @@ def _check_format(key: str, value, fmt) -> None:
         if not fields:
             raise ValueError(f"claim {key!r}: fmt {fmt!r} has no replacement field; it would "
                              f"show the same text whatever the value")
-        return
-    if not callable(fmt):
+        show = fmt.format
+    elif callable(fmt):
+        show = fmt
+    else:
         raise ValueError(f"claim {key!r}: fmt must be a format string or a callable; got {fmt!r}")
     other = _perturbed(value)
     if other is None:
         return
     try:
-        same = str(fmt(other)) == str(fmt(value))
+        same = str(show(other)) == str(show(value))
     except Exception:  # noqa: BLE001 - a format that cannot take the other value depends on it
         return
     if same:

@@ -53,6 +53,7 @@ __all__ = [
     "sample_terminal_set",
     "sample_target_set",
     "target_margin",
+    "sampled_conditions",
     "value_decrease",
     "boundary_states",
     "differentiability_defect",
@@ -348,11 +349,12 @@ def target_margin(design: StabilizingDesign = StabilizingDesign(), radii: int = 
                   headings: int = 41, directions: int = 24) -> dict:
     """The largest SC5a margin in Sigma, on a polar grid (``m_Sigma`` of chapter 6).
 
-    In Sigma the closed loop has reached its target, and no design that keeps k_aux can meet
-    SC5a there: where ``theta = 0`` and ``r > 0`` k_aux neither turns nor (in its turning
-    ball) moves, so ``grad W . f = 0`` while ``L = r^2 > 0``.  The largest margin bounds how
-    much the optimal cost can rise from one sample to the next when the predicted terminal
-    state lies in Sigma (the proposition of chapter 6).
+    In Sigma the closed loop has reached its target, and no design with W (6.9) and L (6.8) can
+    meet SC5a there: where ``theta = 0`` and ``x = 0 < |y|``, ``W_theta = 0`` and f has no
+    y-component, so ``grad W . f = 0`` for every control while ``L = y^2 > 0`` (and k_aux, which
+    neither turns nor moves there, gives ``grad W . f = 0`` at every ``theta = 0`` in its ball).
+    The largest margin bounds how much the optimal cost can rise from one sample to the next
+    when the predicted terminal state lies in Sigma (the proposition of chapter 6).
 
     Parameters
     ----------
@@ -385,6 +387,52 @@ def target_margin(design: StabilizingDesign = StabilizingDesign(), radii: int = 
                 if margin > best:
                     best, where = margin, np.array([x, y, theta])
     return {"max": float(best), "at": where, "rim": target.radius**2}
+
+
+def sampled_conditions(states, optimizer, law) -> tuple[np.ndarray, np.ndarray]:
+    """SC5a and SC5b on the optimiser's own grid: the law held over one sampling interval.
+
+    The discrete counterparts of SC5a and SC5b that the candidate of the safeguard
+    (:class:`thesislib.mpc.SampledDataMPC`, ``candidate_law``) relies on: with ``F`` and ``l``
+    one interval of the optimiser's discretisation (:meth:`~thesislib.mpc.SampledDataMPC.step`)
+    and ``W`` its terminal cost, the *sampled decrease* ``l(q, k(q)) + W(F(q, k(q))) - W(q)``
+    (``<= 0`` is SC5a', and ``<= delta m_Sigma`` in Sigma) and the violation of S at
+    ``F(q, k(q))`` (``0`` is SC5b').
+
+    Parameters
+    ----------
+    states : array_like, shape (K, 3)
+        States of S.
+    optimizer : SampledDataMPC
+        An optimiser with a terminal cost and a terminal set (e.g. :func:`thesislib.mpc.stabilizer`).
+    law : callable
+        ``law(q) -> u`` (NumPy), the auxiliary law held over the interval.
+
+    Returns
+    -------
+    decrease : numpy.ndarray, shape (K,)
+    violation : numpy.ndarray, shape (K,)
+        The violation of S (m) after the interval.
+
+    Raises
+    ------
+    ValueError
+        For states of the wrong shape, or an optimiser without a terminal cost or set.
+    """
+    states = real_array(states, "states")
+    if states.ndim != 2 or states.shape[1] != 3:
+        raise ValueError(f"states must have shape (K, 3); got {states.shape}")
+    if getattr(optimizer, "terminal_cost", None) is None or \
+            getattr(optimizer, "terminal_set", None) is None or not hasattr(optimizer, "step"):
+        raise ValueError("optimizer must be a SampledDataMPC with a terminal cost and a terminal "
+                         "set")
+    decrease, violation = np.empty(len(states)), np.empty(len(states))
+    for k, q in enumerate(states):
+        q_next, cost = optimizer.step(q, np.asarray(law(q), dtype=float).ravel())
+        decrease[k] = (cost + float(optimizer.terminal_cost(q_next, np))
+                       - float(optimizer.terminal_cost(q, np)))
+        violation[k] = optimizer.terminal_set.violation(q_next)
+    return decrease, violation
 
 
 def value_decrease(result) -> np.ndarray:
@@ -737,8 +785,9 @@ def check_conditions(design: StabilizingDesign = StabilizingDesign(), Tp: float 
       heading, the rims of the ball and of Sigma): a set that misses its limits is not closed.
     * SC2: ``L(0) = 0``; L positive on 618 seeded states (the axes among them) near and away
       from the origin; its least value on spheres of radius 10, 100 and 1000 growing
-      (radially unbounded); the unicycle affine in the controls (its symbolic input fields)
-      on a non-empty box, so the extended velocity set is convex.
+      (radially unbounded); the convexity of the extended velocity set holds by construction
+      (the unicycle is affine in the controls, which its symbolic input fields confirm, U is a
+      box and L does not depend on u), so this part of the check cannot fail.
     * SC3: :func:`differentiability_defect` with steps ``1e-6`` and ``1e-8`` at ``r = 0`` for
       headings in ``[0.05, 3]`` and at ``theta = pi`` (heading wrapped) at states of S on the
       positive x axis: held when the defect shrinks with the step everywhere.
