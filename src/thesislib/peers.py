@@ -69,10 +69,13 @@ from .ocp import TEST_PROBLEM_Q0, DirectMethod, running_cost, terminal_cost
 
 __all__ = [
     "BOUND_TOLERANCE",
+    "DYMOS_SEGMENTS",
+    "GEKKO_FIRST_STEP",
     "GUESSES",
     "InitialGuess",
     "PeerResult",
     "SAME_MINIMUM",
+    "SUBSTEPS",
     "TOOLS",
     "compare",
     "fastest",
