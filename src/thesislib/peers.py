@@ -108,7 +108,8 @@ DYMOS_SEGMENTS = 12
 #: Iteration limit of IPOPT in do-mpc and GEKKO (GEKKO's setting before; the book's solvers
 #: converge in a few hundred at most).
 MAX_ITER = 1000
-#: GEKKO's first grid step (s): the MVs' first values are held on it (see :func:`_gekko`).
+#: GEKKO's first grid step (s): the MVs' first values are held on it (GEKKO does not optimise a
+#: control on its first interval).
 GEKKO_FIRST_STEP = 1e-3
 
 
