@@ -76,3 +76,67 @@ def test_setup_runs_once_per_chunk_and_keeps_the_order():
     assert sweep.map(_square_with, range(7), setup=lambda: 10, n_jobs=2) == serial
     with pytest.raises(ValueError, match="setup"):
         sweep.map(_square_with, range(3), setup=5)
+
+
+def test_progress_true_draws_a_bar_of_every_case_on_stderr(capfd):
+    assert sweep.map(np.square, range(5), n_jobs=1, progress=True) == [0, 1, 4, 9, 16]
+    err = capfd.readouterr().err
+    assert "5/5" in err and "100%" in err
+
+
+def test_progress_true_counts_parallel_and_chunked_cases(capfd):
+    assert sweep.map(np.square, range(6), n_jobs=2, progress=True) == [0, 1, 4, 9, 16, 25]
+    assert "6/6" in capfd.readouterr().err
+    assert sweep.map(_square_with, range(7), setup=lambda: 10, n_jobs=2,
+                     progress=True) == [10 + k**2 for k in range(7)]
+    assert "7/7" in capfd.readouterr().err
+
+
+def test_progress_false_writes_nothing(capfd):
+    assert sweep.map(np.square, range(5), n_jobs=1, progress=False) == [0, 1, 4, 9, 16]
+    assert sweep.map(np.square, range(5), n_jobs=2, progress=False) == [0, 1, 4, 9, 16]
+    captured = capfd.readouterr()
+    assert captured.err == "" and captured.out == ""
+
+
+def test_progress_by_default_is_off_under_pytest_even_on_a_terminal(monkeypatch, capfd):
+    monkeypatch.delenv("THESISLIB_PROGRESS", raising=False)
+    monkeypatch.setattr(sweep.sys.stderr, "isatty", lambda: True, raising=False)
+    sweep.map(np.square, range(3), n_jobs=1)
+    assert capfd.readouterr().err == ""
+
+
+@pytest.mark.parametrize("environment, tty, shown", [
+    ({}, True, True),                                   # a terminal
+    ({}, False, False),                                 # the book build, a script piped to a file
+    ({"PYTEST_CURRENT_TEST": "t"}, True, False),        # a test or nbval
+    ({"JPY_SESSION_NAME": "ch08.ipynb"}, False, True),  # a kernel JupyterLab started
+    ({"THESISLIB_PROGRESS": "0"}, True, False),
+    ({"THESISLIB_PROGRESS": "1"}, False, True),
+])
+def test_the_default_follows_the_documented_rule(monkeypatch, environment, tty, shown):
+    for name in ("THESISLIB_PROGRESS", "PYTEST_CURRENT_TEST", "JPY_SESSION_NAME"):
+        monkeypatch.delenv(name, raising=False)
+    for name, value in environment.items():
+        monkeypatch.setenv(name, value)
+    monkeypatch.setitem(sweep.sys.modules, "ipykernel", sweep.sys.modules.get("ipykernel", sweep))
+
+    class Stream:
+        def isatty(self):
+            return tty
+
+    monkeypatch.setattr(sweep.sys, "stderr", Stream())
+    assert sweep._show_progress(None) is shown
+    assert sweep._show_progress(True) is True and sweep._show_progress(False) is False
+
+
+@pytest.mark.parametrize("value", ["yes", 1, 0.5, [True]])
+def test_progress_other_than_a_bool_or_none_is_refused(value):
+    with pytest.raises(ValueError, match="progress"):
+        sweep.map(np.square, [1], n_jobs=1, progress=value)
+
+
+def test_a_bad_progress_setting_in_the_environment_is_refused(monkeypatch):
+    monkeypatch.setenv("THESISLIB_PROGRESS", "sometimes")
+    with pytest.raises(ValueError, match="THESISLIB_PROGRESS"):
+        sweep.map(np.square, [1], n_jobs=1)

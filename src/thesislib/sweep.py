@@ -8,6 +8,10 @@ cases' order, and with a ``seed`` each case draws from its own random generator,
 the seed by NumPy's ``SeedSequence``: a run gives the same results whatever the number of
 workers or machines.
 
+With ``progress`` a ``tqdm.auto`` bar counts the finished cases: a widget in JupyterLab, a
+text bar in a terminal.  By default (``progress=None``) the bar is shown only where someone
+watches (see :func:`map`), so the book build and the notebook tests (nbval) print nothing.
+
 Examples
 --------
 >>> from thesislib import sweep
@@ -20,8 +24,8 @@ True
 
 from __future__ import annotations
 
-import builtins
 import os
+import sys
 from collections.abc import Callable, Iterable
 from typing import Any
 
@@ -52,6 +56,54 @@ def case_generators(seed: int, count: int) -> list[np.random.Generator]:
     return [np.random.default_rng(child) for child in children]
 
 
+_ON = ("1", "true", "yes", "on")
+_OFF = ("0", "false", "no", "off")
+
+
+def _show_progress(progress) -> bool:
+    """Whether :func:`map` shows its bar: ``progress`` if given, else the interactive rule."""
+    if isinstance(progress, bool | np.bool_):
+        return bool(progress)
+    if progress is not None:
+        raise ValueError(f"progress must be True, False or None (interactive only); "
+                         f"got {short(progress)}")
+    setting = os.environ.get("THESISLIB_PROGRESS", "").strip().lower()
+    if setting in _ON:
+        return True
+    if setting in _OFF:
+        return False
+    if setting:
+        raise ValueError(f"the environment variable THESISLIB_PROGRESS must be one of "
+                         f"{_ON + _OFF} (or unset); got {setting!r}")
+    if "PYTEST_CURRENT_TEST" in os.environ:     # a test, or nbval's kernel started by one
+        return False
+    if "JPY_SESSION_NAME" in os.environ and "ipykernel" in sys.modules:
+        return True                              # a kernel a Jupyter server (JupyterLab) started
+    stream = sys.stderr
+    try:
+        return bool(stream is not None and stream.isatty())
+    except (AttributeError, ValueError):        # a closed or unusual stream
+        return False
+
+
+class _NoBar:
+    """What :func:`map` updates when it shows no bar."""
+
+    def update(self, count: int = 1) -> None:
+        pass
+
+    def close(self) -> None:
+        pass
+
+
+def _bar(show: bool, total: int):
+    if not show:
+        return _NoBar()
+    from tqdm.auto import tqdm  # imported only when shown: no widget warning in the book
+
+    return tqdm(total=total, desc="sweep", unit="case", file=sys.stderr, dynamic_ncols=True)
+
+
 def _run_chunk(setup, func, chunk):
     """One worker's share of a sweep with a ``setup``: build once, apply to every case."""
     resource = setup()
@@ -59,7 +111,7 @@ def _run_chunk(setup, func, chunk):
 
 
 def map(func: Callable, cases: Iterable, *, seed: int | None = None, n_jobs: int | None = None,
-        client: Any = None, setup: Callable | None = None, progress: bool = False) -> list:
+        client: Any = None, setup: Callable | None = None, progress: bool | None = None) -> list:
     """Apply ``func`` to every case, possibly in parallel, and return the results in order.
 
     Parameters
@@ -84,8 +136,15 @@ def map(func: Callable, cases: Iterable, *, seed: int | None = None, n_jobs: int
         processes (a CasADi solver, say).  The cases are then split into one contiguous chunk
         per worker (``n_jobs`` chunks, or four per cluster worker thread), and each chunk calls
         ``setup`` once.
-    progress : bool, default False
-        Print joblib's progress messages.
+    progress : bool or None, default None
+        Show a ``tqdm.auto`` progress bar of the finished cases on ``sys.stderr`` (a widget in
+        JupyterLab, a text bar in a terminal); with a ``setup`` it advances by whole chunks.
+        ``None`` shows it only where someone watches: when the environment variable
+        ``THESISLIB_PROGRESS`` is ``1`` (or ``0``: never), else not inside a pytest test
+        (``PYTEST_CURRENT_TEST``, which covers nbval), else in a kernel started by a Jupyter
+        server (JupyterLab sets ``JPY_SESSION_NAME``), else when ``sys.stderr`` is a terminal.
+        The book build runs its kernels without a server and without a terminal, so its pages
+        show no bar.
 
     Returns
     -------
@@ -96,13 +155,15 @@ def map(func: Callable, cases: Iterable, *, seed: int | None = None, n_jobs: int
     Raises
     ------
     ValueError
-        If ``func`` or ``setup`` is not callable, ``n_jobs`` is not a positive integer, or both
-        ``n_jobs`` and ``client`` are given.
+        If ``func`` or ``setup`` is not callable, ``n_jobs`` is not a positive integer, both
+        ``n_jobs`` and ``client`` are given, or ``progress`` is not True, False or None (or
+        ``THESISLIB_PROGRESS`` is set to something else than 1 or 0).
     """
     if not callable(func):
         raise ValueError(f"func must be callable; got {short(func)}")
     if setup is not None and not callable(setup):
         raise ValueError(f"setup must be callable (or None); got {short(setup)}")
+    show = _show_progress(progress)
     cases = list(cases)
     if n_jobs is not None:
         n_jobs = nonnegative_integer(n_jobs, "n_jobs")
@@ -114,18 +175,31 @@ def map(func: Callable, cases: Iterable, *, seed: int | None = None, n_jobs: int
     if seed is not None:
         arguments = [(case, rng) for case, rng in zip(cases, case_generators(seed, len(cases)),
                                                       strict=True)]
-    if client is None and (n_jobs == 1 or len(cases) <= 1):
+    bar = _bar(show, len(arguments))
+    try:
+        return _dispatch(func, setup, arguments, n_jobs, client, bar)
+    finally:
+        bar.close()
+
+
+def _dispatch(func, setup, arguments, n_jobs, client, bar) -> list:
+    if client is None and (n_jobs == 1 or len(arguments) <= 1):
         if setup is None:
-            return [func(*args) for args in arguments]
-        return _run_chunk(setup, func, arguments)
+            results: list = []
+            for args in arguments:
+                results.append(func(*args))
+                bar.update(1)
+            return results
+        results = _run_chunk(setup, func, arguments)
+        bar.update(len(results))
+        return results
 
     import joblib
 
-    verbose = 5 if progress else 0
     if client is None:
         jobs = n_jobs or os.cpu_count() or 1
-        return _parallel(joblib.Parallel(n_jobs=jobs, verbose=verbose), func, setup, arguments,
-                         jobs)
+        return _parallel(joblib.Parallel(n_jobs=jobs, return_as="generator"), func, setup,
+                         arguments, jobs, bar)
 
     from dask.distributed import Client
 
@@ -140,15 +214,25 @@ def map(func: Callable, cases: Iterable, *, seed: int | None = None, n_jobs: int
         raise ValueError(f"client must be a dask.distributed.Client or a scheduler address; "
                          f"got {short(client)}")
     with joblib.parallel_config(backend="dask", wait_for_workers_timeout=60, **config):
-        return _parallel(joblib.Parallel(verbose=verbose), func, setup, arguments, 4 * threads)
+        return _parallel(joblib.Parallel(return_as="generator"), func, setup, arguments,
+                         4 * threads, bar)
 
 
-def _parallel(parallel, func, setup, arguments, chunks):
+def _parallel(parallel, func, setup, arguments, chunks, bar):
+    """Run on joblib's ``parallel`` (results in order, as a generator), advancing ``bar``."""
     import joblib
 
     if setup is None:
-        return builtins.list(parallel(joblib.delayed(func)(*args) for args in arguments))
+        results: list = []
+        for result in parallel(joblib.delayed(func)(*args) for args in arguments):
+            results.append(result)
+            bar.update(1)
+        return results
     bounds = np.linspace(0, len(arguments), min(chunks, len(arguments)) + 1).round().astype(int)
     parts = parallel(joblib.delayed(_run_chunk)(setup, func, arguments[a:b])
                      for a, b in zip(bounds[:-1], bounds[1:], strict=True) if b > a)
-    return [result for part in parts for result in part]
+    flat: list = []
+    for part in parts:
+        flat.extend(part)
+        bar.update(len(part))
+    return flat
