@@ -106,7 +106,8 @@ def run_segments(q0, segments, samples_per_second: float = 50.0) -> Manoeuvre:
     Returns
     -------
     Manoeuvre
-        The motion, evaluated with the closed form :func:`~thesislib.models.unicycle_exact`.
+        The motion, evaluated with the closed form :func:`~thesislib.models.unicycle_exact`;
+        one sample at rest (``t = [0]``, ``u = [[0, 0]]``) when every duration is 0.
 
     Raises
     ------
@@ -131,6 +132,8 @@ def run_segments(q0, segments, samples_per_second: float = 50.0) -> Manoeuvre:
         states.append(arc)
         inputs.append(np.tile([seg.v, seg.w], (tau.size, 1)))
         q, t0 = arc[-1], t0 + seg.duration
+    if not inputs:           # every segment lasts 0 s: the unicycle stays where it is, at rest
+        return Manoeuvre(np.array([0.0]), q[None, :], np.zeros((1, 2)), segments)
     u = np.vstack(inputs)
     return Manoeuvre(np.concatenate(times), np.vstack(states), np.vstack([u[:1], u]), segments)
 
@@ -477,6 +480,12 @@ def flat_cubic_path(q_start, q_goal, k: float = 5.0, samples: int = 201) -> Flat
     Returns
     -------
     FlatPath
+
+    Raises
+    ------
+    ValueError
+        For bad input, or if the path has a cusp at a sample (the speed vanishes, to within
+        ``1e-8`` of its largest value): there ``w`` of (2.38) is undefined.
     """
     qi = real_array(q_start, "q_start", shape=(3,))
     qf = real_array(q_goal, "q_goal", shape=(3,))
@@ -492,6 +501,11 @@ def flat_cubic_path(q_start, q_goal, k: float = 5.0, samples: int = 201) -> Flat
     ddp = 6 * S * qf[:2] - 6 * (S - 1) * qi[:2] + a * (6 * S - 2) + b * (6 * S - 4)
     speed2 = np.sum(dp**2, axis=1)
     v = np.sqrt(speed2)
+    cusp = v <= 1e-8 * np.max(v)
+    if np.any(cusp):
+        raise ValueError(f"the path from q_start to q_goal with k={k} has a cusp (the speed "
+                         f"vanishes) at s = {s[np.argmax(cusp)]:.6g}, where (2.38) divides by "
+                         "zero: choose another k or other poses")
     w = (ddp[:, 1] * dp[:, 0] - ddp[:, 0] * dp[:, 1]) / speed2
     theta = np.unwrap(np.arctan2(dp[:, 1], dp[:, 0]))
     return FlatPath(s, np.column_stack([p, theta]), v, w)

@@ -20,6 +20,7 @@ from __future__ import annotations
 
 import contextlib
 import io
+import math
 import time
 from dataclasses import dataclass, field
 
@@ -145,11 +146,17 @@ def condensed_qp(A, B, Q, R, N: int, P=None, u_min=None, u_max=None, x_min=None,
     ------
     ValueError
         Naming the argument of a wrong shape, a non-finite entry or a lower bound above its
-        upper bound.
+        upper bound; or for an ``N`` whose dense matrices would exceed ``2**25`` entries
+        (256 MiB each), ``(max(n, m) N)^2``.
     """
     A, B, Q, R = check_lq(A, B, Q, R)
     n, m = B.shape
     N = positive_integer(N, "N")
+    largest = (max(n, m) * N) ** 2          # entries of the largest dense block (Qbar, H)
+    if largest > _MAX_DENSE_ENTRIES:
+        raise ValueError(f"N={N} steps make dense matrices of ({max(n, m)} N)^2 = {largest:.3g} "
+                         f"entries, above the {_MAX_DENSE_ENTRIES:.3g} (256 MiB) the condensed "
+                         f"form allows: use N <= {math.isqrt(_MAX_DENSE_ENTRIES) // max(n, m)}")
     P = Q if P is None else check_lq(A, B, P, q_name="P")[2]
     powers = [np.eye(n)]
     for _ in range(N):
@@ -210,6 +217,10 @@ def condensed_qp(A, B, Q, R, N: int, P=None, u_min=None, u_max=None, x_min=None,
         G, W, E = np.zeros((0, N * m)), np.zeros(0), np.zeros((0, n))
     return CondensedQP(H=0.5 * (H + H.T), F=F, Y=0.5 * (Y + Y.T), G=G, W=W, E=E, Sx=Sx, Su=Su,
                        n=n, m=m, N=N)
+
+
+#: The largest dense matrix :func:`condensed_qp` builds, in entries (256 MiB of floats).
+_MAX_DENSE_ENTRIES = 2**25
 
 
 def _vector(value, size, name):
@@ -487,8 +498,13 @@ class PiecewiseAffineLaw:
         Returns
         -------
         int
+
+        Raises
+        ------
+        ValueError
+            If ``q`` is not ``n`` finite numbers (a NaN state has no nearest region).
         """
-        q = np.asarray(q, dtype=float)
+        q = real_array(q, "q", shape=(self.inequalities.shape[1],))
         violation = self.inequalities @ q - self.bounds
         worst = np.maximum.reduceat(violation, self.starts)
         return int(np.argmin(worst))

@@ -83,10 +83,16 @@ def heading_to_origin(x, y):
     float or numpy.ndarray
         The heading (rad, in ``(-pi, pi]``); 0 at the origin itself (NumPy's convention for
         ``arctan2(-0, -0)`` is avoided).
+
+    Raises
+    ------
+    ValueError
+        If ``x`` or ``y`` holds NaN, infinity or a non-number.
     """
-    x = real_array(x, "x", finite=False)
-    y = real_array(y, "y", finite=False)
+    x = real_array(x, "x")
+    y = real_array(y, "y")
     phi = np.where((x == 0) & (y == 0), 0.0, np.arctan2(-y, -x))
+    phi = np.where(phi == -np.pi, np.pi, phi)     # arctan2(-0.0, -x) is -pi for x > 0
     return phi if phi.ndim else float(phi)
 
 

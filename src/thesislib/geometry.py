@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import math
 from collections.abc import Callable
 from dataclasses import dataclass
 
@@ -38,6 +39,9 @@ def wrap_angle(angle):
     """
     angle = real_array(angle, "angle")
     wrapped = np.pi - np.mod(np.pi - angle, 2.0 * np.pi)
+    # just above pi, pi - angle rounds to -2 pi + pi - angle = 2 pi in np.mod, and the result
+    # to -pi, outside (-pi, pi]: that is pi
+    wrapped = np.where(wrapped <= -np.pi, np.pi, wrapped)
     return wrapped if wrapped.ndim else float(wrapped)
 
 
@@ -53,11 +57,21 @@ def heading_to(origin, target):
     -------
     float
         The angle (rad, in ``(-pi, pi]``) of ``target - origin`` from the x axis.
+
+    Raises
+    ------
+    ValueError
+        If a point is not two finite numbers, or if the two points coincide (the vector is
+        zero and has no heading).
     """
     origin = _point(origin, "origin")
     target = _point(target, "target")
     d = target - origin
-    return float(np.arctan2(d[1], d[0]))
+    if not np.any(d):
+        raise ValueError(f"origin and target must differ: the heading from {origin.tolist()} "
+                         "to itself is undefined")
+    heading = float(np.arctan2(d[1], d[0]))
+    return math.pi if heading == -math.pi else heading     # arctan2(-0.0, -1) is -pi
 
 
 def rotation_matrix(theta: float) -> np.ndarray:
@@ -148,8 +162,8 @@ def closest_point(
     Raises
     ------
     ValueError
-        If ``path`` is not callable, ``tau_bounds`` is not an increasing pair or ``samples``
-        is below 3.
+        If ``path`` is not callable, ``tau_bounds`` is not an increasing pair, ``samples``
+        is below 3, or the path is NaN or infinite at a sampled parameter.
     """
     if not callable(path):
         raise ValueError("path must be callable: path(tau) -> (x, y)")
@@ -165,13 +179,15 @@ def closest_point(
         raise ValueError(
             f"path(tau) must return an array of shape (2, K) for K parameters; got {xy.shape}"
         )
+    _finite_path(xy, taus)
     d2 = np.sum((xy - point[:, None]) ** 2, axis=0)
     k = int(np.argmin(d2))
     a, b = taus[max(k - 1, 0)], taus[min(k + 1, taus.size - 1)]
 
     def distance_squared(tau):
-        p = np.asarray(path(np.array([tau])), dtype=float)[:, 0]
-        return float(np.sum((p - point) ** 2))
+        p = np.asarray(path(np.array([tau])), dtype=float)
+        _finite_path(p, np.array([tau]))
+        return float(np.sum((p[:, 0] - point) ** 2))
 
     refined = minimize_scalar(distance_squared, bounds=(a, b), method="bounded",
                               options={"xatol": 1e-12})
@@ -260,9 +276,18 @@ class Disc:
         Returns
         -------
         numpy.ndarray, shape (...)
+
+        Raises
+        ------
+        ValueError
+            If ``points`` or ``t`` holds NaN, infinity or a non-number, or ``points`` has
+            fewer than two coordinates.
         """
-        p = np.asarray(points, dtype=float)[..., :2]
-        return np.linalg.norm(p - self.center_at(t), axis=-1) - self.radius
+        p = real_array(points, "points")
+        if p.ndim == 0 or p.shape[-1] < 2:
+            raise ValueError(f"points must have shape (..., 2) or (..., n >= 2); got {p.shape}")
+        t = real_array(t, "t")
+        return np.linalg.norm(p[..., :2] - self.center_at(t), axis=-1) - self.radius
 
     def closest_approach(self, point, t_start: float, t_end: float) -> float:
         """Smallest distance from a fixed point to the disc's boundary over a time interval.
@@ -314,3 +339,10 @@ class Disc:
 
 def _point(value, name: str) -> np.ndarray:
     return real_array(value, name, shape=(2,))
+
+
+def _finite_path(xy: np.ndarray, taus: np.ndarray) -> None:
+    bad = ~np.all(np.isfinite(xy), axis=0)
+    if np.any(bad):
+        raise ValueError(f"path(tau) must be finite; it is NaN or infinite at tau = "
+                         f"{taus[np.argmax(bad)]:.6g} ({int(bad.sum())} of {taus.size} samples)")

@@ -19,10 +19,11 @@ from __future__ import annotations
 import itertools
 from dataclasses import dataclass
 
+import mpmath
 import numpy as np
 import sympy as sp
 
-from ._validate import positive_integer, positive_number, real_array
+from ._validate import positive_integer, positive_number, real_array, short
 
 __all__ = [
     "lie_bracket",
@@ -178,7 +179,12 @@ def _generic_matrix_rank(matrix, symbols, samples=6, seed=0, box=1.3) -> int:
         norms = np.linalg.norm(value, axis=0)
         columns = value[:, norms > 0] / norms[norms > 0]
         if columns.size:
-            best = max(best, int(np.linalg.matrix_rank(columns, tol=1e-9)))
+            rank = int(np.linalg.matrix_rank(columns, tol=1e-9))
+            if rank < min(columns.shape):
+                # a singular value below 1e-9 is rounding noise or fields that nearly agree
+                # (two fields 1e-12 apart span a plane): decide in 50 digits
+                rank = max(rank, _precise_rank(matrix, symbols, point))
+            best = max(best, rank)
         samples -= 1
         if samples <= 0 or best == min(value.shape):
             break
@@ -187,6 +193,33 @@ def _generic_matrix_rank(matrix, symbols, samples=6, seed=0, box=1.3) -> int:
                          f"sampled in [-{box}, {box}]: give fields defined on an open set of "
                          "that box (or a larger box)")
     return best
+
+
+def _precise_rank(matrix, symbols, point, digits: int = 50) -> int:
+    """Rank of ``matrix`` at ``point`` in ``digits``-digit arithmetic, unit columns, relative
+    tolerance ``10**(20 - digits)``: rounding noise of double precision is gone, a genuine
+    difference of 1e-12 between two fields stays."""
+    with mpmath.workdps(digits):
+        try:
+            evaluate = sp.lambdify(symbols, matrix, modules="mpmath")
+            value = mpmath.matrix(evaluate(*[mpmath.mpf(float(x)) for x in point]))
+            if any(isinstance(entry, mpmath.mpc) for entry in value):
+                return 0
+        except Exception:  # noqa: BLE001 - a function mpmath lacks: keep the float rank
+            return 0
+        columns = []
+        for j in range(value.cols):
+            column = value[:, j]
+            norm = mpmath.norm(column)
+            if norm > 0:
+                columns.append(column / norm)
+        if not columns:
+            return 0
+        stacked = mpmath.matrix(value.rows, len(columns))
+        for j, column in enumerate(columns):
+            stacked[:, j] = column
+        singular = mpmath.svd_r(stacked, compute_uv=False)
+        return sum(1 for s in singular if s > mpmath.mpf(10) ** (20 - digits))
 
 
 def rank_at(fields, q, point) -> int:
@@ -382,6 +415,12 @@ def kalman_rank(A, B) -> int:
 
 
 def _covector(a, n: int, name: str = "a") -> sp.Matrix:
+    if isinstance(a, list | tuple):        # the sequence of expressions the docstrings allow
+        try:
+            a = sp.Matrix([sp.sympify(entry, strict=True) for entry in a])
+        except (sp.SympifyError, TypeError, ValueError):
+            raise ValueError(f"{name} must be a sequence of SymPy expressions; got "
+                             f"{short(a)}") from None
     if isinstance(a, sp.MatrixBase) and a.shape == (1, n):
         a = a.T
     return _field(a, n, name)

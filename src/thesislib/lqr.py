@@ -24,7 +24,7 @@ import numpy as np
 from scipy.integrate import solve_ivp
 from scipy.linalg import expm, solve_discrete_are
 
-from ._validate import positive_number, real_array
+from ._validate import positive_number, real_array, short
 
 __all__ = [
     "check_lq",
@@ -176,10 +176,40 @@ def care(A, B, Q, R):
     P : numpy.ndarray, shape (n, n)
     K : numpy.ndarray, shape (m, n)
         ``u = -K q`` with ``K = R^{-1} B' P`` (python-control's ``care``).
+
+    Raises
+    ------
+    ValueError
+        For bad matrices; if ``(A, B)`` is not stabilisable (an eigenvalue of ``A`` with
+        ``Re >= 0`` that ``B`` cannot move, by the Hautus test), which the message names; or
+        if the Riccati equation has no stabilising solution for another reason (``(Q, A)``
+        with an unobservable mode on the imaginary axis).
     """
     A, B, Q, R = check_lq(A, B, Q, R)
-    P, _, K = control.care(A, B, Q, R)
+    _stabilisable(A, B, lambda lam: lam.real >= -1e-12 * max(1.0, abs(lam)), "Re >= 0",
+                  "(A, B)")
+    try:
+        P, _, K = control.care(A, B, Q, R)
+    except (np.linalg.LinAlgError, ValueError, ArithmeticError) as error:
+        raise ValueError(f"the Riccati equation (3.32) has no stabilising solution ({error}): "
+                         "(A, B) is stabilisable, so (Q, A) must have an unobservable mode on "
+                         "the imaginary axis") from None
     return np.asarray(P), np.asarray(K)
+
+
+def _stabilisable(A, B, unstable, where: str, pair: str) -> None:
+    """Hautus test: every eigenvalue ``lam`` of A with ``unstable(lam)`` has
+    ``rank [A - lam I, B] = n``; else a ValueError naming the mode."""
+    n = A.shape[0]
+    for lam in np.linalg.eigvals(A):
+        if not unstable(lam):
+            continue
+        pencil = np.hstack([A - lam * np.eye(n), B])
+        singular = np.linalg.svd(pencil, compute_uv=False)
+        if singular[-1] <= 1e-10 * max(1.0, singular[0]):
+            raise ValueError(f"{pair} must be stabilisable: the mode with eigenvalue "
+                             f"{complex(lam):.6g} ({where}) cannot be moved by the input "
+                             "(Hautus test); no input can stabilise it")
 
 
 def lqr_cost(P0, q0) -> float:
@@ -195,9 +225,17 @@ def lqr_cost(P0, q0) -> float:
     Returns
     -------
     float
+
+    Raises
+    ------
+    ValueError
+        If ``P0`` is not a finite square matrix or ``q0`` not a finite vector of its size.
     """
-    q0 = np.asarray(q0, dtype=float)
-    return 0.5 * float(q0 @ np.asarray(P0) @ q0)
+    P0 = np.atleast_2d(real_array(P0, "P0"))
+    if P0.ndim != 2 or P0.shape[0] != P0.shape[1]:
+        raise ValueError(f"P0 must be a square matrix; got shape {P0.shape}")
+    q0 = real_array(q0, "q0", shape=(P0.shape[0],))
+    return 0.5 * float(q0 @ P0 @ q0)
 
 
 def simulate_lqr(A, B, Q, R, q0, t, gains):
@@ -219,11 +257,24 @@ def simulate_lqr(A, B, Q, R, q0, t, gains):
     states : numpy.ndarray, shape (K, n)
     cost : float
         The running cost integrated over ``[t[0], t[-1]]``.
+
+    Raises
+    ------
+    ValueError
+        For bad matrices, a ``q0`` of the wrong size, gains of the wrong shape, or times that
+        are not finite and strictly increasing (a decreasing ``t`` would integrate the cost
+        backwards, to a negative number).
     """
     A, B, Q, R = check_lq(A, B, Q, R)
-    t = np.asarray(t, dtype=float)
-    gains = np.asarray(gains, dtype=float)
-    n = A.shape[0]
+    n, m = B.shape
+    t = real_array(t, "t", ndim=1)
+    if t.size < 2 or np.any(np.diff(t) <= 0):
+        raise ValueError(f"t must hold at least two strictly increasing times; got {short(t)}")
+    q0 = real_array(q0, "q0", shape=(n,))
+    gains = real_array(gains, "gains")
+    if gains.shape not in ((m, n), (len(t), m, n)):
+        raise ValueError(f"gains must have shape ({m}, {n}) or ({len(t)}, {m}, {n}); got "
+                         f"{gains.shape}")
 
     def gain(s):
         if gains.ndim == 2:
@@ -260,6 +311,11 @@ def zero_order_hold(A, B, h: float):
     -------
     (numpy.ndarray, numpy.ndarray)
         ``A_d`` of shape ``(n, n)`` and ``B_d`` of shape ``(n, m)``.
+
+    Raises
+    ------
+    ValueError
+        For bad matrices or hold time, or an ``h`` so long that ``e^{A h}`` overflows.
     """
     A, B = np.atleast_2d(real_array(A, "A")), real_array(B, "B")
     if B.ndim == 1:
@@ -271,7 +327,12 @@ def zero_order_hold(A, B, h: float):
     m = B.shape[1]
     block = np.zeros((n + m, n + m))
     block[:n, :n], block[:n, n:] = A, B
-    E = expm(block * h)
+    with np.errstate(over="ignore", invalid="ignore"):
+        E = expm(block * h)
+    if not np.all(np.isfinite(E)):
+        raise ValueError(f"h={h} is too long for A: e^(A h) overflows (largest Re of an "
+                         f"eigenvalue of A is {np.max(np.linalg.eigvals(A).real):.3g}); "
+                         "take a shorter hold time")
     return E[:n, :n], E[:n, n:]
 
 
@@ -384,9 +445,24 @@ def sampled_data_lqr(A, B, Q, R, h: float):
         The optimal cost of the continuous cost with held inputs is ``q0' Pi q0``.
     data : SampledDataLQ
         The discretised problem.
+
+    Raises
+    ------
+    ValueError
+        For bad input; if the sampled pair ``(Ad, Bd)`` is not stabilisable (an eigenvalue of
+        ``Ad`` with ``|lambda| >= 1`` that ``Bd`` cannot move, by the Hautus test: ``(A, B)``
+        is not stabilisable, or ``h`` is pathological), which the message names; or if the
+        Riccati equation (3.41) has no stabilising solution for another reason.
     """
     data = sampled_data_matrices(A, B, Q, R, h)
     A_tilde, Q_tilde, L = remove_cross_term(data)
-    Pi = solve_discrete_are(A_tilde, data.Bd, Q_tilde, data.Rk)
+    _stabilisable(data.Ad, data.Bd, lambda lam: abs(lam) >= 1 - 1e-12, "|lambda| >= 1",
+                  "the sampled pair (Ad, Bd)")
+    try:
+        Pi = solve_discrete_are(A_tilde, data.Bd, Q_tilde, data.Rk)
+    except (np.linalg.LinAlgError, ValueError) as error:
+        raise ValueError(f"the Riccati equation (3.41) has no stabilising solution ({error}): "
+                         "(Ad, Bd) is stabilisable, so (Q~, A~) must have an unobservable mode "
+                         "on the unit circle") from None
     K_tilde = np.linalg.solve(data.Rk + data.Bd.T @ Pi @ data.Bd, data.Bd.T @ Pi @ A_tilde)
     return K_tilde + L, 0.5 * (Pi + Pi.T), data

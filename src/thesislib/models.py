@@ -65,6 +65,14 @@ class KinematicModel:
         Indices of the states that are angles (headings), which :meth:`wrap` maps to
         ``(-pi, pi]``: a heading of ``theta + 2 pi`` is the same configuration, and a loop
         that measures it must not see a cost of ``(theta + 2 pi)^2``.
+
+    Raises
+    ------
+    ValueError
+        If a state or control name is repeated or empty (the names are the SymPy symbols), a
+        state shares a name with a control, ``rhs`` is not callable or ``angles`` holds a
+        boolean or a number that is not a state index.  An ``rhs`` that returns a number of
+        components other than ``n`` is refused where it is first evaluated.
     """
 
     name: str
@@ -76,8 +84,24 @@ class KinematicModel:
     angles: tuple[int, ...] = ()
 
     def __post_init__(self):
-        if any(not (isinstance(i, int) and 0 <= i < len(self.state_names)) for i in self.angles):
-            raise ValueError(f"angles must be indices of states; got {self.angles!r}")
+        for name in ("state_names", "control_names"):
+            names = getattr(self, name)
+            if (isinstance(names, str) or not isinstance(names, Sequence)
+                    or not all(isinstance(s, str) and s for s in names)):
+                raise ValueError(f"{name} must be a tuple of non-empty strings; got {names!r}")
+            if len(set(names)) != len(names):
+                raise ValueError(f"{name} must not repeat a name (they are the SymPy symbols); "
+                                 f"got {tuple(names)!r}")
+        if len(set(self.state_names) & set(self.control_names)):
+            raise ValueError(f"state_names and control_names must differ; both hold "
+                             f"{sorted(set(self.state_names) & set(self.control_names))}")
+        if not callable(self.rhs):
+            raise ValueError(f"rhs must be callable: rhs(q, u, ops, **parameters); got "
+                             f"{self.rhs!r}")
+        if any(not (isinstance(i, int | np.integer) and not isinstance(i, bool | np.bool_)
+                    and 0 <= i < len(self.state_names)) for i in self.angles):
+            raise ValueError(f"angles must be indices of states (integers in "
+                             f"range({len(self.state_names)}), not booleans); got {self.angles!r}")
 
     def wrap(self, q) -> np.ndarray:
         """A copy of the state with its angles wrapped to ``(-pi, pi]``.
@@ -94,7 +118,8 @@ class KinematicModel:
         """
         q = np.array(q, dtype=float)
         for i in self.angles:
-            q[..., i] = np.pi - np.mod(np.pi - q[..., i], 2.0 * np.pi)
+            wrapped = np.pi - np.mod(np.pi - q[..., i], 2.0 * np.pi)
+            q[..., i] = np.where(wrapped <= -np.pi, np.pi, wrapped)   # just above pi: not -pi
         return q
 
     @property
@@ -111,7 +136,16 @@ class KinematicModel:
         parameters = dict(self.parameters)
         if ops is sp:  # exact parameters keep SymPy results free of floats
             parameters = {key: sp.nsimplify(value) for key, value in parameters.items()}
-        return self.rhs(q, u, ops, **parameters)
+        components = self.rhs(q, u, ops, **parameters)
+        try:
+            count = len(components)
+        except TypeError:
+            raise ValueError(f"rhs of model {self.name!r} must return a list of its {self.n} "
+                             f"components; got {type(components).__name__}") from None
+        if count != self.n:
+            raise ValueError(f"rhs of model {self.name!r} returned {count} components; the "
+                             f"model has {self.n} states {tuple(self.state_names)}")
+        return components
 
     # -- NumPy ---------------------------------------------------------------------------
     def f(self, q, u) -> np.ndarray:
@@ -587,14 +621,27 @@ def unicycle_exact(q0, v: float, w: float, t) -> np.ndarray:
     numpy.ndarray, shape (K, 3)
         The poses at the times ``t``: a circular arc of radius ``v / w``, or a straight
         segment when ``w = 0``.  The heading is not wrapped.
+
+    Raises
+    ------
+    ValueError
+        If ``q0``, ``v``, ``w`` or ``t`` holds NaN, infinity or a non-number, or ``t`` is not
+        one-dimensional.
     """
     x0, y0, th0 = _as_finite(q0, "q0", 3)
     v, w = real_array([v, w], "v and w", shape=(2,))
-    t = np.atleast_1d(np.asarray(t, dtype=float))
+    t = np.atleast_1d(real_array(t, "t"))
+    if t.ndim != 1:
+        raise ValueError(f"t must have shape (K,); got {t.shape}")
     theta = th0 + w * t
-    if abs(w) < 1e-12:
-        x = x0 + v * t * np.cos(th0)
-        y = y0 + v * t * np.sin(th0)
+    if abs(w) < 1e-3:
+        # sin(th) - sin(th0) = 2 cos(th0 + w t / 2) sin(w t / 2): no cancellation for a small
+        # w (v / w times a difference of nearly equal sines loses digits), and a straight
+        # segment at w = 0, where sinc(0) = 1
+        half = w * t / 2
+        along = v * t * np.sinc(half / np.pi)
+        x = x0 + along * np.cos(th0 + half)
+        y = y0 + along * np.sin(th0 + half)
     else:
         x = x0 + (v / w) * (np.sin(theta) - np.sin(th0))
         y = y0 - (v / w) * (np.cos(theta) - np.cos(th0))

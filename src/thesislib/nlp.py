@@ -143,12 +143,31 @@ class NLPConstraints:
             Any shape; every entry is constrained.
         lower, upper : float or array_like
             Scalars or one bound per entry.
+
+        Raises
+        ------
+        ValueError
+            If a bound is not a real number (NaN included), does not match the expression's
+            entries, or a lower bound exceeds its upper bound (no point could satisfy it), or
+            ``lower = +inf`` or ``upper = -inf``.
         """
         column = ca.vec(expression)
         size = column.shape[0]
+        bounds = []
+        for name, value in (("lower", lower), ("upper", upper)):
+            array = real_array(value, name, finite=False).ravel()
+            if array.size not in (1, size):
+                raise ValueError(f"{name} must be a scalar or one bound per entry ({size}); got "
+                                 f"{array.size}")
+            bounds.append(np.broadcast_to(array, (size,)))
+        low, high = bounds
+        if np.any(low > high) or np.any(low == np.inf) or np.any(high == -np.inf):
+            k = int(np.argmax((low > high) | (low == np.inf) | (high == -np.inf)))
+            raise ValueError(f"lower <= upper must be satisfiable: entry {k} has lower = "
+                             f"{low[k]:g} and upper = {high[k]:g}")
         self._g.append(column)
-        self._lower.extend(np.broadcast_to(np.asarray(lower, dtype=float), (size,)).tolist())
-        self._upper.extend(np.broadcast_to(np.asarray(upper, dtype=float), (size,)).tolist())
+        self._lower.extend(low.tolist())
+        self._upper.extend(high.tolist())
 
     @property
     def g(self):

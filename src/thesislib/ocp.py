@@ -79,8 +79,30 @@ def running_cost(q, u=None, ops=np):
     Returns
     -------
     float or casadi expression
+
+    Raises
+    ------
+    ValueError
+        If ``q`` is numeric with fewer than 3 rows, or holds NaN or infinity.
     """
+    _numeric_pose(q, ops)
     return q[0] ** 2 + q[1] ** 2 + q[2] ** 2
+
+
+def _numeric_pose(q, ops) -> None:
+    """Refuse a NumPy pose of a wrong shape or with NaN or infinity (CasADi symbols pass)."""
+    if ops is ca or isinstance(q, ca.SX | ca.MX | ca.DM):
+        return
+    try:
+        array = np.asarray(q)
+    except Exception:  # noqa: BLE001 - ragged, or a list of CasADi expressions
+        return
+    if array.dtype.kind not in "iuf":
+        return                      # CasADi entries in a list: evaluated symbolically
+    if array.ndim not in (1, 2) or array.shape[0] < 3:
+        raise ValueError(f"q must be a pose of shape (3,) or (3, K); got shape {array.shape}")
+    if not np.all(np.isfinite(array)):
+        raise ValueError(f"q must be finite (no NaN or infinity); got {array.tolist()}")
 
 
 def terminal_cost(q, ops=np, smoothing: float = 0.0, corner: float = 0.0):
@@ -108,9 +130,18 @@ def terminal_cost(q, ops=np, smoothing: float = 0.0, corner: float = 0.0):
     Returns
     -------
     float or casadi expression
+
+    Raises
+    ------
+    ValueError
+        If ``smoothing`` or ``corner`` is negative or not finite, or a numeric ``q`` has
+        fewer than 3 rows or holds NaN or infinity.
     """
     if not (np.isfinite(corner) and corner >= 0):
         raise ValueError(f"corner must be a non-negative number; got {corner}")
+    if not (np.isfinite(smoothing) and smoothing >= 0):
+        raise ValueError(f"smoothing must be a non-negative number; got {smoothing}")
+    _numeric_pose(q, ops)
     absolute = ca.fabs if ops is ca else np.abs
     r = ops.sqrt(q[0] ** 2 + q[1] ** 2 + smoothing)
     rho = r if corner == 0 else ops.sqrt(r**2 + corner**2) - corner

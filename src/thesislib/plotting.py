@@ -15,6 +15,7 @@ import numpy as np
 from cycler import cycler
 from matplotlib.patches import Circle, FancyArrowPatch, Polygon
 
+from ._validate import positive_integer, positive_number, real_array, real_number, short
 from .geometry import rotate
 
 __all__ = [
@@ -83,7 +84,14 @@ def new_figure(ncols: int = 1, nrows: int = 1, width: float = 6.4, height: float
     -------
     fig : matplotlib.figure.Figure
     axes : matplotlib.axes.Axes or numpy.ndarray of Axes
+
+    Raises
+    ------
+    ValueError
+        If a grid size is not a positive integer or a size not a positive number.
     """
+    ncols, nrows = positive_integer(ncols, "ncols"), positive_integer(nrows, "nrows")
+    width, height = positive_number(width, "width"), positive_number(height, "height")
     use_house_style()
     return plt.subplots(nrows, ncols, figsize=(width, height))
 
@@ -109,6 +117,32 @@ def plane_axes(ax, title: str | None = None, unit: str = "m"):
     if title:
         ax.set_title(title)
     return ax
+
+
+def _pose(q, name: str = "q") -> np.ndarray:
+    """A finite pose ``(x, y, theta, ...)``: only its first three entries are drawn."""
+    q = real_array(q, name, ndim=1)
+    if q.size < 3:
+        raise ValueError(f"{name} must be a pose (x, y, theta, ...) of shape (>= 3,); got "
+                         f"shape {q.shape}")
+    return q
+
+
+def _path(q, name: str, columns: int, gaps: bool = True) -> np.ndarray:
+    """States of shape ``(K, >= columns)``, ``K >= 1``; NaN rows (gaps) only if ``gaps``."""
+    try:
+        array = np.asarray(q)
+    except Exception:  # noqa: BLE001 - ragged input
+        raise ValueError(f"{name} must be an array of real numbers; got {short(q)}") from None
+    if array.dtype.kind not in "iuf":
+        raise ValueError(f"{name} must be an array of real numbers; got {short(q)}")
+    array = array.astype(float)
+    if array.ndim != 2 or array.shape[0] < 1 or array.shape[1] < columns:
+        raise ValueError(f"{name} must have shape (K, >={columns}), one state per row; got "
+                         f"shape {array.shape}")
+    if np.any(np.isinf(array)) or (not gaps and np.any(np.isnan(array))):
+        raise ValueError(f"{name} must be finite; got {short(q)}")
+    return array
 
 
 def _place(ax, body_points, q, **style):
@@ -143,9 +177,16 @@ def draw_unicycle(ax, q, size: float = 0.3, color: str | None = None, alpha: flo
         Legend entry.
     zorder : int, default 3
         Drawing order.
+
+    Raises
+    ------
+    ValueError
+        If ``q`` is not a finite pose of at least three entries, or for a non-positive
+        ``size``.
     """
+    q = _pose(q, "q")
+    s = positive_number(size, "size")
     color = color or COLORS["robot"]
-    s = size
     body = [(-0.35 * s, -0.5 * s), (0.75 * s, -0.5 * s), (1.05 * s, 0.0),
             (0.75 * s, 0.5 * s), (-0.35 * s, 0.5 * s)]
     _place(ax, body, q, facecolor=color, edgecolor="black", linewidth=0.6, alpha=alpha,
@@ -177,9 +218,17 @@ def draw_car(ax, q, phi: float = 0.0, wheelbase: float = 1.0, color: str | None 
         Legend entry.
     zorder : int, default 3
         Drawing order.
+
+    Raises
+    ------
+    ValueError
+        If ``q`` is not a finite pose of at least three entries, or for a non-positive
+        ``wheelbase`` (``phi`` must be finite).
     """
+    q = _pose(q, "q")
+    phi = real_number(phi, "phi")
+    L = positive_number(wheelbase, "wheelbase")
     color = color or COLORS["robot"]
-    L = wheelbase
     _place(ax, _rectangle(0.5 * L, 0.0, 1.5 * L, 0.62 * L), q, facecolor=color,
            edgecolor="black", linewidth=0.6, alpha=alpha, label=label, zorder=zorder)
     x, y, theta = (float(v) for v in np.asarray(q, dtype=float)[:3])
@@ -212,9 +261,16 @@ def draw_disk(ax, q, radius: float = 0.3, color: str | None = None, alpha: float
         Legend entry.
     zorder : int, default 3
         Drawing order.
+
+    Raises
+    ------
+    ValueError
+        If ``q`` is not a finite pose of at least three entries, or for a non-positive
+        ``radius``.
     """
+    q = _pose(q, "q")
+    r = positive_number(radius, "radius")
     color = color or COLORS["robot"]
-    r = radius
     _place(ax, _rectangle(0.0, 0.0, 2 * r, 0.18 * r), q, facecolor=color, edgecolor="black",
            linewidth=0.6, alpha=alpha, label=label, zorder=zorder)
     x, y, theta = (float(v) for v in np.asarray(q, dtype=float)[:3])
@@ -240,8 +296,14 @@ def plot_path(ax, q, label: str | None = None, **style):
     Returns
     -------
     list of matplotlib.lines.Line2D
+
+    Raises
+    ------
+    ValueError
+        If ``q`` is not a 2-D array of real numbers with at least two columns (NaN rows are
+        allowed: Matplotlib leaves a gap there).
     """
-    q = np.asarray(q, dtype=float)
+    q = _path(q, "q", 2)
     return ax.plot(q[:, 0], q[:, 1], label=label, **style)
 
 
@@ -259,8 +321,17 @@ def glyphs_along(ax, q, count: int = 5, drawer=draw_unicycle, **style) -> None:
         ``drawer(ax, q, **style)`` draws one glyph.
     **style
         Passed to ``drawer``.
+
+    Raises
+    ------
+    ValueError
+        If ``q`` is not a finite ``(K, >= 3)`` array, ``count`` is not a positive integer or
+        ``drawer`` is not callable.
     """
-    q = np.asarray(q, dtype=float)
+    q = _path(q, "q", 3, gaps=False)
+    count = positive_integer(count, "count")
+    if not callable(drawer):
+        raise ValueError(f"drawer must be callable: drawer(ax, q, **style); got {short(drawer)}")
     for index in np.linspace(0, len(q) - 1, count).round().astype(int):
         drawer(ax, q[index], **style)
 
@@ -347,7 +418,17 @@ def plot_motion(ax, motion, count: int = 200, **style):
     Returns
     -------
     list of matplotlib.lines.Line2D
+
+    Raises
+    ------
+    ValueError
+        If ``count`` is below 2 or ``motion`` is not a Motion.
     """
+    count = positive_integer(count, "count")
+    if count < 2:
+        raise ValueError(f"count must be at least 2 (a path needs two points); got {count}")
+    if not hasattr(motion, "sample"):
+        raise ValueError(f"motion must be a thesislib.reorg.Motion; got {short(motion)}")
     return ax.plot(*motion.sample(count).T, **style)
 
 
@@ -411,10 +492,28 @@ def plot_reorganization(ax, result, starts, targets, separation=None, obstacles=
         Labels; default the 0-based indices.
     mark_closest : bool, default True
         Mark the closest approaches.
-    """
-    from .reorg import closest_approach
 
-    starts, targets = np.asarray(starts, dtype=float), np.asarray(targets, dtype=float)
+    Raises
+    ------
+    ValueError
+        For an infeasible plan (nothing to draw), starts that do not match the plan's paths,
+        or a separation that is not positive.
+    """
+    from .reorg import Reorganization, _obstacles, closest_approach
+
+    if not isinstance(result, Reorganization):
+        raise ValueError(f"result must be a thesislib.reorg.Reorganization; got {short(result)}")
+    if not result.feasible:
+        raise ValueError(f"result is an infeasible plan (status {result.status.value!r}, by "
+                         f"{result.method!r}): there are no paths to draw")
+    starts = real_array(starts, "starts", shape=(len(result.paths), 2))
+    targets = real_array(targets, "targets", shape=(None, 2))
+    if len(targets) < len(starts):
+        raise ValueError(f"targets must number at least the {len(starts)} starts; got "
+                         f"{len(targets)}")
+    if separation is not None:
+        separation = positive_number(separation, "separation")
+    obstacles = _obstacles(obstacles)
     for o in obstacles:
         ax.add_patch(Polygon(o.vertices, closed=True, facecolor=COLORS["light"], edgecolor="black"))
     ax.plot(*targets.T, "s", color=COLORS["goal"], markersize=7, label="targets")

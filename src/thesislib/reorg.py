@@ -129,13 +129,22 @@ def encode_sequence(digits, base: int) -> int:
     digits : sequence of int
         The sequence, most significant digit first.
     base : int
-        At least 2.
+        At least 1 (with one speed every digit is 0, and so is the numeral).
 
     Returns
     -------
     int
+
+    Raises
+    ------
+    ValueError
+        If ``base`` is not a positive integer or a digit is not an integer in ``range(base)``.
     """
-    base = positive_integer(base, "base")
+    base = _base(base)
+    try:
+        digits = list(digits)
+    except TypeError:
+        raise ValueError(f"digits must be a sequence of integers; got {short(digits)}") from None
     value = 0
     for d in digits:
         d = nonnegative_integer(d, "digits")
@@ -155,14 +164,25 @@ def decode_sequence(value: int, length: int, base: int) -> list[int]:
     length : int
         Number of digits.
     base : int
-        At least 2.
+        At least 1 (with one speed every digit is 0, and so is the numeral).
 
     Returns
     -------
     list of int
+
+    Raises
+    ------
+    ValueError
+        If ``base`` is not a positive integer, or ``value`` is negative or not below
+        ``base ** length`` (it would need more than ``length`` digits: the leading ones would
+        be lost).
     """
     value = nonnegative_integer(value, "value")
-    length, base = nonnegative_integer(length, "length"), positive_integer(base, "base")
+    length, base = nonnegative_integer(length, "length"), _base(base)
+    too_long = base > 1 and value.bit_length() > length * math.log2(base) + 1
+    if too_long or value >= base**length:
+        raise ValueError(f"value must be below base ** length = {base}**{length} = "
+                         f"{base**length} to have {length} digits; got {value}")
     digits = []
     for _ in range(length):
         value, d = divmod(value, base)
@@ -178,14 +198,19 @@ def split_sequence(value: int, base: int) -> tuple[int, int]:
     value : int
         A numeral of :func:`encode_sequence`.
     base : int
-        At least 2.
+        At least 1 (with one speed every digit is 0, and so is the numeral).
 
     Returns
     -------
     (int, int)
         The sequence without its last digit, and the last digit.
     """
-    return divmod(nonnegative_integer(value, "value"), positive_integer(base, "base"))
+    return divmod(nonnegative_integer(value, "value"), _base(base))
+
+
+def _base(base) -> int:
+    # base 1 is the numeral of one speed: every digit is 0, the numeral 0
+    return positive_integer(base, "base")
 
 
 # ---------------------------------------------------------------------------------------------
@@ -626,7 +651,8 @@ class ObstaclePath:
 def obstacle_path(a, b, obstacle: Obstacle, push: float | None = None) -> ObstaclePath:
     """The obstacle-avoiding path of Section 8.3.3 (Figures 8.9-8.10).
 
-    If ``[A, B]`` misses the obstacle the path is straight.  Otherwise: ``P`` is the midpoint
+    If ``[A, B]`` misses the closed obstacle the path is straight (decided exactly: a segment
+    through a wall however thin, or touching a side, goes around).  Otherwise: ``P`` is the midpoint
     of the part of ``[A, B]`` inside the obstacle and ``A1 = 2P - B``; the side (top or bottom)
     whose farther vertex is nearer to ``P`` is chosen and that vertex is ``Q0`` (if no push
     clears the obstacle with it, the other vertices are tried: ``vertex_rank`` records which);
@@ -651,15 +677,20 @@ def obstacle_path(a, b, obstacle: Obstacle, push: float | None = None) -> Obstac
     Raises
     ------
     ValueError
-        If no vertex and push up to 10 give a path outside the obstacle.
+        If no vertex and push up to 10 give a path outside the obstacle, or for a coordinate
+        above ``1e100`` or a distance from ``a`` to ``b`` below ``1e-100`` (their squares
+        would overflow or underflow).
     """
     a, b = real_array(a, "a", shape=(2,)), real_array(b, "b", shape=(2,))
+    _representable(a, "a", tiny=False)
+    _representable(b, "b", tiny=False)
+    _representable([math.hypot(*(b - a))], "the distance from a to b", huge=False)
     if not isinstance(obstacle, Obstacle):
         raise ValueError(f"obstacle must be an Obstacle; got {short(obstacle)}")
     if push is not None:
         push = positive_number(push, "push")
     hit = obstacle.segment_intersection(a, b)
-    if hit is None or hit[1] - hit[0] < 1e-12:
+    if hit is None:           # exact: a segment that touches or crosses a thin wall goes around
         return ObstaclePath(pieces=(Piece("line", a, b),), straight=True)
     P = a + (hit[0] + hit[1]) / 2 * (b - a)
     A1 = 2 * P - b
@@ -816,7 +847,40 @@ def _check(starts, targets, speeds, separation, objective, obstacles):
         separation = positive_number(separation, "separation")
     if objective not in OBJECTIVES:
         raise ValueError(f"objective must be one of {OBJECTIVES}; got {objective!r}")
-    return A, F, speeds, separation, _obstacles(obstacles)
+    obstacles = _obstacles(obstacles)
+    bounds = np.array([[o.x_min, o.x_max, o.y_min, o.y_max] for o in obstacles]).reshape(-1)
+    for name, values in (("starts", A), ("targets", F), ("obstacles", bounds)):
+        _representable(values, name, tiny=False)
+    _representable(speeds, "speeds")
+    if separation is not None:
+        _representable([separation], "separation")
+    # coordinates of at most 1e100 keep the distances below 3e100: only tiny ones are refused
+    _representable(np.hypot(*(F[None, :, :] - A[:, None, :]).transpose(2, 0, 1)),
+                   "the distances from starts to targets", huge=False)
+    _representable(np.hypot(*(A[None, :, :] - A[:, None, :]).transpose(2, 0, 1)),
+                   "the distances between starts", huge=False)
+    return A, F, speeds, separation, obstacles
+
+
+#: Lengths and speeds :func:`reorganize` accepts: zero, or a magnitude in ``[1e-100, 1e100]``
+#: (coordinates: at most 1e100).  Squares, products and sums of a few squares of such numbers
+#: are normal floating-point numbers, neither overflowing to ``inf`` nor underflowing to 0 (a
+#: vehicle ``2e154`` m away has a squared distance of ``inf``, one ``1e-170`` m away of 0).
+_REPRESENTABLE = (1e-100, 1e100)
+
+
+def _representable(values, name: str, tiny: bool = True, huge: bool = True) -> None:
+    """Refuse (``huge``) a magnitude above the representable range, and (``tiny``) a non-zero
+    one below it."""
+    magnitude = np.abs(np.asarray(values, dtype=float)).ravel()
+    low, high = _REPRESENTABLE
+    outside = magnitude[(huge & (magnitude > high)) | (tiny & (magnitude > 0) & (magnitude < low))]
+    if outside.size:
+        expected = (f"0 or of magnitude at least {low:g}" if not huge else
+                    f"0 or of magnitude between {low:g} and {high:g}" if tiny
+                    else f"of magnitude at most {high:g}")
+        raise ValueError(f"{name} must be {expected} (squares must neither overflow nor "
+                         f"underflow); got {outside[0]:g}: change the unit of length")
 
 
 def _obstacles(obstacles) -> tuple:
@@ -1331,9 +1395,11 @@ def reorganize(starts, targets, speeds=(1.0,), separation: float | None = None,
     Raises
     ------
     ValueError
-        For bad input, for an option the method does not use, and for a problem too large for
-        the method within ``max_states`` or ``time_limit`` (the message says what to use
-        instead).
+        For bad input (among it a coordinate above ``1e100``, a separation or speed outside
+        ``[1e-100, 1e100]``, or a distance from a start to a target or to another start below
+        ``1e-100``: their squares would overflow or underflow), for an option
+        the method does not use, and for a problem too large for the method within
+        ``max_states`` or ``time_limit`` (the message says what to use instead).
 
     Examples
     --------
@@ -1662,6 +1728,11 @@ def _milp(inst: _Instance, time_limit: float | None) -> Reorganization:
         return Reorganization((), (), math.inf, (), 0, ReorgStatus.INFEASIBLE, "milp")
     epigraph = inst.objective == "max_time"
     n_var = n + int(epigraph)
+    # HiGHS takes coefficients of 1e15 for errors and tiny ones for zeros: hand it the costs
+    # scaled by a power of two (exact) when they are far from 1; values are computed unscaled
+    largest = float(np.max(cost))
+    scale = 1.0 if 2.0**-10 <= largest <= 2.0**20 else 2.0 ** -round(math.log2(largest))
+    unscaled, cost = cost, cost * scale
     moves = np.arange(n)
     rows, cols, vals, lower, upper = [], [], [], [], []
 
@@ -1702,7 +1773,7 @@ def _milp(inst: _Instance, time_limit: float | None) -> Reorganization:
         # the bottleneck assignment ignores the separation: a valid lower bound on z that
         # tightens the relaxation (computed on the same paths)
         relaxed = _assignment(inst)    # uses the instance's path lengths only, not its conflicts
-        lower_z = [relaxed.time if relaxed.feasible else 0.0]
+        lower_z = [relaxed.time * scale if relaxed.feasible else 0.0]
     result = milp(objective, integrality=np.concatenate([np.ones(n), np.zeros(n_var - n)]),
                   bounds=Bounds(np.concatenate([np.zeros(n), lower_z]),
                                 np.concatenate([np.ones(n), [np.inf] * (n_var - n)])),
@@ -1729,7 +1800,7 @@ def _milp(inst: _Instance, time_limit: float | None) -> Reorganization:
         if np.any(picked[a] & picked[b]):
             raise RuntimeError("HiGHS returned an allocation with two conflicting moves; "
                                f"status {result.status}: {result.message}")
-    value = float(cost[chosen].max() if epigraph else cost[chosen].sum())
+    value = float(unscaled[chosen].max() if epigraph else unscaled[chosen].sum())
     status = ReorgStatus.OPTIMAL if result.status == 0 else ReorgStatus.FEASIBLE
     gap = getattr(result, "mip_gap", None)
     nodes = int(getattr(result, "mip_node_count", 0) or 0)

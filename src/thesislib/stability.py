@@ -72,6 +72,11 @@ __all__ = [
 #: SC5a against L (see :func:`sc5a_weight_bound`).
 GOLDEN_RATIO = (1.0 + math.sqrt(5.0)) / 2.0
 
+# Bounds of the loops driven by an argument: steps of reach_time, draws of the samplers per
+# state asked for (a design whose S holds few states outside Sigma within radius_max).
+_MAX_STEPS = 1_000_000
+_DRAWS_PER_STATE = 1000
+
 
 def _design(design) -> StabilizingDesign:
     if not isinstance(design, StabilizingDesign):
@@ -271,6 +276,12 @@ def sample_terminal_set(count: int, design: StabilizingDesign = StabilizingDesig
     Returns
     -------
     numpy.ndarray, shape (count, 3)
+
+    Raises
+    ------
+    ValueError
+        For bad input, or when ``1000 count`` draws do not find ``count`` states of S outside
+        Sigma (a target set that covers S within ``radius_max``).
     """
     design = _design(design)
     count = positive_integer(count, "count")
@@ -279,7 +290,9 @@ def sample_terminal_set(count: int, design: StabilizingDesign = StabilizingDesig
     S, target, tol = design.terminal_set, design.target, design.heading_tolerance
     r_b = design.kaux.target_radius
     states: list[np.ndarray] = []
-    while len(states) < count:
+    for _ in range(_DRAWS_PER_STATE * count):
+        if len(states) == count:
+            break
         family = rng.integers(3)
         a = rng.choice([-tol, tol]) if rng.uniform() < 0.5 else rng.uniform(-tol, tol)
         if family == 2:
@@ -301,6 +314,12 @@ def sample_terminal_set(count: int, design: StabilizingDesign = StabilizingDesig
         q = np.array([x, y, wrap_angle(theta)])
         if not target.contains(q) and S.contains(q):
             states.append(q)
+    if len(states) < count:
+        raise ValueError(f"{_DRAWS_PER_STATE * count} draws found {len(states)} of the "
+                         f"count={count} states of S outside Sigma within radius_max="
+                         f"{radius_max}: the design's S holds (almost) no state outside its "
+                         "target set there; give a design with a smaller target set or a larger "
+                         "radius_max")
     return np.array(states)
 
 
@@ -484,6 +503,11 @@ def boundary_states(count: int, design: StabilizingDesign = StabilizingDesign(),
     -------
     numpy.ndarray, shape (count, 3)
         Every state lies in S.
+
+    Raises
+    ------
+    ValueError
+        For bad input, or when ``1000 count`` draws do not find ``count`` states of S.
     """
     design = _design(design)
     count = positive_integer(count, "count")
@@ -491,7 +515,9 @@ def boundary_states(count: int, design: StabilizingDesign = StabilizingDesign(),
     rng = np.random.default_rng(seed_value(seed, "seed"))
     S, tol = design.terminal_set, design.heading_tolerance
     states: list[np.ndarray] = []
-    while len(states) < count:
+    for _ in range(_DRAWS_PER_STATE * count):
+        if len(states) == count:
+            break
         angle = rng.uniform(-math.pi, math.pi)
         if S.ball_radius > 0 and rng.uniform() < 0.25:
             r, theta = S.ball_radius, rng.uniform(-math.pi, math.pi)
@@ -505,6 +531,10 @@ def boundary_states(count: int, design: StabilizingDesign = StabilizingDesign(),
         q = np.array([x, y, theta])
         if S.violation(q) <= 1e-12:
             states.append(q)
+    if len(states) < count:
+        raise ValueError(f"{_DRAWS_PER_STATE * count} draws found {len(states)} of the "
+                         f"count={count} states of S within radius_max={radius_max}: the "
+                         "design's S holds (almost) none of the drawn states")
     return np.array(states)
 
 
@@ -574,7 +604,7 @@ def reach_time(q, design: StabilizingDesign = StabilizingDesign(), w_max: float 
     w_max : float, default 1.0
         Turn rate (rad/s).
     dt : float, default 0.001
-        Simulation step (s).
+        Simulation step (s); at least ``t_max / 1e6``.
     t_max : float, default 10.0
         Give up after this time (s).
 
@@ -582,15 +612,25 @@ def reach_time(q, design: StabilizingDesign = StabilizingDesign(), w_max: float 
     -------
     float
         The entry time (s); ``inf`` if S is not entered within ``t_max``.
+
+    Raises
+    ------
+    ValueError
+        For bad input, among it a ``dt`` that would take more than ``1e6`` steps to reach
+        ``t_max``.
     """
     design = _design(design)
     x, y, theta = _state(q)
     w_max, dt, t_max = (positive_number(w_max, "w_max"), positive_number(dt, "dt"),
                         positive_number(t_max, "t_max"))
+    steps = math.floor(t_max / dt + 1e-9)
+    if steps > _MAX_STEPS:
+        raise ValueError(f"dt={dt} must be at least t_max / {_MAX_STEPS:.0e} = "
+                         f"{t_max / _MAX_STEPS:.3g} s: t_max / dt = {t_max / dt:.3g} steps")
     S = design.terminal_set
     direction = math.copysign(1.0, -wrap_angle(theta - heading_to_origin(x, y)))
     t = 0.0
-    while t <= t_max + 1e-12:
+    for _ in range(steps + 1):      # counted: a dt too small to advance t cannot hang the loop
         if S.contains((x, y, theta)):
             return t
         theta += direction * w_max * dt

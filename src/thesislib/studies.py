@@ -88,6 +88,11 @@ def random_obstacle_scene(rng: np.random.Generator, n_static: int = 2, n_moving:
     Returns
     -------
     ObstacleScene
+
+    Raises
+    ------
+    ValueError
+        For bad input, or when 1000 draws place no disc clear of the start and the goal.
     """
     if not isinstance(rng, np.random.Generator):
         raise ValueError(f"rng must be a numpy.random.Generator; got {short(rng)}")
@@ -107,18 +112,36 @@ def random_obstacle_scene(rng: np.random.Generator, n_static: int = 2, n_moving:
         return bool(disc.distance(start, 0.0) > keep_clear
                     and disc.closest_approach((0.0, 0.0), 0.0, t_final) > keep_clear)
 
-    while len(discs) < n_static:
-        centre = start + rng.uniform(0.3, 0.7) * distance * along + rng.uniform(-0.3, 0.3) * aside
-        disc = Disc(centre, rng.uniform(*radius))
-        if clear(disc):
-            discs.append(disc)
-    while len(discs) < n_static + n_moving:
-        crossing, when = start / 2, rng.uniform(1.0, 4.0)
-        velocity = rng.choice([-1.0, 1.0]) * rng.uniform(*speed) * aside
-        disc = Disc(crossing - when * velocity, rng.uniform(*radius), velocity=velocity)
-        if clear(disc):
-            discs.append(disc)
+    def refuse(kind: str):
+        raise ValueError(f"{_SCENE_DRAWS} draws placed no {kind} disc keep_clear={keep_clear} m "
+                         f"from the start (at {distance:.3g} m from the goal) and the goal: "
+                         "lower keep_clear or the disc radii, or raise start_radius")
+
+    for _ in range(n_static):
+        for _ in range(_SCENE_DRAWS):
+            centre = (start + rng.uniform(0.3, 0.7) * distance * along
+                      + rng.uniform(-0.3, 0.3) * aside)
+            disc = Disc(centre, rng.uniform(*radius))
+            if clear(disc):
+                discs.append(disc)
+                break
+        else:
+            refuse("static")
+    for _ in range(n_moving):
+        for _ in range(_SCENE_DRAWS):
+            crossing, when = start / 2, rng.uniform(1.0, 4.0)
+            velocity = rng.choice([-1.0, 1.0]) * rng.uniform(*speed) * aside
+            disc = Disc(crossing - when * velocity, rng.uniform(*radius), velocity=velocity)
+            if clear(disc):
+                discs.append(disc)
+                break
+        else:
+            refuse("moving")
     return ObstacleScene(q0=q0, obstacles=tuple(discs))
+
+
+#: Draws :func:`random_obstacle_scene` makes for one disc before it gives up.
+_SCENE_DRAWS = 1000
 
 
 @dataclass(frozen=True)

@@ -73,8 +73,15 @@ def error_dynamics(e, v: float, w: float, v_d: float, w_d: float) -> np.ndarray:
     -------
     numpy.ndarray, shape (3,)
         ``e'``.
+
+    Raises
+    ------
+    ValueError
+        If ``e`` is not three finite numbers or an input is not a finite number.
     """
     e1, e2, e3 = real_array(e, "e", shape=(3,))
+    v, w = real_number(v, "v"), real_number(w, "w")
+    v_d, w_d = real_number(v_d, "v_d"), real_number(w_d, "w_d")
     return np.array([e2 * w - v + v_d * np.cos(e3), -e1 * w + v_d * np.sin(e3), w_d - w])
 
 
@@ -227,15 +234,25 @@ def flat_inputs(x_dot, y_dot, x_ddot, y_ddot, forward: bool = True):
     Raises
     ------
     ValueError
-        If the speed vanishes somewhere: (2.38) divides by it.
+        If an argument holds NaN, infinity or a non-number, the arguments do not broadcast,
+        the speed vanishes somewhere ((2.38) divides by it) or the inputs overflow.
     """
     x_dot, y_dot = real_array(x_dot, "x_dot"), real_array(y_dot, "y_dot")
+    x_ddot, y_ddot = real_array(x_ddot, "x_ddot"), real_array(y_ddot, "y_ddot")
+    try:
+        shape = np.broadcast_shapes(x_dot.shape, y_dot.shape, x_ddot.shape, y_ddot.shape)
+    except ValueError:
+        raise ValueError(f"x_dot, y_dot, x_ddot and y_ddot must broadcast together; got shapes "
+                         f"{x_dot.shape}, {y_dot.shape}, {x_ddot.shape}, {y_ddot.shape}") from None
     speed2 = x_dot**2 + y_dot**2
     if np.any(speed2 == 0):
         raise ValueError("the trajectory must have non-zero speed: (2.38) divides by it")
-    v = np.sqrt(speed2) * (1.0 if forward else -1.0)
-    w = (np.asarray(y_ddot) * x_dot - np.asarray(x_ddot) * y_dot) / speed2
-    return v, w
+    v = np.broadcast_to(np.sqrt(speed2) * (1.0 if forward else -1.0), shape)
+    w = np.broadcast_to((y_ddot * x_dot - x_ddot * y_dot) / speed2, shape)
+    if not (np.all(np.isfinite(v)) and np.all(np.isfinite(w))):
+        raise ValueError("the inputs overflow: the speed or the curvature is too large for a "
+                         "float (or the speed squared underflows to a subnormal)")
+    return (v[()], w[()]) if v.ndim == 0 else (np.array(v), np.array(w))
 
 
 @dataclass(frozen=True)
