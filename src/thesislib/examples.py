@@ -337,10 +337,19 @@ def dog_sampled(delta: float, t_final: float = 1.0, speed: float = 1.0,
     Returns
     -------
     DogRun
+
+    Raises
+    ------
+    ValueError
+        For bad input, or more than ``1e7`` samples (a ``delta`` far below ``t_final``).
     """
     delta, t_final = positive_number(delta, "delta"), positive_number(t_final, "t_final")
     speed = positive_number(speed, "speed")
     samples_per_interval = positive_integer(samples_per_interval, "samples_per_interval")
+    if t_final / delta * samples_per_interval > 1e7:
+        raise ValueError(f"t_final / delta * samples_per_interval = "
+                         f"{t_final / delta * samples_per_interval:.3g} samples is more than "
+                         "1e7: take a larger delta or fewer samples_per_interval")
     n_intervals = int(np.ceil(t_final / delta - 1e-12))
     times, dog = [0.0], [0.0]
     position, direction = 0.0, 1.0

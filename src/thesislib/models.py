@@ -264,6 +264,17 @@ def _casadi_function(model: KinematicModel) -> ca.Function:
     return ca.Function("f", [q, u], [model.f_casadi(q, u)], ["q", "u"], ["q_dot"])
 
 
+# The most RK4 steps a simulation takes (minutes of Python here): a longer run is
+# refused rather than left to look like a hang.
+_MAX_STEPS = 10_000_000
+
+
+def _bounded_steps(steps: int, what: str) -> None:
+    if steps > _MAX_STEPS:
+        raise ValueError(f"{what} = {steps:.3g} steps is more than the {_MAX_STEPS:.0e} a "
+                         "simulation takes: use a larger step or a shorter run")
+
+
 def _as_finite(value, name: str, rows: int) -> np.ndarray:
     array = real_array(value, name, finite=False)
     if array.ndim not in (1, 2) or array.shape[0] != rows:
@@ -574,6 +585,11 @@ def simulate(model: KinematicModel, q0, controls, dt: float, substeps: int = 10)
     Trajectory
         ``t`` of shape ``(N + 1,)`` and ``q`` of shape ``(N + 1, n)``.
 
+    Raises
+    ------
+    ValueError
+        For bad input, or more than ``1e7`` RK4 steps (``len(controls) * substeps``).
+
     Examples
     --------
     Two seconds of the unicycle at ``v = 1``, ``w = 0.5`` match the closed form:
@@ -591,6 +607,7 @@ def simulate(model: KinematicModel, q0, controls, dt: float, substeps: int = 10)
     controls = real_array(controls, "controls", shape=(None, model.m))
     dt = positive_number(dt, "dt")
     substeps = positive_integer(substeps, "substeps")
+    _bounded_steps(controls.shape[0] * substeps, "len(controls) * substeps")
     h = dt / substeps
     q = np.empty((controls.shape[0] + 1, model.n))
     q[0] = q0
@@ -670,6 +687,11 @@ def simulate_feedback(model: KinematicModel, q0, feedback, t_final: float, dt: f
     FeedbackRun
         ``t`` (N + 1,), ``q`` (N + 1, n) and ``u`` (N, m), the control applied on each step
         (at its start, for a continuous feedback).
+
+    Raises
+    ------
+    ValueError
+        For bad input, or more than ``1e7`` RK4 steps (``t_final / dt``).
     """
     if not isinstance(model, KinematicModel):
         raise ValueError(f"model must be a KinematicModel; got {model!r}")
@@ -677,6 +699,7 @@ def simulate_feedback(model: KinematicModel, q0, feedback, t_final: float, dt: f
     if not callable(feedback):
         raise ValueError("feedback must be callable: feedback(t, q) -> u")
     steps = steps_of(t_final, dt, "t_final", "dt")
+    _bounded_steps(steps, "t_final / dt")
     hold = None if delta is None else steps_of(delta, dt, "delta", "dt")
 
     def control(t, state):
