@@ -9,14 +9,19 @@ STAMP  := $(VENV)/.installed
 # figures are never displayed (and never reach the book).
 unexport MPLBACKEND
 
-.PHONY: help venv install book lab test test-unit test-notebooks test-book bench lint clean
+.PHONY: help venv install book pdf tex test test-unit test-notebooks test-book test-pdf \
+	install-check lab bench lint clean
 
 help:
 	@echo "make book            execute every notebook and build the HTML book into _build/html"
+	@echo "make pdf             the whole book as one PDF (LaTeX), _build/latex/book.pdf, reusing"
+	@echo "                     the notebooks make book executed; installs TeX Live when missing"
 	@echo "make test            unit tests, then the notebook tests (nbval)"
 	@echo "make test-unit       unit tests only"
 	@echo "make test-notebooks  notebook tests only (over NBVAL_WORKERS processes, default 2)"
 	@echo "make test-book       load every built page in headless Chromium, offline, and check it"
+	@echo "make test-pdf        check the built PDF: pages, every thesis figure, no ?? and no error"
+	@echo "make install-check   build the wheel, install it into an empty venv, import, run README"
 	@echo "make lab             open the notebooks in JupyterLab with the project's kernel"
 	@echo "make bench           run the benchmarks under benchmarks/"
 	@echo "make lint            ruff over src, tests, benchmarks and notebooks; mypy over src"
@@ -40,10 +45,40 @@ book: $(STAMP)
 	$(BIN)/jupyter-book build . --builder html -W -n --keep-going
 	@echo "Book built: open _build/html/index.html"
 
+# The PDF: Jupyter Book 1's LaTeX builder with XeLaTeX (_config.yml, latex:). The notebooks
+# are not executed again: the build reads them from the execution cache (_build/.jupyter_cache)
+# that `make book` filled, and executes only those that changed since. The PDF is copied beside
+# the HTML pages (when they are built), where the landing page links it.
+LATEXOPTS ?= -interaction=nonstopmode -halt-on-error
+pdf: $(STAMP) tex
+	LATEXOPTS="$(LATEXOPTS)" $(BIN)/jupyter-book build . --builder pdflatex -W -n --keep-going
+	@if [ -d _build/html ]; then cp _build/latex/book.pdf _build/html/book.pdf; fi
+	@echo "PDF built: _build/latex/book.pdf"
+
+# TeX Live from Debian's packages, when any of them is missing (as root, or through sudo).
+TEX_PACKAGES := latexmk texlive-latex-recommended texlive-latex-extra texlive-fonts-recommended \
+  texlive-xetex fonts-freefont-otf poppler-utils
+tex:
+	@if ! command -v xelatex >/dev/null || ! command -v latexmk >/dev/null \
+	    || ! command -v pdftotext >/dev/null || ! kpsewhich fncychap.sty >/dev/null \
+	    || ! fc-list | grep -q FreeSerif; then \
+	  sudo=""; [ "$$(id -u)" -eq 0 ] || sudo="sudo"; \
+	  echo "installing TeX Live from Debian's packages: $(TEX_PACKAGES)"; \
+	  $$sudo apt-get update -qq && DEBIAN_FRONTEND=noninteractive $$sudo apt-get install -y -qq \
+	    --no-install-recommends $(TEX_PACKAGES) >/dev/null; \
+	fi
+
+test-pdf: $(STAMP)
+	THESIS_PDF_REQUIRED=1 $(BIN)/python -m pytest tests/test_pdf.py
+
+# The wheel in an empty virtual environment with only its declared dependencies.
+install-check: $(STAMP)
+	bash tests/install_check.sh
+
 test: test-unit test-notebooks
 
 test-unit: $(STAMP)
-	$(BIN)/python -m pytest tests --ignore=tests/test_rendered_book.py
+	$(BIN)/python -m pytest tests --ignore=tests/test_rendered_book.py --ignore=tests/test_pdf.py
 
 # Each notebook runs in one worker (--dist loadfile keeps its cells together, in order).
 NBVAL_WORKERS ?= 2
@@ -52,7 +87,8 @@ test-notebooks: $(STAMP)
 	$(BIN)/python -m pytest --nbval-lax --nbval-cell-timeout=900 -n $(NBVAL_WORKERS) \
 	  --dist loadfile notebooks
 
-# Needs the built book (make book) and Chromium with its driver (Debian: chromium and
+# Needs the built book (make book, and make pdf for the landing page's link to the PDF) and
+# Chromium with its driver (Debian: chromium and
 # chromium-driver; .ci/run installs them when missing).
 test-book: $(STAMP)
 	THESIS_BOOK_REQUIRED=1 $(BIN)/python -m pytest tests/test_rendered_book.py

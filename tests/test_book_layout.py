@@ -35,3 +35,24 @@ def test_your_own_vehicle_takes_at_most_30_lines_of_user_code():
              if line.strip() and not line.strip().startswith("#")]
     assert len(lines) <= 30, f"the user code has {len(lines)} lines"
     assert "SampledDataMPC(" in "".join(lines) and "car_like(" in "".join(lines)
+
+
+def test_the_chapters_fold_their_bookkeeping_and_show_their_computations():
+    """Every code cell of a chapter that records a ledger claim or value, and the import cell
+    that opens it, folds its source (hide-input) or removes it (remove-input); the pages then
+    read as the chapter, and the claims stay in the prose (glue) and the ledger table. Cells
+    without bookkeeping show their code."""
+    folded = shown = 0
+    for path in sorted((ROOT / "notebooks").glob("ch*.ipynb")):
+        code = [c for c in json.loads(path.read_text())["cells"] if c["cell_type"] == "code"]
+        for index, cell in enumerate(code):
+            source = "".join(cell["source"])
+            tags = set(cell["metadata"].get("tags", []))
+            bookkeeping = index == 0 or re.search(r"\bledger\.(claim|value)\(", source)
+            if bookkeeping:
+                assert tags & {"hide-input", "remove-input", "remove-cell"}, \
+                    f"{path.name}: bookkeeping cell {cell.get('id')} shows its code"
+                folded += 1
+            elif not tags & {"hide-input", "remove-input", "remove-cell"}:
+                shown += 1
+    assert folded >= 50 and shown >= 30, (folded, shown)

@@ -1,5 +1,6 @@
 """The built book in a real browser, offline: math typeset, tables parsed, figures loaded,
-animations playing, links resolved, no JavaScript error, nothing fetched from outside.
+animations playing, links resolved (the PDF among them), no JavaScript error, nothing fetched
+from outside, and no chapter showing its ledger's bookkeeping expanded.
 
 Run by ``make test-book`` after ``make book``; it needs Chromium and its driver (Debian's
 ``chromium`` and ``chromium-driver``).  Without a built book the tests skip, unless
@@ -90,6 +91,13 @@ return Array.from(document.querySelectorAll('img[id^="_anim_img"]')).map(img => 
 });
 """
 
+# Each code cell's source and whether the reader sees it without unfolding anything.
+_CODE_INPUTS = """
+return Array.from(document.querySelectorAll('.cell_input')).map(e => [
+  e.textContent,
+  e.checkVisibility ? e.checkVisibility() : e.getClientRects().length > 0]);
+"""
+
 _FIGURES = """
 return Array.from(document.querySelectorAll('figure')).map(f => {
   const caption = f.querySelector('figcaption');
@@ -115,6 +123,7 @@ def rendered(browser):
             "prose": browser.execute_script(_PROSE),
             "figures": browser.execute_script(_FIGURES),
             "animations": browser.execute_script(_ANIMATIONS),
+            "code_inputs": browser.execute_script(_CODE_INPUTS),
             "links": browser.execute_script(
                 "return Array.from(document.querySelectorAll('a[href]')).map(a => a.href)"),
             "resources": browser.execute_script(
@@ -160,6 +169,30 @@ def test_the_animations_play(rendered):
             players += 1
             assert loaded and advances, f"{page.name}: an animation does not show or advance"
     assert players >= 4                      # parking, figure eight, formation, reorganisation
+
+
+def test_no_chapter_shows_a_ledger_claim_expanded(rendered):
+    folded, shown = 0, 0
+    for page, seen in rendered.items():
+        if not re.match(r"ch\d\d_", page.name):
+            continue
+        for source, visible in seen["code_inputs"]:
+            if "ledger.claim(" in source:
+                assert not visible, f"{page.name}: a ledger.claim block is expanded: {source[:120]!r}"
+                folded += 1
+            elif visible:
+                shown += 1
+    assert folded >= 50, f"only {folded} claim blocks found folded: were the chapters rendered?"
+    assert shown >= 30, f"only {shown} code cells are shown: the computations must stay visible"
+
+
+def test_the_landing_page_links_the_pdf(rendered):
+    (landing,) = [seen for page, seen in rendered.items() if page.name == "intro.html"]
+    pdfs = [href for href in landing["links"] if urlparse(href).path.endswith("/book.pdf")]
+    assert pdfs, "the landing page has no link to the PDF"
+    target = Path(unquote(urlparse(pdfs[0]).path))
+    assert target.is_file() and target.read_bytes()[:5] == b"%PDF-", \
+        f"{target} is not the PDF: run make pdf after make book"
 
 
 def test_internal_links_resolve(rendered):

@@ -101,7 +101,7 @@ def _bar(show: bool, total: int):
         return _NoBar()
     from tqdm.auto import tqdm  # imported only when shown: no widget warning in the book
 
-    return tqdm(total=total, desc="sweep", unit="case", file=sys.stderr, dynamic_ncols=True)
+    return tqdm(total=total, desc="sweep", unit="case", file=sys.stderr)
 
 
 def _run_chunk(setup, func, chunk):
