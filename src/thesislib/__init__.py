@@ -19,6 +19,9 @@ lie
     Kalman rank, and integrability tests for Pfaffian constraints (Chapter 2).
 tracking
     The trajectory-tracking error (2.39), its dynamics (2.42) and linearisation (2.44).
+lyapunov
+    Lyapunov's direct method computed: V' in SymPy, global certificates, level-set estimates of
+    the region of attraction, and the bounds of Theorem 6 and Lemma 11 for tracking (Chapter 2).
 examples
     The small worked examples of Chapter 2: parallel parking, the disk reconfiguration, the
     discontinuous decision, the dog paradox, stability curves and flat-output planning.
@@ -50,6 +53,7 @@ from .formation import Edge, Formation, formation_laws
 from .formation import simulate as simulate_formation
 from .geometry import closest_point, rotation_matrix, wrap_angle
 from .lqr import care, riccati_ode, sampled_data_lqr, zero_order_hold
+from .lyapunov import level_set_estimate, lie_derivative
 from .models import (
     KinematicModel,
     car_curvature,
@@ -111,6 +115,8 @@ __all__ = [
     "formation_laws",
     "k_aux",
     "k_aux_law",
+    "level_set_estimate",
+    "lie_derivative",
     "quadratic_cost",
     "quadratic_terminal_cost",
     "reorganize",
