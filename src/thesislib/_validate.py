@@ -10,7 +10,9 @@ from __future__ import annotations
 import math
 import numbers
 import reprlib
+from typing import Any
 
+import casadi as ca
 import numpy as np
 
 __all__ = [
@@ -125,14 +127,23 @@ def steps_of(duration, unit, name: str = "t_final", unit_name: str = "delta") ->
     """``round(duration / unit)`` when ``duration`` is a positive whole multiple of ``unit``.
 
     The one horizon check of the library's loops: a run of ``t_final`` seconds with samples
-    ``delta`` apart has ``steps_of(t_final, delta)`` intervals.
+    ``delta`` apart has ``steps_of(t_final, delta)`` intervals.  More than :data:`MAX_STEPS`
+    intervals is refused: a loop that long would look like a hang.
     """
     unit = positive_number(unit, unit_name)
     duration = positive_number(duration, name)
+    if duration / unit > MAX_STEPS:
+        raise ValueError(f"{name}={duration} is {duration / unit:.3g} intervals of "
+                         f"{unit_name}={unit}, more than {MAX_STEPS:.0e}: a loop that long would "
+                         f"look like a hang; shorten {name} or lengthen {unit_name}")
     count = round(duration / unit)
     if count < 1 or abs(count * unit - duration) > 1e-9 * max(1.0, duration):
         raise ValueError(f"{name}={duration} must be a positive multiple of {unit_name}={unit}")
     return int(count)
+
+
+#: The most sampling intervals a loop of the library runs (:func:`steps_of`).
+MAX_STEPS = 10_000_000
 
 
 def seed(value, name: str = "seed") -> int:
@@ -145,3 +156,64 @@ def callable_or_none(value, name: str):
     if value is not None and not callable(value):
         raise ValueError(f"{name} must be callable (or None); got {short(value)}")
     return value
+
+
+def check_law(law, name: str, signature: str, arguments: tuple, size: int | None,
+              scalar: bool = False):
+    """Call ``law(*arguments)`` (CasADi symbols) once and check what it returns.
+
+    A law of the library's ``ops`` convention takes the module it computes with as its last
+    argument (``numpy`` or ``casadi``).  A wrong signature is a ``TypeError`` that says so; a
+    result that is not a number or CasADi expression, or has other than ``size`` entries
+    (``None``: any), a ``ValueError`` naming ``name``.
+
+    Returns
+    -------
+    casadi.SX
+        The result as one column.
+    """
+    try:
+        value = law(*arguments)
+    except TypeError as error:
+        raise TypeError(f"{name} must be callable as {signature}, where ops is the module it "
+                        f"computes with (numpy or casadi: the library's ops convention); called "
+                        f"with CasADi symbols it raised TypeError: {error}") from error
+    kind = "one number" if scalar else ("a number, a sequence of numbers or a vector"
+                                        if size is None else f"{size} numbers")
+    column: Any
+    try:
+        if isinstance(value, list | tuple):
+            if scalar:
+                raise TypeError
+            column = ca.vertcat(*[v if isinstance(v, ca.SX | ca.MX) else ca.SX(v)
+                                  for v in value])   # type: ignore[arg-type]
+        elif isinstance(value, ca.SX | ca.MX):
+            column = value
+        elif isinstance(value, numbers.Real | np.ndarray | np.generic | ca.DM) and not isinstance(
+                value, bool):
+            column = ca.SX(ca.DM(np.asarray(value, dtype=float)))
+        else:
+            raise TypeError
+    except (TypeError, NotImplementedError, RuntimeError):
+        raise ValueError(f"{name} ({signature}) must return {kind} (floats or CasADi "
+                         f"expressions); got {short(value)}") from None
+    if column.shape[1] != 1 and column.shape[0] != 1:
+        raise ValueError(f"{name} ({signature}) must return {kind}; got a matrix of shape "
+                         f"{column.shape}")
+    entries = column.numel()
+    if (scalar and entries != 1) or (size is not None and entries != size):
+        raise ValueError(f"{name} ({signature}) must return {kind}; got {entries}")
+    return ca.vec(column)
+
+
+def law_output(value, name: str, size: int) -> np.ndarray:
+    """What a NumPy law returned, as ``size`` finite floats, or a ValueError naming the law."""
+    try:
+        array = np.asarray(value, dtype=float).ravel()
+    except (TypeError, ValueError):
+        raise ValueError(f"{name} must return {size} numbers; got {short(value)}") from None
+    if array.shape != (size,):
+        raise ValueError(f"{name} must return {size} numbers; got {array.size}: {short(value)}")
+    if not np.all(np.isfinite(array)):
+        raise ValueError(f"{name} returned a value that is not finite: {array.tolist()}")
+    return array

@@ -27,6 +27,7 @@ import math
 import time
 from collections.abc import Callable, Mapping, Sequence
 from dataclasses import dataclass, field
+from typing import Any
 
 import casadi as ca
 import numpy as np
@@ -125,8 +126,9 @@ class Formation:
     """A formation: ``vehicles`` connected by ``edges`` into a tree rooted at ``reference``.
 
     Validation: every edge names known vehicles (or the reference as a parent), every vehicle
-    has exactly one parent, and following parents from any vehicle reaches the reference
-    (no cycles).  Each failure raises ``ValueError`` naming the vehicle.
+    has exactly one parent, following parents from any vehicle reaches the reference (no
+    cycles), and no two vehicles have one desired position.  Each failure raises
+    ``ValueError`` naming the vehicle.
 
     Attributes
     ----------
@@ -183,6 +185,16 @@ class Formation:
                                      "must be a tree rooted at the reference")
                 seen.add(node)
         object.__setattr__(self, "_parent_edges", parents)
+        # (the reference is fictitious: a vehicle may hold its place)
+        places = {v: self.desired_position(v) for v in vehicles}
+        names = list(places)
+        for i, a in enumerate(names):
+            for b in names[i + 1:]:
+                if np.linalg.norm(places[a] - places[b]) <= 1e-9 * (
+                        1.0 + np.linalg.norm(places[a])):
+                    raise ValueError(f"edges: {a!r} and {b!r} have one place in the formation "
+                                     f"({places[a].tolist()}); two vehicles cannot hold one "
+                                     "place: give the edges distinct offsets")
 
     def edge(self, vehicle: str) -> Edge:
         """The edge from ``vehicle``'s parent to ``vehicle``.
@@ -849,7 +861,8 @@ class TrajectoryLayer:
     Problem (7.17) with L (7.18), W (7.19), ``Tp`` (7.20) and S (7.21), for the wheel-speed
     robot (7.6)-(7.8) with ``|u_k| <= share * wheel_limit``, stated in the goal's frame (the
     MPC stabilises the origin, so the pose is moved there).  The tail law beyond the control
-    horizon and the fallback is k_aux (6.5) converted to wheel speeds.
+    horizon and the fallback is k_aux (6.5) converted to wheel speeds; with obstacles the
+    fallback is to stop (zero wheel speeds), since k_aux knows no obstacle.
 
     Obstacles become state constraints at every predicted sampling instant: each *slot*
     ``(c, clearance)`` - a point ``c`` in the reference vehicle's frame, e.g. a vehicle's
@@ -914,6 +927,8 @@ class TrajectoryLayer:
                     return moving_constraint(q, 0.0, None, ops)
 
         self.model = wheel_speed_robot()
+        #: the bounds every applied wheel speed is held to (the loop clips to them)
+        self.u_min, self.u_max = np.full(2, -bound), np.full(2, bound)
         self.optimizer = SampledDataMPC(
             self.model, lambda q, u, ops: _running_cost(q, u, ops, design.control_weight),
             delta=design.delta, Tp=design.Tp,
@@ -958,7 +973,7 @@ class TrajectoryLayer:
         return self.optimizer.solve(t, self.to_goal_frame(q), previous)
 
     def fallback_law(self, q) -> np.ndarray:
-        """k_aux in wheel speeds.
+        """k_aux in wheel speeds, or, with obstacles, zero wheel speeds (stop).
 
         Parameters
         ----------
@@ -969,6 +984,8 @@ class TrajectoryLayer:
         -------
         numpy.ndarray, shape (2,)
         """
+        if self.obstacles:
+            return np.zeros(2)
         return self.optimizer.fallback_law(self.to_goal_frame(q))
 
     def running_cost(self, q, u, ops=np):
@@ -987,7 +1004,14 @@ class TrajectoryLayer:
         -------
         float or casadi expression
         """
-        z = self.to_goal_frame(q) if ops is np else q
+        z: Any
+        if ops is np:
+            z = self.to_goal_frame(q)
+        else:   # the same change of frame, in CasADi
+            c, s = math.cos(self.goal[2]), math.sin(self.goal[2])
+            dx, dy = q[0] - self.goal[0], q[1] - self.goal[1]
+            heading = q[2] - self.goal[2]
+            z = [c * dx + s * dy, -s * dx + c * dy, ca.atan2(ca.sin(heading), ca.cos(heading))]
         return _running_cost(z, u, ops, self.design.control_weight)
 
 
@@ -1051,7 +1075,13 @@ class FormationRun:
     statuses : tuple of str
         Their solver statuses.
     fallback : numpy.ndarray of bool
-        Where a solve failed and the plan in force (or k_aux) was used.
+        Where a solve failed and the plan in force (or the fallback: k_aux, or a stop among
+        obstacles) was used.
+    sources : tuple of str
+        What produced the reference's control at each solve: ``"plan"``, ``"previous plan"``,
+        ``"fallback"`` (:class:`~thesislib.mpc.PlanFollower`) or ``"arrived"``.
+    clipped : numpy.ndarray
+        How far each such control lay outside the layer's bounds before it was clipped.
     laws : dict of str to VehicleLaw
         The formation laws used.
     formation : Formation
@@ -1071,6 +1101,8 @@ class FormationRun:
     solve_times: np.ndarray
     statuses: tuple
     fallback: np.ndarray
+    sources: tuple = field(repr=False)
+    clipped: np.ndarray = field(repr=False)
     laws: dict = field(repr=False)
     formation: Formation = field(repr=False)
     goal: np.ndarray = field(repr=False)
@@ -1158,6 +1190,12 @@ def _initial_poses(formation: Formation, q0s) -> dict:
     for vehicle, pose in poses.items():
         if pose.shape != (3,) or not np.all(np.isfinite(pose)):
             raise ValueError(f"q0s[{vehicle!r}] must be a finite pose (x, y, theta)")
+    names = list(poses)
+    for i, a in enumerate(names):
+        for b in names[i + 1:]:
+            if np.array_equal(poses[a][:2], poses[b][:2]):
+                raise ValueError(f"q0s: vehicles {a!r} and {b!r} start on one place "
+                                 f"{poses[a][:2].tolist()}; give them distinct positions")
     return poses
 
 
@@ -1214,7 +1252,15 @@ def formation_slots(formation: Formation, extra: float | None = None) -> np.ndar
     -------
     numpy.ndarray, shape (M + 1, 3)
         The reference vehicle and the desired position of every vehicle, each with the
-        clearance ``||margin|| + extra`` (the diagonal of its box (7.25) plus ``extra``).
+        clearance ``sum ||margin|| + extra``: the diagonals of the boxes (7.25) along the
+        vehicle's path to the root, plus ``extra``.  A box bounds a vehicle's error relative
+        to its *parent* (in the reference's frame), so the errors add up along the path: a
+        vehicle whose path keeps every box is within that sum of its desired position.
+
+    Raises
+    ------
+    ValueError
+        For a formation that is not a :class:`Formation` or a negative ``extra``.
     """
     if not isinstance(formation, Formation):
         raise ValueError("formation must be a Formation")
@@ -1222,7 +1268,11 @@ def formation_slots(formation: Formation, extra: float | None = None) -> np.ndar
     rows = [(0.0, 0.0, extra)]
     for vehicle in formation.vehicles:
         c = formation.desired_position(vehicle)
-        rows.append((c[0], c[1], float(np.linalg.norm(formation.edge(vehicle).margin)) + extra))
+        spread, node = 0.0, vehicle
+        while node != formation.reference:
+            edge = formation.edge(node)
+            spread, node = spread + float(np.linalg.norm(edge.margin)), edge.parent
+        rows.append((c[0], c[1], spread + extra))
     return np.array(rows)
 
 
@@ -1240,7 +1290,23 @@ def fitted_reference(formation: Formation, poses: dict) -> np.ndarray:
     numpy.ndarray, shape (3,)
         The circular mean of the headings, and the mean of ``p_i - R(theta) c_i`` over the
         vehicles (``c_i`` their desired positions).
+
+    Raises
+    ------
+    ValueError
+        If a vehicle's pose is missing or not a finite ``(x, y, theta)``.
     """
+    if not isinstance(formation, Formation):
+        raise ValueError("formation must be a Formation")
+    if not isinstance(poses, Mapping):
+        raise ValueError(f"poses must map vehicle names to poses; got {type(poses).__name__}")
+    missing = [v for v in formation.vehicles if v not in poses]
+    if missing:
+        raise ValueError(f"poses must give a pose for every vehicle of the formation; missing "
+                         f"{missing}")
+    poses = {v: _poses(poses[v], f"poses[{v!r}]") for v in formation.vehicles}
+    if any(pose.shape != (3,) for pose in poses.values()):
+        raise ValueError("poses must each be one pose (x, y, theta)")
     headings = np.array([poses[v][2] for v in formation.vehicles])
     theta = math.atan2(np.mean(np.sin(headings)), np.mean(np.cos(headings)))
     rotation = rotation_matrix(theta)
@@ -1312,6 +1378,24 @@ def _centre(obstacle) -> tuple:
 
 def _moving(obstacle) -> bool:
     return isinstance(obstacle, Disc) and obstacle.moving
+
+
+def _check_slots_clear(obstacles, formation, reference, design) -> None:
+    """Refuse obstacles inside a slot's clearance at the start: the trajectory layer's
+    constraints would be violated from its first prediction on, every solve would fail, and
+    the loop could only stop where it stands."""
+    rotation = rotation_matrix(reference[2])
+    for o in obstacles:
+        centre_now = _centre(o)
+        for index, slot in enumerate(formation_slots(formation, design.obstacle_clearance)):
+            place = reference[:2] + rotation @ slot[:2]
+            distance = float(np.hypot(*(place - np.asarray(centre_now)))) - o.radius
+            if distance < slot[2]:
+                who = ("the reference vehicle" if index == 0
+                       else f"vehicle {formation.vehicles[index - 1]!r}'s place")
+                raise ValueError(f"obstacles: {o} is {distance:.3g} m from {who} at the start, "
+                                 f"inside the clearance {slot[2]:.3g} m the trajectory layer "
+                                 "keeps: move the obstacle or the start")
 
 
 def _check_obstacles_clear(obstacles, formation, poses, goal, design, t_final: float) -> None:
@@ -1404,7 +1488,8 @@ def simulate(formation: Formation, q0s, goal, t_final: float, *,
     Raises
     ------
     ValueError
-        For a malformed argument, an obstacle that covers a start or the goal, or a prebuilt
+        For a malformed argument, an obstacle that covers a start or the goal or lies within
+        the clearance of a slot (:func:`formation_slots`) at the start, or a prebuilt
         ``laws`` or ``trajectory_layer`` that contradicts the arguments beside it.
     """
     if not isinstance(formation, Formation):
@@ -1453,13 +1538,16 @@ def simulate(formation: Formation, q0s, goal, t_final: float, *,
     state = np.array([reference] + [poses[v] for v in order])   # reference first, then order
     vehicle_model = trajectory_layer.model                         # (7.6)-(7.8), every vehicle
     h = formation_layer.h
-    follower = PlanFollower(trajectory_layer.fallback_law)  # the failure rule of run_mpc
+    # the failure rule of run_mpc, and the bounds every reference control is held to
+    follower = PlanFollower(trajectory_layer.fallback_law, trajectory_layer.u_min,
+                            trajectory_layer.u_max)
+    _check_slots_clear(obstacles, formation, reference, trajectory)
     # Sigma of the goal, widened by the solver's tolerance: with a control weight the reference
     # settles on Sigma's boundary (|p| = 0.05 + 1e-7).
     sigma = TargetSet()
     target = TargetSet(radius=sigma.radius + 1e-6, heading=sigma.heading + 1e-6)
     arrival_time = math.inf
-    solves = Recorder("solve_time", "status", "fallback")
+    solves = Recorder("solve_time", "status", "fallback", "source", "clipped")
     samples = Recorder("q", "u_reference", "du", "inside", "online", "lookup", "error")
     regions: dict = {}  # the region each vehicle's lookup found last, tried first at the next step
     for k in range(steps):
@@ -1468,12 +1556,13 @@ def simulate(formation: Formation, q0s, goal, t_final: float, *,
         if arrived:                              # the reference stops in Sigma of the goal
             arrival_time = min(arrival_time, k * trajectory.delta)
             u_reference = np.zeros(2)
-            solves.add(solve_time=0.0, status="arrived", fallback=False)
+            solves.add(solve_time=0.0, status="arrived", fallback=False, source="arrived",
+                       clipped=0.0)
         else:
             plan = trajectory_layer.solve(k * trajectory.delta, state[0], follower.previous)
-            u_reference = np.clip(follower.control(plan, state[0]), -trajectory.bound,
-                                  trajectory.bound)
-            solves.add(solve_time=plan.solve_time, status=plan.status, fallback=not plan.success)
+            u_reference = follower.control(plan, state[0])
+            solves.add(solve_time=plan.solve_time, status=plan.status, fallback=not plan.success,
+                       source=follower.source, clipped=follower.clipped)
         for _ in range(per_step):
             layer = _formation_layer_step(formation, laws, state, regions, check_online)
             if arrived and align_at_goal:
@@ -1503,7 +1592,8 @@ def simulate(formation: Formation, q0s, goal, t_final: float, *,
         t=t, reference=q_all[:, 0], u_reference=u_reference,
         vehicles={v: vehicles[v] for v in formation.vehicles},
         solve_times=solves.array("solve_time"), statuses=solves.items("status"),
-        fallback=solves.array("fallback", dtype=bool), laws=laws, formation=formation,
+        fallback=solves.array("fallback", dtype=bool), sources=solves.items("source"),
+        clipped=solves.array("clipped", dtype=float), laws=laws, formation=formation,
         goal=goal, obstacles=tuple(obstacles), wheel_limit=trajectory.wheel_limit,
         arrival_time=arrival_time)
 

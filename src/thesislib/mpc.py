@@ -46,6 +46,8 @@ from scipy.optimize import minimize
 
 from ._validate import (
     callable_or_none,
+    check_law,
+    law_output,
     nonnegative_integer,
     nonnegative_number,
     positive_integer,
@@ -91,6 +93,7 @@ __all__ = [
     "BangBangMPC",
     "SwitchingSearch",
     "PlanFollower",
+    "control_bounds",
     "Recorder",
     "run_mpc",
     "stabilize",
@@ -206,11 +209,9 @@ class BoxTerminalSet:
         widths = real_array(self.half_widths, "half_widths", shape=(len(centre),), finite=False)
         if np.any(widths <= 0):
             raise ValueError(f"half_widths must be positive; got {self.half_widths}")
-        if any(not (isinstance(i, int) and 0 <= i < len(centre)) for i in self.angles):
-            raise ValueError(f"angles must be indices of states; got {self.angles!r}")
+        object.__setattr__(self, "angles", _angle_indices(self.angles, len(centre)))
         object.__setattr__(self, "centre", tuple(centre.tolist()))
         object.__setattr__(self, "half_widths", tuple(widths.tolist()))
-        object.__setattr__(self, "angles", tuple(self.angles))
 
     def _offsets(self, q, ops):
         out = []
@@ -250,8 +251,13 @@ class BoxTerminalSet:
         Returns
         -------
         float
+
+        Raises
+        ------
+        ValueError
+            For a state of the wrong size or not finite (NaN is in no set).
         """
-        q = np.asarray(q, dtype=float)
+        q = real_array(q, "q", shape=(len(self.centre),))
         worst = max((abs(d) - w for d, w in self._offsets(q, np)), default=0.0)
         return max(0.0, float(worst))
 
@@ -266,6 +272,11 @@ class BoxTerminalSet:
         Returns
         -------
         bool
+
+        Raises
+        ------
+        ValueError
+            For a state of the wrong size or not finite (NaN is in no set).
         """
         return self.violation(q) <= 0.0
 
@@ -300,6 +311,7 @@ def quadratic_cost(Q, R, q_ref=None, u_ref=None, angles=()) -> Callable:
     Q, R = _weight(Q, "Q"), _weight(R, "R")
     q_ref = np.zeros(len(Q)) if q_ref is None else real_array(q_ref, "q_ref", shape=(len(Q),))
     u_ref = np.zeros(len(R)) if u_ref is None else real_array(u_ref, "u_ref", shape=(len(R),))
+    angles = _angle_indices(angles, len(Q))
 
     def cost(q, u, ops=np):
         return _quadratic(Q, [_error(q, i, q_ref[i], i in angles, ops) for i in range(len(Q))]) + \
@@ -328,11 +340,28 @@ def quadratic_terminal_cost(P, q_ref=None, angles=()) -> Callable:
     """
     P = _weight(P, "P")
     q_ref = np.zeros(len(P)) if q_ref is None else real_array(q_ref, "q_ref", shape=(len(P),))
+    angles = _angle_indices(angles, len(P))
 
     def cost(q, ops=np):
         return _quadratic(P, [_error(q, i, q_ref[i], i in angles, ops) for i in range(len(P))])
 
     return cost
+
+
+def _angle_indices(angles, n: int) -> tuple:
+    """``angles`` as a tuple of distinct state indices in ``[0, n)``, or a ValueError."""
+    try:
+        indices = tuple(angles)
+    except TypeError:
+        raise ValueError(f"angles must be a sequence of state indices; got {short(angles)}"
+                         ) from None
+    for i in indices:
+        if isinstance(i, bool) or not isinstance(i, numbers.Integral) or not 0 <= int(i) < n:
+            raise ValueError(f"angles must hold indices of the {n} states (0 to {n - 1}); got "
+                             f"{short(angles)}")
+    if len(set(indices)) != len(indices):
+        raise ValueError(f"angles must not repeat an index; got {short(angles)}")
+    return tuple(int(i) for i in indices)
 
 
 def _weight(W, name):
@@ -407,8 +436,13 @@ class HeadingTerminalSet:
         Returns
         -------
         float
+
+        Raises
+        ------
+        ValueError
+            For a state of the wrong size or not finite (NaN is in no set).
         """
-        x, y, theta = (float(v) for v in q)
+        x, y, theta = (float(v) for v in real_array(q, "q", shape=(3,)))
         r = math.hypot(x, y)
         if r == 0.0:
             return 0.0
@@ -431,6 +465,11 @@ class HeadingTerminalSet:
         Returns
         -------
         bool
+
+        Raises
+        ------
+        ValueError
+            For a state of the wrong size or not finite (NaN is in no set).
         """
         return self.violation(q) <= 0.0
 
@@ -584,6 +623,10 @@ class Plan:
 class Optimizer(Protocol):
     """What :func:`run_mpc` and the formation loop need of an optimiser.
 
+    An optimiser may also have ``u_min`` and ``u_max`` (``model.m`` entries each): the loop
+    then clips every control it applies to them, whatever produced it (the plan, the rest of
+    an earlier plan, the fallback law); see :class:`PlanFollower` and :func:`control_bounds`.
+
     Attributes
     ----------
     delta : float
@@ -701,9 +744,23 @@ class MPCResult:
         plant trajectory (each obstacle where it is at that instant); ``inf`` without
         obstacles.
     clearance_certificate : float
-        A lower bound of the clearance at *every* instant, samples or not: ``min_clearance``
-        less half the largest relative displacement between fine samples (the plant's speed
-        bound plus the obstacle's speed, times the fine step).  Positive means no contact.
+        A lower bound of the clearance at *every* instant, samples or not: over each fine step
+        of the plant, the smaller clearance of its two ends less half the largest relative
+        displacement within it (the plant's planar speed under the control *applied* on that
+        interval plus the obstacle's speed, times the fine step).  Positive means no contact.
+        The speed is the largest ``|(dx/dt, dy/dt)|`` of the plant at the step's samples:
+        exact for plants whose planar speed is constant under a held control (the unicycle
+        and its mismatched variants).
+    sources : tuple of str
+        What produced each applied control: ``"plan"``, ``"previous plan"``, ``"fallback"``
+        (see :class:`PlanFollower`) or ``"delay"`` (the zero control, clipped to the bounds,
+        held until the first computed one arrives).
+    clipped : (K,) array
+        How far each control lay outside ``[u_min, u_max]`` before the loop clipped it.
+    commanded : (K, m) array
+        The controls the loop sent, before ``actuation``; ``u`` is what reached the plant.
+    u_min, u_max : (m,) arrays
+        The bounds the loop held the controls to (:func:`control_bounds`).
     """
 
     t: np.ndarray
@@ -723,6 +780,37 @@ class MPCResult:
     obstacles: tuple = ()
     min_clearance: float = math.inf
     clearance_certificate: float = math.inf
+    sources: tuple = ()
+    clipped: np.ndarray | None = field(default=None, repr=False)
+    commanded: np.ndarray | None = field(default=None, repr=False)
+    u_min: np.ndarray | None = field(default=None, repr=False)
+    u_max: np.ndarray | None = field(default=None, repr=False)
+
+    @property
+    def bound_excess(self) -> float:
+        """How far the applied controls ``u`` lie outside ``[u_min, u_max]`` at worst: 0
+        unless an ``actuation`` hook moved them out (the loop's own controls are clipped).
+
+        Returns
+        -------
+        float
+        """
+        if self.u_min is None or self.u_max is None or len(self.u) == 0:
+            return 0.0
+        excess = np.maximum(self.u - self.u_max, self.u_min - self.u)
+        return float(max(0.0, np.max(excess)))
+
+    @property
+    def actuated(self) -> np.ndarray:
+        """``(K,)`` bool: where an ``actuation`` hook changed the commanded control.
+
+        Returns
+        -------
+        numpy.ndarray
+        """
+        if self.commanded is None:
+            return np.zeros(len(self.u), dtype=bool)
+        return np.any(self.u != self.commanded, axis=1) if len(self.u) else np.zeros(0, bool)
 
     def first_entry(self, target, stay: bool = True) -> float:
         """First sampling instant from which the state is in ``target`` (and stays, if
@@ -792,11 +880,15 @@ class SampledDataMPC:
         S, imposed on ``q(t + Tp)`` as a constraint (e.g. :class:`BoxTerminalSet`).
     tail : callable, optional
         The law on ``[t + Tc, t + Tp]``, ``tail(q, ops)`` (e.g.
-        :func:`thesislib.feedback.k_aux_law`); required when ``Tc < Tp``.
+        :func:`thesislib.feedback.k_aux_law`); required when ``Tc < Tp``.  Inside the problem
+        its controls are saturated to ``[u_min, u_max]`` (``fmin``/``fmax``, exact where the
+        law stays within the bounds), so that every control of a plan, the tail's included,
+        is one the plant may receive.
     fallback : callable, optional
         The NumPy law ``fallback(q)`` that :func:`run_mpc` applies past the last accepted plan
         (and that builds the cold-start guess); default the tail, or, without a tail, the
-        control closest to zero within the bounds.
+        control closest to zero within the bounds.  :meth:`fallback_law` clips it to the
+        bounds.
     candidate_law : callable, optional
         ``candidate_law(q) -> u`` (NumPy), the auxiliary law of the decrease argument of
         Theorem 18.  When given, every solve also builds the *candidate*: the previous plan
@@ -949,15 +1041,49 @@ class SampledDataMPC:
         if jit is not None and not isinstance(jit, bool):
             raise ValueError(f"jit must be True, False or None (compile when a C compiler is "
                              f"found); got {short(jit)}")
+        self._check_laws()
         self._build(self.solver, tolerance, max_iter, options,
                     can_compile() if jit is None else jit, backup_solver)
 
     # -- laws ------------------------------------------------------------------------------
+    def _check_laws(self) -> None:
+        """Call every law once on CasADi symbols: a wrong signature or a result of the wrong
+        kind or size is refused here, naming the argument, not deep inside the build."""
+        n, m = self.model.n, self.model.m
+        q, u = ca.SX.sym("q", n), ca.SX.sym("u", m)
+        t, p = ca.SX.sym("t"), ca.SX.sym("p", self.n_parameters)
+        check_law(self.running_cost, "running_cost", "running_cost(q, u, ops)", (q, u, ca), 1,
+                  scalar=True)
+        if self.terminal_cost is not None:
+            check_law(self.terminal_cost, "terminal_cost", "terminal_cost(q, ops)", (q, ca), 1,
+                      scalar=True)
+        if self.tail is not None:
+            check_law(self.tail, "tail", "tail(q, ops)", (q, ca), m)
+        if self.state_constraint is not None:
+            check_law(self.state_constraint, "state_constraint", "state_constraint(q, ops)",
+                      (q, ca), None)
+        if self.timed_constraint is not None:
+            check_law(self.timed_constraint, "timed_constraint",
+                      "timed_constraint(q, t, p, ops)", (q, t, p, ca), None)
+
+    def _saturate(self, u):
+        """``u`` (a CasADi column) clipped to the bounds, entry by entry where they are
+        finite: the identity (value and derivative) inside them."""
+        rows = []
+        for j in range(self.model.m):
+            entry = u[j]
+            if np.isfinite(self.u_max[j]):
+                entry = ca.fmin(entry, float(self.u_max[j]))
+            if np.isfinite(self.u_min[j]):
+                entry = ca.fmax(entry, float(self.u_min[j]))
+            rows.append(entry)
+        return ca.vertcat(*rows)
+
     def fallback_law(self, q) -> np.ndarray:
         """The control past the last accepted plan, and the cold-start guess.
 
         It is the ``fallback`` given, else the tail law, else the control closest to zero
-        within the bounds.
+        within the bounds; clipped to ``[u_min, u_max]``.
 
         Parameters
         ----------
@@ -967,12 +1093,19 @@ class SampledDataMPC:
         Returns
         -------
         numpy.ndarray, shape (m,)
+
+        Raises
+        ------
+        ValueError
+            If the ``fallback`` (or tail) law returns other than ``m`` finite numbers.
         """
         if self._fallback is not None:
-            return np.asarray(self._fallback(q), dtype=float).ravel()
-        if self.tail is not None:
-            return np.asarray(self.tail(q, np), dtype=float).ravel()
-        return np.clip(np.zeros(self.model.m), self.u_min, self.u_max)
+            u = law_output(self._fallback(q), "fallback(q)", self.model.m)
+        elif self.tail is not None:
+            u = law_output(self.tail(q, np), "tail(q, numpy)", self.model.m)
+        else:
+            u = np.zeros(self.model.m)
+        return np.clip(u, self.u_min, self.u_max)
 
     def constraint_violation(self, q, t: float = 0.0, parameters=None) -> float:
         """How far a state violates the state (and timed) constraints.
@@ -1038,8 +1171,10 @@ class SampledDataMPC:
         return np.asarray(q_next, dtype=float).ravel(), float(cost)
 
     def _tail_numpy(self, q) -> np.ndarray:
+        """The tail law at ``q``, saturated to the bounds as inside the problem."""
         assert self.tail is not None  # only called when the horizons need a tail
-        return np.asarray(self.tail(q, np), dtype=float).ravel()
+        return np.clip(law_output(self.tail(q, np), "tail(q, numpy)", self.model.m),
+                       self.u_min, self.u_max)
 
     # -- building --------------------------------------------------------------------------
     def _interval(self) -> ca.Function:
@@ -1144,7 +1279,7 @@ class SampledDataMPC:
                 u_k = U[k]
             else:
                 assert self.tail is not None  # Nc < Np only with a tail (checked in __init__)
-                u_k = ca.vertcat(self.tail(X[k], ca))
+                u_k = self._saturate(ca.vertcat(self.tail(X[k], ca)))
             controls.append(u_k)
             x_next, cost = self._step(X[k], u_k)
             objective = objective + cost
@@ -1228,6 +1363,13 @@ class SampledDataMPC:
         a cold start."""
         if previous is not None and isinstance(previous.warm, _Warm):
             warm = previous.warm
+            if warm.w.shape != self._shift_w.shape or (
+                    warm.lam_g is not None and warm.lam_g.shape != self._shift_g.shape):
+                raise ValueError(
+                    f"previous: the plan comes from a problem of another size ({warm.w.size} "
+                    f"variables, {warm.lam_g.size} constraints; this one has "
+                    f"{self._shift_w.size} and {self._shift_g.size}): pass a plan of this "
+                    "optimiser, or None for a cold start")
             w = warm.w[self._shift_w]
             w[self._x_index[0]] = q
             if self.Nc == self.Np:   # the last stage: one more interval with the last control
@@ -1432,6 +1574,9 @@ class BangBangMPC:
         if quadrature_points not in (3, 5):
             raise ValueError("quadrature_points must be 3 or 5 (Simpson's rule)")
         self.feedback, self.delta, self.terminal_set = feedback, float(delta), terminal_set
+        # the bounds the loop holds every applied control to (the feedback's extremes)
+        self.u_min = np.array(feedback.u_min, dtype=float)
+        self.u_max = np.array(feedback.u_max, dtype=float)
         self.penalty, self.max_evaluations = positive_number(penalty, "penalty"), max_evaluations
         self.kaux_parameters = kaux_parameters
         taus = np.linspace(0.0, self.delta, quadrature_points)
@@ -1629,16 +1774,22 @@ def _arc(x, y, theta, v, w, tau):
 
 
 class PlanFollower:
-    """What a sampled-data loop applies given each solve's plan (the rule of :func:`run_mpc`).
+    """What a sampled-data loop applies given each solve's plan: the rule of :func:`run_mpc`
+    and of the formation loop, and the one place where a control reaches the plant.
 
     A successful plan's first control is applied and the plan is remembered; after a failure
     the loop applies what remains of the last accepted plan (its free controls, then its tail
-    law), and past that plan's horizon ``fallback_law(q)`` at the measured state.
+    law), and past that plan's horizon ``fallback_law(q)`` at the measured state.  Whatever
+    produced it, the control is checked (``m`` finite numbers) and clipped to
+    ``[u_min, u_max]``; ``source`` and ``clipped`` say what happened.
 
     Parameters
     ----------
     fallback_law : callable
         ``fallback_law(q) -> u`` (NumPy).
+    u_min, u_max : array_like, shape (m,), optional
+        The bounds every control is clipped to (default: unbounded).  ``m`` is read from
+        them, or from the first control when neither is given.
 
     Attributes
     ----------
@@ -1646,17 +1797,31 @@ class PlanFollower:
         The last accepted plan, for warm starts.
     since_success : int
         Sampling intervals since it was accepted.
+    source : str
+        What produced the last control: ``"plan"``, ``"previous plan"`` (a later row of the
+        last accepted plan) or ``"fallback"``.
+    clipped : float
+        How far the last control lay outside the bounds before clipping (0 within them).
+
+    Raises
+    ------
+    ValueError
+        For a fallback law that is not callable or bounds that are not of one length with
+        ``u_min <= u_max``.
     """
 
-    def __init__(self, fallback_law):
+    def __init__(self, fallback_law, u_min=None, u_max=None):
         if not callable(fallback_law):
             raise ValueError("fallback_law must be callable: fallback_law(q) -> u")
         self.fallback_law = fallback_law
+        self.u_min, self.u_max = _bounds(u_min, u_max)
         self.previous: Plan | None = None
         self.since_success = 0
+        self.source = ""
+        self.clipped = 0.0
 
     def control(self, plan: Plan, q) -> np.ndarray:
-        """The control to apply on the coming sampling interval.
+        """The control to apply on the coming sampling interval, within the bounds.
 
         Parameters
         ----------
@@ -1668,14 +1833,94 @@ class PlanFollower:
         Returns
         -------
         numpy.ndarray
+
+        Raises
+        ------
+        ValueError
+            If the plan's row or the fallback law's value is not ``m`` finite numbers.
         """
         if plan.success:
             self.previous, self.since_success = plan, 0
-            return np.asarray(plan.u[0], dtype=float)
-        self.since_success += 1
-        if self.previous is not None and self.since_success < len(self.previous.u):
-            return np.asarray(self.previous.u[self.since_success], dtype=float)
-        return np.asarray(self.fallback_law(q), dtype=float)
+            u, self.source = plan.u[0], "plan"
+        else:
+            self.since_success += 1
+            if self.previous is not None and self.since_success < len(self.previous.u):
+                u, self.source = self.previous.u[self.since_success], "previous plan"
+            else:
+                u, self.source = self.fallback_law(q), "fallback"
+        return self.bound(u, f"the {self.source}'s control")
+
+    def bound(self, u, name: str = "u") -> np.ndarray:
+        """``u`` checked and clipped to the bounds (``clipped`` records by how much).
+
+        Parameters
+        ----------
+        u : array_like, shape (m,)
+            A control.
+        name : str
+            What produced it, for the error message.
+
+        Returns
+        -------
+        numpy.ndarray, shape (m,)
+
+        Raises
+        ------
+        ValueError
+            If ``u`` is not ``m`` finite numbers.
+        """
+        size = self.u_min.size if self.u_min is not None else np.size(u)
+        u = law_output(u, name, size)
+        if self.u_min is None:
+            self.u_min, self.u_max = np.full(size, -np.inf), np.full(size, np.inf)
+        assert self.u_max is not None
+        bounded = np.clip(u, self.u_min, self.u_max)
+        self.clipped = float(np.max(np.abs(bounded - u), initial=0.0))
+        return bounded
+
+
+def _bounds(u_min, u_max) -> tuple[np.ndarray | None, np.ndarray | None]:
+    """Control bounds as two float arrays of one length (``None`` for both when neither is
+    given; an absent one is unbounded)."""
+    if u_min is None and u_max is None:
+        return None, None
+    lower = None if u_min is None else real_array(u_min, "u_min", finite=False).ravel()
+    upper = None if u_max is None else real_array(u_max, "u_max", finite=False).ravel()
+    lower = np.full(upper.size, -np.inf) if lower is None else lower    # type: ignore[union-attr]
+    upper = np.full(lower.size, np.inf) if upper is None else upper
+    if lower.shape != upper.shape:
+        raise ValueError(f"u_min and u_max must have one length; got {lower.size} and "
+                         f"{upper.size}")
+    if np.any(lower > upper):
+        raise ValueError(f"u_min {lower} must not exceed u_max {upper}")
+    return lower, upper
+
+
+def control_bounds(optimizer) -> tuple[np.ndarray, np.ndarray]:
+    """The bounds a loop holds every control of ``optimizer`` to: its ``u_min`` and ``u_max``
+    attributes (infinite where it has none), ``model.m`` entries each.
+
+    Parameters
+    ----------
+    optimizer : Optimizer
+
+    Returns
+    -------
+    u_min, u_max : numpy.ndarray, shape (m,)
+
+    Raises
+    ------
+    ValueError
+        For bounds of another length than the model's controls, or ``u_min > u_max``.
+    """
+    m = optimizer.model.m
+    lower, upper = _bounds(getattr(optimizer, "u_min", None), getattr(optimizer, "u_max", None))
+    if lower is None or upper is None:
+        return np.full(m, -np.inf), np.full(m, np.inf)
+    if lower.shape != (m,):
+        raise ValueError(f"optimizer.u_min and u_max must have {m} entries (the model's "
+                         f"controls); got {lower.size}")
+    return lower, upper
 
 
 class Recorder:
@@ -1788,7 +2033,10 @@ def run_mpc(optimizer: Optimizer, q0, t_final: float, plant: KinematicModel | No
         the plant's state (e.g. the state plus seeded noise).  ``q`` stays the true state.
     actuation : callable, optional
         ``actuation(i, u) -> u_applied``: what reaches the plant instead of the computed
-        control (e.g. plus seeded noise, then clipped to the actuator's limits).
+        control (e.g. plus seeded noise, then clipped to the actuator's limits).  The loop's
+        own controls are within the optimiser's bounds; what the hook returns is applied as
+        it is and recorded (``MPCResult.u`` against ``MPCResult.commanded``;
+        ``MPCResult.bound_excess`` says how far it left the bounds).
     delay : int, default 0
         Computation delay in sampling intervals: the control computed from the measurement at
         ``t_i`` is applied on ``[t_{i + delay}, t_{i + delay + 1})``; the plant holds zero
@@ -1801,14 +2049,20 @@ def run_mpc(optimizer: Optimizer, q0, t_final: float, plant: KinematicModel | No
     Raises
     ------
     ValueError
-        For bad arguments, an optimiser that lacks a member of the protocol, or a disturbance,
-        measurement or actuation that returns a non-finite value of the wrong shape.
+        For bad arguments, an optimiser that lacks a member of the protocol, a plant whose
+        states or controls differ in number from the optimiser's model, a plan or fallback
+        law whose control is not ``m`` finite numbers, or a disturbance, measurement or
+        actuation that returns a non-finite value of the wrong shape.
     """
     _check_optimizer(optimizer)
     delta = positive_number(optimizer.delta, "optimizer.delta")
     plant = plant or optimizer.model
     if not isinstance(plant, KinematicModel):
         raise ValueError(f"plant must be a KinematicModel; got {short(plant)}")
+    if (plant.n, plant.m) != (optimizer.model.n, optimizer.model.m):
+        raise ValueError(f"plant has {plant.n} states and {plant.m} controls, but the "
+                         f"optimizer's model {optimizer.model.n} and {optimizer.model.m}: the "
+                         "plant must take the optimiser's controls and give it its states")
     q = plant.wrap(real_array(q0, "q0", shape=(plant.n,)))
     steps = steps_of(t_final, delta, "t_final", "delta")
     plant_substeps = positive_integer(plant_substeps, "plant_substeps")
@@ -1817,12 +2071,14 @@ def run_mpc(optimizer: Optimizer, q0, t_final: float, plant: KinematicModel | No
         callable_or_none(value, name)
     delay = nonnegative_integer(delay, "delay")
     m = optimizer.model.m
-    pending = [np.zeros(m)] * delay      # controls computed but not yet applied
-    follower = PlanFollower(optimizer.fallback_law)
+    u_min, u_max = control_bounds(optimizer)
+    # controls computed but not yet applied: (control, source, clipped)
+    pending = [(np.clip(np.zeros(m), u_min, u_max), "delay", 0.0)] * delay
+    follower = PlanFollower(optimizer.fallback_law, u_min, u_max)
     h = delta / plant_substeps
     plant_interval = _plant_interval(plant, optimizer.running_cost, h, plant_substeps)
-    steps_record = Recorder("u", "solve_time", "status", "fallback", "iterations",
-                            "predicted_cost", "interval_cost", "path")
+    steps_record = Recorder("u", "commanded", "source", "clipped", "solve_time", "status",
+                            "fallback", "iterations", "predicted_cost", "interval_cost", "path")
     plans = Recorder("states", "controls")
     states = [q.copy()]
     def checked(function, i, value, name, size):
@@ -1835,13 +2091,15 @@ def run_mpc(optimizer: Optimizer, q0, t_final: float, plant: KinematicModel | No
         seen = q if measurement is None else plant.wrap(
             checked(measurement, i, q, "measurement(i, q)", plant.n))
         plan = optimizer.solve(i * delta, seen, follower.previous)
-        pending.append(follower.control(plan, seen))
-        u = pending.pop(0)
+        pending.append((follower.control(plan, seen), follower.source, follower.clipped))
+        commanded, source, clipped = pending.pop(0)
+        u = commanded
         if actuation is not None:
-            u = checked(actuation, i, u, "actuation(i, u)", m)
+            u = checked(actuation, i, commanded.copy(), "actuation(i, u)", m)
         path, interval_cost = plant_interval(q, u)
         path = np.asarray(path).T
-        steps_record.add(u=u, solve_time=plan.solve_time, status=plan.status,
+        steps_record.add(u=u, commanded=commanded, source=source, clipped=clipped,
+                         solve_time=plan.solve_time, status=plan.status,
                          fallback=not plan.success, iterations=plan.iterations,
                          predicted_cost=plan.cost if plan.success else np.nan,
                          interval_cost=float(interval_cost), path=path)
@@ -1870,7 +2128,10 @@ def run_mpc(optimizer: Optimizer, q0, t_final: float, plant: KinematicModel | No
         predictions=plans.items("states"), predicted_controls=plans.items("controls"),
         closed_loop_cost=float(interval_costs.sum()), fine_t=fine_t,
         fine_q=np.vstack([states[0][None, :]] + list(steps_record.items("path"))),
-        interval_costs=interval_costs,
+        interval_costs=interval_costs, sources=steps_record.items("source"),
+        clipped=steps_record.array("clipped", dtype=float),
+        commanded=steps_record.array("commanded", dtype=float).reshape(done, m),
+        u_min=u_min, u_max=u_max,
     )
 
 
@@ -1963,11 +2224,22 @@ def stabilize(q0, t_final: float = 20.0, delta: float | None = None, Tp: float |
         return run
     clearances = np.array([disc.distance(run.fine_q, run.fine_t) for disc in discs])
     h = optimizer.delta / plant_substeps
-    plant = loop.get("plant", optimizer.model)
-    speed = built["u_bound"] * float(dict(plant.parameters).get("radius_ratio", 1.0))
-    slack = np.array([(speed + disc.speed) * h / 2 for disc in discs])
+    speeds = _step_speeds(loop.get("plant", optimizer.model), run, plant_substeps)
+    # over each fine step: the nearer end's clearance less half the relative displacement
+    ends = np.minimum(clearances[:, :-1], clearances[:, 1:])
+    slack = (speeds[None, :] + np.array([d.speed for d in discs])[:, None]) * h / 2
     return replace(run, obstacles=discs, min_clearance=float(clearances.min()),
-                   clearance_certificate=float(np.min(clearances.min(axis=1) - slack)))
+                   clearance_certificate=float(np.min(ends - slack)))
+
+
+def _step_speeds(plant: KinematicModel, run: MPCResult, substeps: int) -> np.ndarray:
+    """The plant's largest planar speed over each fine step of ``run``, under the control
+    applied on its sampling interval (at the step's two ends)."""
+    controls = np.repeat(run.u, substeps, axis=0).T
+    assert run.fine_q is not None
+    before = np.asarray(plant.f(run.fine_q[:-1].T, controls), dtype=float)[:2]
+    after = np.asarray(plant.f(run.fine_q[1:].T, controls), dtype=float)[:2]
+    return np.maximum(np.linalg.norm(before, axis=0), np.linalg.norm(after, axis=0))
 
 
 #: Parameters per obstacle slot of :func:`stabilizer`: centre (2), velocity (2), radius.
@@ -2010,6 +2282,7 @@ class _SceneOptimizer:
         self._optimizer, self._parameters = optimizer, parameters
         self.delta, self.model = optimizer.delta, optimizer.model
         self.fallback_law, self.running_cost = optimizer.fallback_law, optimizer.running_cost
+        self.u_min, self.u_max = optimizer.u_min, optimizer.u_max
 
     def solve(self, t: float, q, previous: Plan | None) -> Plan:
         return self._optimizer.solve(t, q, previous, parameters=self._parameters)
@@ -2052,7 +2325,9 @@ def stabilizer(delta: float = 0.1, Tp: float = DEFAULT_TP, Tc: float | None = No
     """The unicycle's point-stabilising optimiser of :func:`stabilize` (Section 6.2), built once.
 
     L (6.8), ``terminal_weight * W`` (6.9), S (6.6)/(7.21) and k_aux (6.5) as tail and
-    fallback, from ``design``; the unicycle (6.1) with ``|v|, |w| <= u_bound``.
+    fallback, from ``design``; the unicycle (6.1) with ``|v|, |w| <= u_bound``.  k_aux's turn
+    rate is limited to ``min(design.kaux.w_max, u_bound)``, so that the tail and the fallback
+    stay within the bounds (with the thesis' ``u_bound = 1`` this is the design's k_aux).
 
     With ``obstacle_slots``, disc obstacles become constraints at every predicted sampling
     instant: the position keeps ``margin`` from each disc's boundary, the disc where it will
@@ -2085,7 +2360,9 @@ def stabilizer(delta: float = 0.1, Tp: float = DEFAULT_TP, Tc: float | None = No
         The fastest disc (m/s) the margin is sized for.
     margin : float, optional
         Clearance (m) kept from every disc at the sampling instants; default
-        ``(u_bound + max_obstacle_speed) delta / 2 + 0.02``.
+        ``(u_bound + max_obstacle_speed) delta / 2 + 0.02``.  A margin below
+        ``(u_bound + max_obstacle_speed) delta / 2`` would keep the discs clear only at the
+        sampling instants, and is refused.
     safeguard : bool, default False
         Keep the candidate of the decrease argument when it is cheaper than the solver's plan
         (``candidate_law`` of :class:`SampledDataMPC`, with k_aux): the optimal cost then rises
@@ -2097,6 +2374,12 @@ def stabilizer(delta: float = 0.1, Tp: float = DEFAULT_TP, Tc: float | None = No
     SampledDataMPC
         With ``design`` and ``build_options`` recording the arguments, so that
         :func:`stabilize` can check options given beside it.
+
+    Raises
+    ------
+    ValueError
+        For a bad option, a ``margin`` below the between-samples bound, or a design whose
+        k_aux creep speed exceeds ``u_bound``.
     """
     if not (isinstance(u_bound, numbers.Real) and np.isfinite(u_bound) and u_bound > 0):
         raise ValueError(f"u_bound must be a positive number; got {u_bound!r}")
@@ -2105,8 +2388,21 @@ def stabilizer(delta: float = 0.1, Tp: float = DEFAULT_TP, Tc: float | None = No
     delta = positive_number(delta, "delta")
     slots = nonnegative_integer(obstacle_slots, "obstacle_slots")
     fastest = nonnegative_number(max_obstacle_speed, "max_obstacle_speed")
-    margin = ((float(u_bound) + fastest) * delta / 2 + 0.02 if margin is None
+    between_samples = (float(u_bound) + fastest) * delta / 2
+    margin = (between_samples + 0.02 if margin is None
               else nonnegative_number(margin, "margin"))
+    if slots and margin < between_samples:
+        raise ValueError(f"margin={margin:g} m keeps the discs clear only at the sampling "
+                         f"instants: between them the robot and a disc close in by up to "
+                         f"(u_bound + max_obstacle_speed) delta / 2 = {between_samples:g} m; "
+                         "give a margin at least that (the default adds 0.02 m to it)")
+    if design.kaux.creep_speed > u_bound:
+        raise ValueError(f"design.kaux.creep_speed={design.kaux.creep_speed:g} exceeds "
+                         f"u_bound={u_bound:g}: the tail and fallback law k_aux would leave the "
+                         "control bounds; give a design whose creep speed is within them")
+    # k_aux as tail and fallback, with its turn rate within the bounds (w_max = u_bound when
+    # the design's is larger): every control it gives is one the plant may receive
+    kaux = replace(design.kaux, w_max=min(design.kaux.w_max, float(u_bound)))
 
     def weighted_terminal_cost(q, ops):
         return design.terminal_cost(q, ops, 1e-10)
@@ -2124,7 +2420,7 @@ def stabilizer(delta: float = 0.1, Tp: float = DEFAULT_TP, Tc: float | None = No
 
     if not isinstance(safeguard, bool):
         raise ValueError(f"safeguard must be True or False; got {safeguard!r}")
-    law = k_aux_law(design.kaux)
+    law = k_aux_law(kaux)
 
     def candidate_law(q):
         return np.asarray(law(q, np), dtype=float).ravel()
