@@ -20,7 +20,11 @@ step() {
 }
 
 build_wheel() {
-  "$BUILDER" -m pip wheel --quiet --no-deps --wheel-dir "$work/dist" .
+  # from a copy of what the wheel is made of, so that setuptools' build/ stays out of the checkout
+  mkdir "$work/source"
+  cp -r pyproject.toml README.md LICENSE src "$work/source/"
+  rm -rf "$work"/source/src/*.egg-info
+  "$BUILDER" -m pip wheel --quiet --no-deps --wheel-dir "$work/dist" "$work/source"
   ls "$work"/dist/thesislib-*.whl >/dev/null
 }
 
