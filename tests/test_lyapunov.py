@@ -238,3 +238,28 @@ def test_kanayama_arguments():
         lyapunov.kanayama_bounds([0.1, 0, 0], [0.1, 0.2], [0.0], [0.0, 0.0])
     with pytest.raises(ValueError, match="increasing"):
         lyapunov.track_error_system([0.1, 0, 0], [0.0, 0.0], lambda t: 1.0, lambda t: 0.0)
+
+
+def test_kanayama_vddot_bound_holds_over_the_whole_sublevel_set():
+    # The bound must hold for every error with V(e) <= V(e0) and every reference value in the
+    # box it is computed from, not only along one run: sample both and evaluate V'' exactly.
+    # a large k_x, so that the term 2 k_x^2 e1^2 of V'' (attained at e = (rho, 0, 0)) dominates
+    gains = lyapunov.KanayamaGains(5.0, 4.0, 2.0)
+    V, f, s = lyapunov.kanayama_lyapunov(gains)
+    e_syms = [s["e1"], s["e2"], s["e3"]]
+    vd, wd, vdd = s["v_d"], s["w_d"], sp.Symbol("vdd", real=True)
+    V_dot = lyapunov.lie_derivative(V, list(f), e_syms)
+    V_ddot = lyapunov.lie_derivative(V_dot, list(f), e_syms) + sp.diff(V_dot, vd) * vdd
+    ddot = sp.lambdify([*e_syms, vd, wd, vdd], V_ddot)
+    level = sp.lambdify(e_syms, V)
+    e0 = np.array([0.3, -0.5, 0.8])
+    v_d, w_d, v_dot = np.array([0.2, 0.9]), np.array([-1.3, 0.4]), np.array([0.5, -0.2])
+    bounds = lyapunov.kanayama_bounds(e0, v_d, w_d, v_dot, gains)
+    rng = np.random.default_rng(11)
+    e = rng.uniform(-1, 1, (200_000, 3)) * [bounds.error_bound, bounds.error_bound, np.pi]
+    e = e[level(*e.T) <= bounds.level]
+    refs = np.column_stack([rng.uniform(0.2, 0.9, len(e)), rng.uniform(-1.3, 1.3, len(e)),
+                            rng.uniform(-0.5, 0.5, len(e))])
+    worst = np.max(np.abs(ddot(*e.T, *refs.T)))
+    assert worst <= bounds.v_ddot_bound
+    assert worst >= 0.3 * bounds.v_ddot_bound  # and the bound is not vacuous (0.44 here)
