@@ -7,10 +7,16 @@ Fast calls are timed as the median of several, after a warm-up call.
 3. N = 8, 3 speeds, separation 15: the MILP against branch and bound (both exact), and the DP.
 4. N = 12, 3 speeds, separation 15: the MILP (goal: optimal in under 10 s).
 5. N = 1000, no separation: the assignment method (goal: under 2 s).
+6. N = 20, 30, 50 on ``random_instance(seed, N, side=300, spacing=20)``, 3 speeds, separation
+   15: the MILP with lazy conflict constraints (goals: N = 30 optimal or within 1 % in 10 s;
+   N = 50 feasible with a proven gap in 30 s), and at N = 20 against the same MILP with every
+   conflict constraint written before the first solve.
 """
 
 import math
 import time
+
+import numpy as np
 
 from thesislib import reorg
 
@@ -79,3 +85,25 @@ fast, fast_time = timed(**problem, method="assignment")
 print("N = 1000, no separation:")
 print(f"  assignment: {fast_time:.2f} s, {fast.status}, {fast.states_visited} matchings "
       "(goal: under 2 s)")
+
+print("Separation 15, 3 speeds, random_instance(seed, N, side=300, spacing=20):")
+for n, limit, goal in ((20, 60.0, "optimal"), (30, 10.0, "optimal or gap <= 1 % in <= 10 s"),
+                       (50, 30.0, "feasible with a proven gap in <= 30 s")):
+    starts, targets, _ = reorg.random_instance(0, n, side=300, spacing=20)
+    result, wall = timed(starts=starts, targets=targets, speeds=SPEEDS, separation=EPSILON,
+                         method="milp", time_limit=limit)
+    print(f"  N = {n:2d}, time_limit {limit:4.0f} s: {wall:6.2f} s, {result.status}, gap "
+          f"{result.gap:.1e} (goal: {goal})")
+
+print("A crowded scene (N = 16, random_instance(3, 16, side=260, spacing=40), separation 30):")
+starts, targets, _ = reorg.random_instance(3, 16, side=260, spacing=40)
+crowded = reorg._Instance(np.asarray(starts, float), np.asarray(targets, float), SPEEDS, 30.0,
+                          "max_time", ())
+walls = {}
+for conflicts in ("lazy", "eager"):
+    start = time.perf_counter()
+    found = reorg._milp(crowded, None, conflicts=conflicts)
+    walls[conflicts] = time.perf_counter() - start
+    print(f"  conflicts {conflicts:5s}: {walls[conflicts]:6.2f} s, {found.status}, value "
+          f"{found.time:.2f}")
+print(f"  ratio every conflict written first / lazy: {walls['eager'] / walls['lazy']:.0f}x")

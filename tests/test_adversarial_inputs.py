@@ -106,7 +106,8 @@ def test_random_obstacle_scene_with_keep_clear_10_is_refused_not_hung():
 def test_simulations_and_the_sampled_dog_refuse_a_step_count_that_would_look_like_a_hang():
     """The same rule for the ``for`` loops whose length an argument sets (found by the grep of
     this issue): a run of more than 1e7 steps or samples is refused, not started."""
-    with pytest.raises(ValueError, match=r"t_final / dt = 1e\+09 steps is more than the 1e\+07"):
+    # (the library's one horizon check, steps_of, refuses it before the loop's own bound)
+    with pytest.raises(ValueError, match=r"1e\+09 (steps|intervals).* 1e\+07"):
         models.simulate_feedback(models.unicycle, [0, 0, 0], lambda t, q: [0.0, 0.0], 1.0, 1e-9)
     with pytest.raises(ValueError, match=r"len\(controls\) \* substeps = 1e\+12 steps"):
         models.simulate(models.unicycle, [0, 0, 0], [[1.0, 0.0]], 0.1, substeps=10**12)

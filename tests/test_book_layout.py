@@ -56,3 +56,21 @@ def test_the_chapters_fold_their_bookkeeping_and_show_their_computations():
             elif not tags & {"hide-input", "remove-input", "remove-cell"}:
                 shown += 1
     assert folded >= 50 and shown >= 30, (folded, shown)
+
+
+def test_no_backtick_fence_carries_a_backtick_in_its_title():
+    # CommonMark: the info string of a backtick fence may not contain a backtick, so a
+    # ```{prf:theorem} Title {cite}`key` block breaks and its text renders as code; such
+    # directives take a colon fence (:::{prf:theorem} ...)
+    broken = []
+    for path in sorted((ROOT / "notebooks").glob("*.ipynb")) + sorted((ROOT / "book").glob("*.md")):
+        if path.suffix == ".ipynb":
+            cells = json.loads(path.read_text())["cells"]
+            texts = ["".join(c["source"]) for c in cells if c["cell_type"] == "markdown"]
+        else:
+            texts = [path.read_text()]
+        for text in texts:
+            for line in text.splitlines():
+                if re.match(r"^\s*```+\{", line) and "`" in line.lstrip().lstrip("`"):
+                    broken.append(f"{path.name}: {line.strip()}")
+    assert not broken, "backtick fences with a backtick in the title:\n" + "\n".join(broken)

@@ -24,7 +24,7 @@ import thesislib  # noqa: E402
 MODULES = [
     "models", "geometry", "lie", "tracking", "examples", "feedback", "nlp", "ocp", "mpc", "stability",
     "optimal", "lqr", "explicit", "pathfollow", "formation", "reorg", "plotting", "report", "sweep",
-    "studies", "peers",
+    "studies", "peers", "lyapunov",
 ]
 
 def _documented(section) -> set[str]:

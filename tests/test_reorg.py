@@ -440,3 +440,53 @@ def test_conflict_table_equals_the_scalar_decision(seed, n, k, separation):
         if abs(distance - separation) > 1e-6:
             assert table[inst.move_index(i, j, v), inst.move_index(m, jm, vm)] == (
                 distance < separation)
+
+
+@pytest.mark.parametrize("conflicts", ["lazy", "eager", "auto"])
+@pytest.mark.parametrize("seed", range(6))
+def test_every_way_of_writing_the_conflicts_reaches_the_exhaustive_optimum(seed, conflicts):
+    starts, targets, speeds, obstacles = _random_instance(seed, 5, 1, 2, seed % 2 == 1)
+    instance = reorg._Instance(np.asarray(starts, float), np.asarray(targets, float),
+                               tuple(speeds), 25.0, "max_time", tuple(obstacles))
+    brute = reorg.reorganize(starts, targets, speeds, separation=25.0, obstacles=obstacles,
+                             method="exhaustive")
+    exact = reorg._milp(instance, None, conflicts=conflicts)
+    assert exact.status == ("optimal" if brute.feasible else "infeasible")
+    if brute.feasible:
+        assert exact.time == pytest.approx(brute.time, rel=1e-12)
+
+
+def test_lazy_conflicts_on_a_crowded_scene_match_writing_them_all():
+    # a scene where the separation-free assignment collides, so the lazy rounds run
+    starts, targets, _ = reorg.random_instance(1, 16, side=260, spacing=40)
+    instance = reorg._Instance(np.asarray(starts, float), np.asarray(targets, float),
+                               (1.0, 0.75, 0.5), 30.0, "max_time", ())
+    relaxed = reorg._assignment(instance)
+    lazy = reorg._milp(instance, None, conflicts="lazy")
+    eager = reorg._milp(instance, None, conflicts="eager")
+    assert lazy.status == eager.status == "optimal"
+    assert lazy.time == pytest.approx(eager.time, rel=1e-12)
+    # the separation binds: the assignment that ignores it makes two vehicles meet
+    n = len(starts)
+    assert min(reorg.closest_approach(relaxed.paths[i], relaxed.paths[k])[0]
+               for i in range(n) for k in range(i + 1, n)) < 30.0
+
+
+def test_a_milp_out_of_time_returns_a_collision_free_plan_with_its_gap():
+    # N = 50: the separation-free assignment collides, so the lazy loop and the repair run
+    starts, targets, _ = reorg.random_instance(0, 50, side=300, spacing=20)
+    speeds = (1.0, 0.75, 0.5)
+    try:
+        plan = reorg.reorganize(starts, targets, speeds, separation=15.0, method="milp",
+                                time_limit=0.5)
+    except ValueError as error:
+        assert "no collision-free plan" in str(error) and "lower bound" in str(error)
+        return
+    assert plan.status in ("feasible", "optimal") and 0.0 <= plan.gap < 1.0
+    # the separation is kept on the motions returned (checked by the library's closest approach
+    # of each pair, on the plan's own paths)
+    for i in range(len(starts)):
+        for k in range(i + 1, len(starts)):
+            assert reorg.closest_approach(plan.paths[i], plan.paths[k])[0] >= 15.0 - 1e-9
+    relaxed = reorg.reorganize(starts, targets, speeds, method="assignment")
+    assert plan.time >= relaxed.time - 1e-9      # no plan beats the bound without separation

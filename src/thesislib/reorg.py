@@ -32,6 +32,7 @@ from __future__ import annotations
 import functools
 import itertools
 import math
+import time
 from collections.abc import Sequence
 from dataclasses import dataclass
 from enum import StrEnum
@@ -995,6 +996,10 @@ class _Instance:
 #: decided at once (a boolean table of this size squared).
 _CONFLICT_TABLE_MOVES = 2000
 
+#: Rounds of lazy conflict constraints after which the MILP of a problem of at most
+#: ``_CONFLICT_TABLE_MOVES`` moves writes every conflict (see ``_milp``).
+_LAZY_ROUNDS = 8
+
 
 def _clip_segments(A, F, obstacle: Obstacle):
     """Liang-Barsky clipping of every segment ``A[i] -> F[j]`` against one rectangle.
@@ -1107,18 +1112,53 @@ def _moves(inst: _Instance):
     return vehicle, target, speed, cost
 
 
+class _PairContext:
+    """What deciding the closest approach of pairs of moves needs, computed once per instance:
+    which moves follow a detour, every move's bounding box, and the arcs' samples (a cache)."""
+
+    def __init__(self, inst: _Instance, vehicle, target, speed):
+        self.vehicle, self.target, self.speed = vehicle, target, speed
+        self.detour = np.array([(int(i), int(j)) in inst._detours
+                                for i, j in zip(vehicle, target, strict=True)], dtype=bool)
+        self.box_low = np.minimum(inst.A[vehicle], inst.F[target])
+        self.box_high = np.maximum(inst.A[vehicle], inst.F[target])
+        for m in np.flatnonzero(self.detour):
+            self.box_low[m], self.box_high[m] = _bounding_box(
+                inst.pieces(int(vehicle[m]), int(target[m])))
+        self.sampled: dict = {}
+
+
+def _pair_distances(inst: _Instance, context: _PairContext, a, b) -> np.ndarray:
+    """Closest approach of the moves ``a[k]`` and ``b[k]`` (index arrays), as far as the
+    separation test needs it: exact for two straight moves, proved above or below the
+    separation for the others (``inf`` for boxes the separation apart)."""
+    vehicle, target, speed = context.vehicle, context.target, context.speed
+    speeds = np.asarray(inst.speeds)
+    straight = ~context.detour[a] & ~context.detour[b]
+    distance = np.empty(len(a))
+    sa, sb = a[straight], b[straight]
+    distance[straight], _ = straight_closest_approaches(
+        inst.A[vehicle[sa]], inst.F[target[sa]], speeds[speed[sa]],
+        inst.A[vehicle[sb]], inst.F[target[sb]], speeds[speed[sb]])
+    # a pair whose bounding boxes are the separation apart cannot conflict: only the rest go
+    # through the scalar closest approach (arcs are sampled and refined there)
+    curved = np.flatnonzero(~straight)
+    low, high = context.box_low, context.box_high
+    lower_bound = np.linalg.norm(np.maximum(0.0, np.maximum(
+        low[a[curved]] - high[b[curved]], low[b[curved]] - high[a[curved]])), axis=1)
+    distance[curved[lower_bound >= inst.separation]] = math.inf
+    curved = curved[lower_bound < inst.separation]
+    distance[curved] = _sampled_closest_approach(inst, a[curved], b[curved], vehicle, target,
+                                                 speed, context.sampled)
+    inst.pair_checks += len(a)
+    return distance
+
+
 def _conflicting_pairs(inst: _Instance, vehicle, target, speed, block: int = 200_000):
     """Index pairs ``(a, b)``, ``a < b``, of moves by different vehicles to different targets
     whose closest approach is below the separation, decided ``block`` pairs at a time."""
     n = len(vehicle)
-    detour = np.array([(int(i), int(j)) in inst._detours for i, j in zip(vehicle, target, strict=True)],
-                      dtype=bool)
-    speeds = np.asarray(inst.speeds)
-    box_low = np.minimum(inst.A[vehicle], inst.F[target])
-    box_high = np.maximum(inst.A[vehicle], inst.F[target])
-    for m in np.flatnonzero(detour):
-        box_low[m], box_high[m] = _bounding_box(inst.pieces(int(vehicle[m]), int(target[m])))
-    sampled: dict = {}
+    context = _PairContext(inst, vehicle, target, speed)
     found_a, found_b = [], []
     rows_per_block = max(1, block // max(n, 1))
     for first_row in range(0, n, rows_per_block):
@@ -1127,24 +1167,7 @@ def _conflicting_pairs(inst: _Instance, vehicle, target, speed, block: int = 200
         a, b = grid_a.ravel(), grid_b.ravel()
         keep = (b > a) & (vehicle[a] != vehicle[b]) & (target[a] != target[b])
         a, b = a[keep], b[keep]
-        straight = ~detour[a] & ~detour[b]
-        distance = np.empty(len(a))
-        sa, sb = a[straight], b[straight]
-        distance[straight], _ = straight_closest_approaches(
-            inst.A[vehicle[sa]], inst.F[target[sa]], speeds[speed[sa]],
-            inst.A[vehicle[sb]], inst.F[target[sb]], speeds[speed[sb]])
-        # a pair whose bounding boxes are the separation apart cannot conflict: only the rest
-        # go through the scalar closest approach (arcs are sampled and refined there)
-        curved = np.flatnonzero(~straight)
-        lower_bound = np.linalg.norm(np.maximum(0.0, np.maximum(
-            box_low[a[curved]] - box_high[b[curved]], box_low[b[curved]] - box_high[a[curved]])),
-            axis=1)
-        distance[curved[lower_bound >= inst.separation]] = math.inf
-        curved = curved[lower_bound < inst.separation]
-        distance[curved] = _sampled_closest_approach(inst, a[curved], b[curved], vehicle, target,
-                                                     speed, sampled)
-        inst.pair_checks += len(a)
-        conflict = distance < inst.separation
+        conflict = _pair_distances(inst, context, a, b) < inst.separation
         found_a.append(a[conflict])
         found_b.append(b[conflict])
     if not found_a:
@@ -1383,8 +1406,11 @@ def reorganize(starts, targets, speeds=(1.0,), separation: float | None = None,
         enumeration when its number of candidates does, and the branch and bound stops after
         that many nodes (returning its best solution with status "feasible").
     time_limit : float, optional
-        For "milp": seconds after which HiGHS stops and returns its best allocation with status
-        "feasible" and its gap (None: no limit).
+        For "milp": seconds the whole call may take, building included (None: no limit).  The
+        conflict constraints are generated lazily (only those the solutions violate), and a
+        greedy repair of each solution gives feasible plans on the way; when the time runs
+        out, the best collision-free plan found is returned with status "feasible" and its gap
+        to the best lower bound proved.
 
     Returns
     -------
@@ -1398,8 +1424,9 @@ def reorganize(starts, targets, speeds=(1.0,), separation: float | None = None,
         For bad input (among it a coordinate above ``1e100``, a separation or speed outside
         ``[1e-100, 1e100]``, or a distance from a start to a target or to another start below
         ``1e-100``: their squares would overflow or underflow), for an option
-        the method does not use, and for a problem too large for the method within
-        ``max_states`` or ``time_limit`` (the message says what to use instead).
+        the method does not use, for a problem too large for the method within
+        ``max_states`` (the message says what to use instead), and for a MILP whose
+        ``time_limit`` ran out before any collision-free plan was found.
 
     Examples
     --------
@@ -1417,6 +1444,7 @@ def reorganize(starts, targets, speeds=(1.0,), separation: float | None = None,
     >>> exact.assignment, str(exact.status), exact.gap
     ((1, 0), 'optimal', 0.0)
     """
+    started = time.perf_counter()     # time_limit bounds the whole call
     if method not in METHODS:
         raise ValueError(f"method must be one of {METHODS}; got {short(method)}")
     A, F, speeds, separation, obstacles = _check(starts, targets, speeds, separation, objective,
@@ -1456,7 +1484,7 @@ def reorganize(starts, targets, speeds=(1.0,), separation: float | None = None,
     if method == "assignment":
         return _assignment(instance)
     if method == "milp":
-        return _milp(instance, time_limit)
+        return _milp(instance, time_limit, started)
     return _branch_and_bound(instance, max_states)
 
 
@@ -1706,21 +1734,42 @@ def _assignment(inst: _Instance) -> Reorganization:
     return inst.solution(assignment, [v] * N, value, solves, ReorgStatus.OPTIMAL, "assignment")
 
 
-def _milp(inst: _Instance, time_limit: float | None) -> Reorganization:
-    """Exact with a separation: a 0-1 program solved by HiGHS (``scipy.optimize.milp``).
+def _milp(inst: _Instance, time_limit: float | None, started: float | None = None,
+          conflicts: str = "auto") -> Reorganization:
+    """Exact with a separation: a 0-1 program solved by HiGHS (``scipy.optimize.milp``), its
+    conflict constraints generated lazily, with an anytime result.
 
     One binary ``x_m`` per move ``m = (vehicle, target, speed)`` with a path; each vehicle makes
-    exactly one move, each target receives at most one.  For a move ``a`` and another vehicle
-    ``k``, ``x_a + sum of x_b <= 1`` over the moves ``b`` of ``k`` that come closer to ``a`` than
-    the separation (``k`` makes one move, so this is the pairwise exclusion ``x_a + x_b <= 1``
-    gathered per vehicle, a tighter relaxation).  The largest time is an epigraph variable
-    ``z >= cost of each vehicle's move``, bounded below by the bottleneck assignment without
-    the separation (a valid bound that tightens the relaxation: measured 3-6x fewer seconds at
-    N = 16-40); the sums are linear objectives.
+    exactly one move, each target receives at most one.  The largest time is an epigraph
+    variable ``z >= cost of each vehicle's move``, bounded below by the bottleneck assignment
+    without the separation; the sums are linear objectives.
+
+    The separation enters lazily: the program is solved without it, the chosen moves' pairs
+    are checked exactly, and for each pair ``(a, b)`` that comes closer than the separation
+    the cut ``x_a + sum of x_b' <= 1`` is added, over the moves ``b'`` of ``b``'s vehicle that
+    conflict with ``a`` (that vehicle makes one move, so the cut is valid), and the same from
+    ``b``'s side; then it is solved again.  This pays where deciding every pair of moves costs
+    more than the solves, and where most pairs never meet: on crowded feasible scenes of
+    N = 16 it took 0.1 and 0.4 s where writing every conflict first took 15 and 44 s.  On
+    infeasible scenes the rounds go on (46 rounds, 8-13 s, against about 1 s written at once),
+    so with ``conflicts="auto"`` a problem of at most :data:`_CONFLICT_TABLE_MOVES` moves gets
+    every conflict written after :data:`_LAZY_ROUNDS` rounds; ``"lazy"`` and ``"eager"`` fix
+    one way.  A solution without conflicts is
+    optimal for the full program (its relaxation's optimum is feasible).  A greedy repair of
+    each solution (the moves without conflicts kept, the others placed one vehicle at a time on
+    the cheapest move that conflicts with none placed) gives feasible plans on the way.
+
+    ``time_limit`` bounds the whole call from ``started`` (building included): when it runs
+    out, the best feasible plan found is returned with status "feasible" and its gap to the
+    best lower bound proved (the last program's dual bound, or the assignment without the
+    separation); an error only when no feasible plan was found.
     """
     from scipy.optimize import Bounds, LinearConstraint, milp
     from scipy.sparse import coo_matrix
 
+    clock = time.perf_counter
+    deadline = None if time_limit is None else (
+        (clock() if started is None else started) + time_limit)
     N, M = len(inst.A), len(inst.F)
     vehicle, target, speed, cost = _moves(inst)
     n = len(vehicle)
@@ -1751,61 +1800,178 @@ def _milp(inst: _Instance, time_limit: float | None) -> Reorganization:
                      np.concatenate([moves, np.full(N, n)]),
                      np.concatenate([cost, -np.ones(N)]), np.full(N, -np.inf), np.zeros(N),
                      offset)
-    a = b = np.zeros(0, dtype=int)
-    if inst.separation is not None:
-        a, b = _conflicting_pairs(inst, vehicle, target, speed)
-        if len(a):
-            first = np.concatenate([a, b])                 # the move a row is written for
-            second = np.concatenate([b, a])                # a conflicting move of another vehicle
-            keys, row_of = np.unique(first * N + vehicle[second], return_inverse=True)
-            owner = keys // N
-            offset = add(np.concatenate([row_of, np.arange(len(keys))]),
-                         np.concatenate([second, owner]), np.ones(len(second) + len(keys)),
-                         np.full(len(keys), -np.inf), np.ones(len(keys)), offset)
-    matrix = coo_matrix((np.concatenate(vals), (np.concatenate(rows), np.concatenate(cols))),
-                        shape=(offset, n_var)).tocsr()
     objective = np.concatenate([np.zeros(n), [1.0]]) if epigraph else cost
-    options = {"mip_rel_gap": 1e-9, "disp": False}
-    if time_limit is not None:
-        options["time_limit"] = time_limit
-    lower_z = []
-    if epigraph:
-        # the bottleneck assignment ignores the separation: a valid lower bound on z that
-        # tightens the relaxation (computed on the same paths)
-        relaxed = _assignment(inst)    # uses the instance's path lengths only, not its conflicts
-        lower_z = [relaxed.time * scale if relaxed.feasible else 0.0]
-    result = milp(objective, integrality=np.concatenate([np.ones(n), np.zeros(n_var - n)]),
-                  bounds=Bounds(np.concatenate([np.zeros(n), lower_z]),
-                                np.concatenate([np.ones(n), [np.inf] * (n_var - n)])),
-                  constraints=LinearConstraint(matrix, np.concatenate(lower), np.concatenate(upper)),
-                  options=options)
-    if result.status == 2:
-        return Reorganization((), (), math.inf, (), int(getattr(result, "mip_node_count", 0) or 0),
-                              ReorgStatus.INFEASIBLE, "milp")
-    if result.x is None:
-        if result.status == 1:
-            raise ValueError(f"the MILP found no solution within time_limit = {time_limit} s: "
-                             "raise time_limit")
-        raise RuntimeError(f"HiGHS failed on the reorganisation MILP: {result.message}")
-    chosen = np.flatnonzero(result.x[:n] > 0.5)
-    assignment, speed_idx = np.empty(N, dtype=int), np.empty(N, dtype=int)
-    assignment[vehicle[chosen]], speed_idx[vehicle[chosen]] = target[chosen], speed[chosen]
-    if (len(chosen) != N or len(np.unique(vehicle[chosen])) != N
-            or len(np.unique(target[chosen])) != N):
-        raise RuntimeError("HiGHS returned a point that is not an allocation; "
-                           f"status {result.status}: {result.message}")
-    if inst.separation is not None and len(a):
-        picked = np.zeros(n, dtype=bool)
-        picked[chosen] = True
-        if np.any(picked[a] & picked[b]):
-            raise RuntimeError("HiGHS returned an allocation with two conflicting moves; "
+    # the assignment without the separation: a lower bound (exact, polynomial), also on z
+    relaxed = _assignment(inst)
+    if not relaxed.feasible:
+        return Reorganization((), (), math.inf, (), 0, ReorgStatus.INFEASIBLE, "milp")
+    bound = relaxed.time
+    lower_z = [relaxed.time * scale] if epigraph else []
+    by_vehicle = [np.flatnonzero(vehicle == k) for k in range(N)]
+    index = {(int(i), int(j), int(v)): m for m, (i, j, v) in
+             enumerate(zip(vehicle, target, speed, strict=True))}
+    separated = inst.separation is not None
+    context = _PairContext(inst, vehicle, target, speed) if separated else None
+
+    def value_of(chosen) -> float:
+        return float(unscaled[chosen].max() if epigraph else unscaled[chosen].sum())
+
+    def conflicts_among(chosen) -> list:
+        if not separated or len(chosen) < 2:
+            return []
+        a, b = np.triu_indices(len(chosen), 1)
+        a, b = chosen[a], chosen[b]
+        assert context is not None
+        close = _pair_distances(inst, context, a, b) < inst.separation
+        return list(zip(a[close].tolist(), b[close].tolist(), strict=True))
+
+    def repair(chosen, clashing) -> np.ndarray | None:
+        """Keep the moves of vehicles without a conflict, place the others greedily (the
+        slowest first, each on its cheapest move that conflicts with none placed)."""
+        return place([m for m in chosen if vehicle[m] not in clashing], sorted(
+            clashing, key=lambda k: -float(unscaled[chosen[vehicle[chosen] == k]][0])))
+
+    def place(placed, order) -> np.ndarray | None:
+        assert context is not None
+        for k in order:
+            taken = set(target[placed].tolist())
+            candidates = np.array([m for m in by_vehicle[k] if target[m] not in taken])
+            if len(candidates) == 0:
+                return None
+            free = np.ones(len(candidates), dtype=bool)
+            if placed:
+                grid_c, grid_p = np.meshgrid(np.arange(len(candidates)), np.array(placed),
+                                             indexing="ij")
+                distance = _pair_distances(inst, context, candidates[grid_c.ravel()],
+                                           grid_p.ravel()).reshape(grid_c.shape)
+                free = np.all(distance >= inst.separation, axis=1)
+            if not free.any():
+                return None
+            options = candidates[free]
+            placed.append(int(options[np.argmin(unscaled[options])]))
+        return np.array(sorted(placed, key=lambda m: vehicle[m]))
+
+    def cut_row(a, b) -> list:
+        """The cut from ``a``'s side against ``b``'s vehicle (moves to ``a``'s target excluded,
+        which the target rows already exclude)."""
+        assert context is not None
+        others = by_vehicle[vehicle[b]]
+        others = others[target[others] != target[a]]
+        distance = _pair_distances(inst, context, np.full(len(others), a), others)
+        return [a, *others[distance < inst.separation].tolist()]
+
+    incumbent: np.ndarray | None = None
+    start_moves = np.array([index[(i, int(relaxed.assignment[i]),
+                                   inst.speeds.index(relaxed.speeds[i]))] for i in range(N)])
+    clashes = conflicts_among(start_moves)
+    if not clashes:
+        # the assignment that ignores the separation keeps it: optimal
+        return inst.solution(relaxed.assignment, [inst.speeds.index(v) for v in relaxed.speeds],
+                             relaxed.time, relaxed.states_visited, ReorgStatus.OPTIMAL, "milp")
+    incumbent = repair(start_moves, {int(vehicle[m]) for pair in clashes for m in pair})
+    cuts: list[list[int]] = []
+    seen: set = set()
+    if conflicts not in ("auto", "lazy", "eager"):
+        raise ValueError(f"conflicts must be 'auto', 'lazy' or 'eager'; got {conflicts!r}")
+
+    def write_every_conflict() -> None:
+        """Every conflict at once, one row per move and other vehicle."""
+        a, b = _conflicting_pairs(inst, vehicle, target, speed)
+        first, second = np.concatenate([a, b]), np.concatenate([b, a])
+        rows_of: dict = {}
+        for m, other in zip(first.tolist(), second.tolist(), strict=True):
+            rows_of.setdefault((m, int(vehicle[other])), [m]).append(other)
+        for key, row in rows_of.items():
+            if key not in seen:
+                seen.add(key)
+                cuts.append(row)
+
+    everything_written = conflicts == "eager"
+    if everything_written:
+        write_every_conflict()
+    nodes, solves = 0, 0
+    status = ReorgStatus.FEASIBLE
+    while True:
+        remaining = None if deadline is None else deadline - clock()
+        if remaining is not None and remaining <= 0:
+            break
+        for a, b in clashes:
+            for first, second in ((a, b), (b, a)):
+                key = (first, int(vehicle[second]))
+                if key not in seen:
+                    seen.add(key)
+                    cuts.append(cut_row(first, second))
+        cut_offset = offset
+        cut_rows_ids, cut_cols = [], []
+        for r, row in enumerate(cuts):
+            cut_rows_ids += [cut_offset + r] * len(row)
+            cut_cols += row
+        shape = (offset + len(cuts), n_var)
+        matrix = coo_matrix((np.concatenate(vals + [np.ones(len(cut_cols))]),
+                             (np.concatenate(rows + [np.array(cut_rows_ids, dtype=int)]),
+                              np.concatenate(cols + [np.array(cut_cols, dtype=int)]))),
+                            shape=shape).tocsr()
+        options = {"mip_rel_gap": 1e-9, "disp": False}
+        if remaining is not None:
+            options["time_limit"] = max(remaining, 1e-3)
+        # with the largest time, a move slower than the best plan found cannot improve on it
+        upper_x = np.ones(n)
+        if epigraph and incumbent is not None:
+            upper_x[unscaled > value_of(incumbent)] = 0.0
+        result = milp(objective, integrality=np.concatenate([np.ones(n), np.zeros(n_var - n)]),
+                      bounds=Bounds(np.concatenate([np.zeros(n), lower_z]),
+                                    np.concatenate([upper_x, [np.inf] * (n_var - n)])),
+                      constraints=LinearConstraint(
+                          matrix, np.concatenate(lower + [np.full(len(cuts), -np.inf)]),
+                          np.concatenate(upper + [np.ones(len(cuts))])),
+                      options=options)
+        solves += 1
+        nodes += int(getattr(result, "mip_node_count", 0) or 0)
+        if result.status == 2:      # the program with a subset of the constraints: exact
+            return Reorganization((), (), math.inf, (), nodes, ReorgStatus.INFEASIBLE, "milp")
+        dual = getattr(result, "mip_dual_bound", None)
+        if dual is not None and np.isfinite(dual):
+            bound = max(bound, float(dual) / scale)
+        if result.x is None:
+            if result.status == 1:  # the time ran out before HiGHS found a solution
+                break
+            raise RuntimeError(f"HiGHS failed on the reorganisation MILP: {result.message}")
+        chosen = np.flatnonzero(result.x[:n] > 0.5)
+        if (len(chosen) != N or len(np.unique(vehicle[chosen])) != N
+                or len(np.unique(target[chosen])) != N):
+            raise RuntimeError("HiGHS returned a point that is not an allocation; "
                                f"status {result.status}: {result.message}")
-    value = float(unscaled[chosen].max() if epigraph else unscaled[chosen].sum())
-    status = ReorgStatus.OPTIMAL if result.status == 0 else ReorgStatus.FEASIBLE
-    gap = getattr(result, "mip_gap", None)
-    nodes = int(getattr(result, "mip_node_count", 0) or 0)
-    return inst.solution(assignment, speed_idx, value, nodes, status, "milp",
-                         gap=None if gap is None else float(gap))
+        chosen = chosen[np.argsort(vehicle[chosen])]
+        clashes = conflicts_among(chosen)
+        if not clashes:
+            if incumbent is None or value_of(chosen) <= value_of(incumbent):
+                incumbent = chosen
+            if result.status == 0:
+                status = ReorgStatus.OPTIMAL
+                bound = value_of(chosen)
+            break
+        fixed = repair(chosen, {int(vehicle[m]) for pair in clashes for m in pair})
+        if fixed is not None and (incumbent is None or value_of(fixed) < value_of(incumbent)):
+            incumbent = fixed
+        if result.status != 0:      # stopped at the time limit with a conflicting point
+            break
+        if (conflicts == "auto" and not everything_written and solves >= _LAZY_ROUNDS
+                and n <= _CONFLICT_TABLE_MOVES):
+            # many rounds on a small problem: a crowded scene, perhaps infeasible, whose
+            # every conflict costs less to write than to find round by round
+            everything_written = True
+            write_every_conflict()
+    if incumbent is None:
+        raise ValueError(f"the MILP found no collision-free plan within time_limit = "
+                         f"{time_limit} s (best lower bound {bound:.6g}): raise time_limit")
+    value = value_of(incumbent)
+    assert not conflicts_among(incumbent)      # checked exactly once more: nothing unsafe
+    gap = 0.0 if status is ReorgStatus.OPTIMAL else (
+        max(0.0, (value - bound) / value) if value > 0 else 0.0)
+    if gap <= 1e-9:
+        status, gap = ReorgStatus.OPTIMAL, 0.0
+    return inst.solution(target[incumbent], speed[incumbent], value, nodes + solves, status,
+                         "milp", gap=gap)
 
 
 # ---------------------------------------------------------------------------------------------
