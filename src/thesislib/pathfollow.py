@@ -13,6 +13,13 @@ with ``u1 = -v + v_r cos e3`` and ``u2 = w_r - w`` (6.20).  At every sampling in
 controller discretises that model exactly (zero-order hold) over the horizon, solves the
 quadratic programme (6.21)-(6.22) with DAQP, and applies the first ``(v, w)``.
 
+The terminal weight of (6.21) is a Riccati solution at the reference point at the end of the
+horizon: the continuous algebraic Riccati equation as the thesis prints it (``terminal="care"``,
+the default) or the discrete one of the zero-order-hold model with the stage weights the QP uses
+(``terminal="dare"``).  :func:`terminal_decrease` checks the decrease condition that the
+stability remark after (6.22) relies on [CA98b] along the path, and :func:`value_decrease` the
+decrease of the MPC's optimal cost along a closed loop on the linearised model.
+
 The thesis keeps ``nu`` constant within each problem; with ``speed_bounds`` the controller
 also chooses ``nu`` in each problem, by a bounded scalar search over the QP's optimal cost plus
 ``speed_weight (nu - nu)^2``: the speed profile that Section 6.3.1 promises.
@@ -26,9 +33,9 @@ from dataclasses import dataclass, field
 from typing import Any
 
 import casadi as ca
-import control
 import daqp
 import numpy as np
+from scipy.linalg import eigh, solve_discrete_are
 
 from ._validate import (
     callable_or_none,
@@ -42,6 +49,7 @@ from ._validate import (
 )
 from ._validate import seed as seed_value
 from .geometry import closest_point, wrap_angle
+from .lqr import _stabilisable, care, check_lq
 from .models import rk4_step, unicycle
 from .mpc import Recorder
 from .tracking import discretized_error_model, linearized_error_model, tracking_error
@@ -55,7 +63,17 @@ __all__ = [
     "PathFollowingResult",
     "PathFollowingMPC",
     "follow",
+    "TERMINAL_COSTS",
+    "terminal_weights",
+    "TerminalDecrease",
+    "terminal_decrease",
+    "ValueDecrease",
+    "value_decrease",
 ]
+
+#: The terminal weights of :class:`PathFollowingMPC`: the continuous algebraic Riccati equation
+#: printed after (6.22), and the discrete one of the sampled model with the QP's stage weights.
+TERMINAL_COSTS = ("care", "dare")
 
 
 @dataclass(frozen=True)
@@ -287,6 +305,230 @@ class PathFollowingResult:
         return float(np.sqrt(np.mean(d**2))), float(np.max(d))
 
 
+def _check_weights(Q, R):
+    """``Q`` (3, 3) symmetric positive semidefinite and ``R`` (2, 2) positive definite, with the
+    thesis' defaults ``diag(1, 1, 0.1)`` and ``diag(0.1, 0.1)`` for None."""
+    Q = np.diag([1.0, 1.0, 0.1]) if Q is None else real_array(Q, "Q", shape=(3, 3))
+    R = np.diag([0.1, 0.1]) if R is None else real_array(R, "R", shape=(2, 2))
+    A, B = linearized_error_model(1.0, 0.0)
+    _, _, Q, R = check_lq(A, B, Q, R)
+    return Q, R
+
+
+def _terminal_choice(terminal) -> str:
+    if terminal not in TERMINAL_COSTS:
+        raise ValueError(f"terminal must be one of {TERMINAL_COSTS}; got {short(terminal)}")
+    return str(terminal)
+
+
+def _terminal_weights(v, w, delta, Q, R, terminal):
+    """:func:`terminal_weights` on checked input."""
+    Ad, Bd = discretized_error_model(v, w, delta)
+    P = np.empty((v.size, 3, 3))
+    for k in range(v.size):
+        if terminal == "care":
+            A, B = linearized_error_model(v[k], w[k])
+            P[k] = care(A, B, Q, R)[0]
+            continue
+        _stabilisable(Ad[k], Bd[k], lambda lam: abs(lam) >= 1 - 1e-12, "|lambda| >= 1",
+                      f"the sampled model (6.19) at v_r={v[k]:.6g}, w_r={w[k]:.6g}")
+        try:
+            P[k] = solve_discrete_are(Ad[k], Bd[k], delta * Q, delta * R)
+        except (np.linalg.LinAlgError, ValueError) as error:
+            raise ValueError(f"the discrete Riccati equation at v_r={v[k]:.6g}, w_r={w[k]:.6g} "
+                             f"has no stabilising solution ({error})") from None
+    P = 0.5 * (P + np.transpose(P, (0, 2, 1)))
+    BtP = np.transpose(Bd, (0, 2, 1)) @ P
+    K = np.linalg.solve(delta * R + BtP @ Bd, BtP @ Ad)
+    return P, K, Ad, Bd
+
+
+def terminal_weights(v_r, w_r, delta: float = 0.1, Q=None, R=None, terminal: str = "dare"):
+    """Terminal weights ``P`` of (6.21) at reference points of the error model (6.19).
+
+    ``terminal="care"``: ``P`` solves the continuous algebraic Riccati equation printed after
+    (6.22), ``A'P + PA - P B R^{-1} B'P + Q = 0``, with ``A`` and ``B`` of (6.19) at the point
+    (:func:`thesislib.lqr.care`).  ``terminal="dare"``: ``P`` solves the discrete algebraic
+    Riccati equation of the exact zero-order hold ``(A_d, B_d)`` of (6.19) over ``delta``
+    (:func:`thesislib.tracking.discretized_error_model`) with the stage weights ``delta Q`` and
+    ``delta R`` that the QP of (6.21)-(6.22) uses::
+
+        P = A_d'P A_d - A_d'P B_d (delta R + B_d'P B_d)^{-1} B_d'P A_d + delta Q.
+
+    Both come with the sampled feedback ``u = -K e``, ``K = (delta R + B_d'P B_d)^{-1}
+    B_d'P A_d`` (for "dare" the gain of the sampled LQ problem): the local controller of the
+    decrease condition in :func:`terminal_decrease`.
+
+    Parameters
+    ----------
+    v_r, w_r : float or array_like, shape (K,)
+        Reference forward speeds (m/s) and turn rates (rad/s), (6.16)-(6.17).
+    delta : float, default 0.1
+        Sampling time (s).
+    Q, R : array_like, optional
+        Stage weights of (6.21); defaults ``diag(1, 1, 0.1)`` and ``diag(0.1, 0.1)``.
+    terminal : {"dare", "care"}, default "dare"
+        Which Riccati equation (:data:`TERMINAL_COSTS`).
+
+    Returns
+    -------
+    P : numpy.ndarray, shape (K, 3, 3)
+        The terminal weights, symmetric positive definite.
+    K : numpy.ndarray, shape (K, 2, 3)
+        The gains of ``u = -K e``.
+
+    Raises
+    ------
+    ValueError
+        For a bad argument (``v_r`` and ``w_r`` of different shapes, a ``Q`` that is not
+        symmetric positive semidefinite, an unknown ``terminal``), or at a reference point
+        where the Riccati equation has no stabilising solution (``v_r = w_r = 0``: the lateral
+        error cannot be steered).
+    """
+    v = np.atleast_1d(real_array(v_r, "v_r")).astype(float)
+    w = np.atleast_1d(real_array(w_r, "w_r")).astype(float)
+    if v.shape != w.shape or v.ndim != 1:
+        raise ValueError(f"v_r and w_r must be scalars or 1-D arrays of one shape; got {v.shape} "
+                         f"and {w.shape}")
+    delta = positive_number(delta, "delta")
+    Q, R = _check_weights(Q, R)
+    P, K, _, _ = _terminal_weights(v, w, delta, Q, R, _terminal_choice(terminal))
+    return P, K
+
+
+@dataclass(frozen=True)
+class TerminalDecrease:
+    """The decrease condition of the terminal cost along a path, :func:`terminal_decrease`.
+
+    At every path parameter ``tau`` the terminal cost ``V_f(e) = c e'P(tau) e`` and the local
+    controller ``u = -K(tau) e`` must satisfy, on the sampled linearised model (6.19),
+    ``V_f(A_K e; tau + nu delta) - V_f(e; tau) <= -l(e, -K e)`` for every ``e``, with
+    ``A_K = A_d - B_d K`` and the QP's stage cost ``l(e, u) = delta (e'Qe + u'Ru)``: the next
+    problem's terminal point lies ``nu delta`` further along the path.  ``ratio`` is the largest
+    ``(V_f(A_K e) - V_f(e) + l) / l`` over ``e`` (a generalised eigenvalue): the condition holds
+    where it is at most zero.
+
+    Attributes
+    ----------
+    tau : numpy.ndarray, shape (K,)
+        Path parameters of the terminal point.
+    curvature : numpy.ndarray, shape (K,)
+        The path's curvature there (1/m), ``w_r / v_r``.
+    ratio : numpy.ndarray, shape (K,)
+        The largest share of the stage cost that the terminal cost's decrease fails to pay.
+    nu : float
+        Path speed.
+    delta : float
+        Sampling time (s).
+    terminal : str
+        Which Riccati equation gave ``P``.
+    scale : float
+        ``c``, the factor on ``P``.
+    """
+
+    tau: np.ndarray
+    curvature: np.ndarray
+    ratio: np.ndarray
+    nu: float
+    delta: float
+    terminal: str
+    scale: float
+
+    @property
+    def worst(self) -> float:
+        """The largest ``ratio`` along the path."""
+        return float(np.max(self.ratio))
+
+    def holds(self, tolerance: float = 1e-9) -> bool:
+        """Whether the decrease condition holds at every sampled ``tau``.
+
+        Parameters
+        ----------
+        tolerance : float, default 1e-9
+            Allowed ``ratio`` above zero (round-off of the Riccati solution).
+
+        Returns
+        -------
+        bool
+        """
+        return bool(self.worst <= nonnegative_number(tolerance, "tolerance"))
+
+    @property
+    def scale_needed(self) -> float:
+        """The smallest factor ``c`` on the unscaled ``P`` with which the condition holds on the
+        whole sample, ``scale * max 1 / (1 - ratio(tau))`` (the ratio falls linearly in ``c``
+        for the fixed ``K``); infinite where ``ratio >= 1``, where ``V_f`` does not decrease
+        along ``A_K`` at all."""
+        if self.worst >= 1.0:
+            return float("inf")
+        return float(self.scale / (1.0 - self.worst) if self.worst > 0 else self.scale)
+
+
+def terminal_decrease(path: Path, nu: float, delta: float = 0.1, Q=None, R=None,
+                      terminal: str = "dare", scale: float = 1.0, samples: int = 2001
+                      ) -> TerminalDecrease:
+    """Check the decrease condition of the terminal cost after (6.22) along ``path``.
+
+    The stability remark after (6.22) rests on the terminal cost of [CA98b]: with the local
+    controller ``u = -K e`` the terminal cost must fall by at least the stage cost,
+    ``V_f(A_K e) - V_f(e) <= -l(e, -K e)``.  On the linearised model (6.19) along the path the
+    model and ``P`` change with the reference, so the check compares ``P`` at ``tau`` with the
+    next problem's ``P`` at ``tau + nu delta`` (see :class:`TerminalDecrease`).  The check does
+    not involve the horizon: a horizon of ``N`` samples only moves the terminal point ``N nu
+    delta`` ahead of the robot's reference, and every point of the path is sampled.
+
+    Parameters
+    ----------
+    path : Path
+    nu : float
+        Path speed ``d tau / dt``.
+    delta : float, default 0.1
+        Sampling time (s).
+    Q, R : array_like, optional
+        Stage weights; defaults ``diag(1, 1, 0.1)`` and ``diag(0.1, 0.1)``.
+    terminal : {"dare", "care"}, default "dare"
+        The Riccati equation of ``P`` (:func:`terminal_weights`).
+    scale : float, default 1.0
+        ``V_f = scale e'Pe``, as ``terminal_scale`` of :class:`PathFollowingMPC`.
+    samples : int, default 2001
+        Path parameters sampled, evenly over the range where ``tau + nu delta`` stays on it.
+
+    Returns
+    -------
+    TerminalDecrease
+
+    Raises
+    ------
+    ValueError
+        For a bad argument, or a step ``nu delta`` longer than the path.
+    """
+    if not isinstance(path, Path):
+        raise ValueError("path must be a thesislib.pathfollow.Path")
+    nu, delta = positive_number(nu, "nu"), positive_number(delta, "delta")
+    scale = positive_number(scale, "scale")
+    samples = positive_integer(samples, "samples")
+    terminal = _terminal_choice(terminal)
+    Q, R = _check_weights(Q, R)
+    lo, hi = path.tau_range
+    if nu * delta >= hi - lo:
+        raise ValueError(f"nu * delta = {nu * delta} must be shorter than the path's parameter "
+                         f"range {hi - lo}")
+    taus = np.linspace(lo, hi - nu * delta, samples)
+    _, _, _, v, w = path.reference(taus, nu)
+    _, _, _, v_next, w_next = path.reference(taus + nu * delta, nu)
+    if np.linalg.eigvalsh(Q)[0] <= 0:
+        raise ValueError("Q must be positive definite here: the ratio divides by the stage cost")
+    P, K, Ad, Bd = _terminal_weights(v, w, delta, Q, R, terminal)
+    P_next = _terminal_weights(v_next, w_next, delta, Q, R, terminal)[0]
+    AK = Ad - Bd @ K
+    stage = delta * (Q + np.transpose(K, (0, 2, 1)) @ R @ K)
+    change = scale * (np.transpose(AK, (0, 2, 1)) @ P_next @ AK - P)
+    ratio = np.array([eigh(change[k] + stage[k], stage[k], eigvals_only=True)[-1]
+                      for k in range(samples)])
+    return TerminalDecrease(tau=taus, curvature=w / v, ratio=ratio, nu=nu, delta=delta,
+                            terminal=terminal, scale=scale)
+
+
 class PathFollowingMPC:
     """The MPC of (6.21)-(6.22) on the linearised error model (6.19).
 
@@ -317,12 +559,26 @@ class PathFollowingMPC:
     search_window : float
         ``tau0`` is searched within this distance (in ``tau``) of the previous one, so that
         the closest point cannot jump across the crossing of the eight.
+    terminal : {"care", "dare"}, default "care"
+        The terminal weight ``P`` of (6.21) at the reference point at the end of the horizon
+        (:func:`terminal_weights`): "care" solves the continuous algebraic Riccati equation
+        printed after (6.22); "dare" the discrete one of the sampled model (6.19) with the
+        stage weights ``delta Q`` and ``delta R`` of the QP, the terminal cost that meets the
+        decrease condition of [CA98b] exactly where the reference's curvature is constant.
+    terminal_scale : float, default 1.0
+        A factor on ``P`` (see :attr:`TerminalDecrease.scale_needed`).
+
+    Raises
+    ------
+    ValueError
+        For a bad argument; the message names it.
     """
 
     def __init__(self, path: Path, delta: float = 0.1, horizon: int = 20, Q=None, R=None,
                  u_max: float = 0.5, v_max: float = 1.0, w_max: float = 1.0, nu: float = 3.0,
                  speed_bounds: tuple[float, float] | None = None, speed_weight: float = 0.05,
-                 speed_step: float = 1.0, search_window: float = 3.0):
+                 speed_step: float = 1.0, search_window: float = 3.0, terminal: str = "care",
+                 terminal_scale: float = 1.0):
         if not isinstance(path, Path):
             raise ValueError("path must be a thesislib.pathfollow.Path")
         delta = positive_number(delta, "delta")
@@ -340,12 +596,12 @@ class PathFollowingMPC:
         self._last: tuple | None = None  # the previous plan and speed, for plan_speed
         search_window = positive_number(search_window, "search_window")
         self.path, self.delta, self.horizon = path, delta, horizon
-        self.Q = np.diag([1.0, 1.0, 0.1]) if Q is None else real_array(Q, "Q", shape=(3, 3))
-        self.R = np.diag([0.1, 0.1]) if R is None else real_array(R, "R", shape=(2, 2))
+        self.Q, self.R = _check_weights(Q, R)
+        self.terminal = _terminal_choice(terminal)
+        self.terminal_scale = positive_number(terminal_scale, "terminal_scale")
         self.u_max, self.v_max, self.w_max, self.nu = u_max, v_max, w_max, nu
         self.speed_bounds, self.speed_weight = speed_bounds, speed_weight
         self.search_window = search_window
-        self._B = linearized_error_model(1.0, 0.0)[1]     # the input matrix of (2.44)
 
     def _prediction(self, tau0: float, nu: float):
         """The reference over the horizon and the condensed error model (6.19) along it.
@@ -353,7 +609,8 @@ class PathFollowingMPC:
         ``e_{k+1} = A_d,k e_k + B_d,k u_k`` with the exact zero-order hold of (2.44) at each
         reference point, condensed to ``(e_1, ..., e_N) = Sx e_0 + Su U`` by the recursion
         ``S_k = A_d,k S_{k-1}`` with ``B_d,k`` appended.  Returns the reference
-        ``(N + 1, 5)``, ``Sx`` ``(3N, 3)``, ``Su`` ``(3N, 2N)`` and ``A`` at the horizon's end.
+        ``(N + 1, 5)``, ``Sx`` ``(3N, 3)``, ``Su`` ``(3N, 2N)`` and ``(v_r, w_r)`` at the horizon's
+        end.
         """
         N, n = self.horizon, 3
         taus = tau0 + nu * self.delta * np.arange(N + 1)
@@ -367,16 +624,16 @@ class PathFollowingMPC:
             inputs = Ad[k] @ inputs
             inputs[:, 2 * k:2 * k + 2] = Bd[k]
             Sx[n * k:n * (k + 1)], Su[n * k:n * (k + 1)] = state, inputs
-        A_end, _ = linearized_error_model(reference[-1, 3], reference[-1, 4])
-        return reference, Sx, Su, A_end
+        return reference, Sx, Su, reference[-1, 3:5]
 
-    def _weights(self, A_end):
-        """Stage weights ``delta Q`` and ``delta R`` of (6.21), with the CARE solution at the
-        end of the horizon as terminal weight."""
+    def _weights(self, end):
+        """Stage weights ``delta Q`` and ``delta R`` of (6.21), with the Riccati solution of
+        ``terminal`` at the end of the horizon ``end = (v_r, w_r)`` as terminal weight."""
         n, N = 3, self.horizon
-        P, _, _ = control.care(A_end, self._B, self.Q, self.R)
+        P = _terminal_weights(np.array([end[0]]), np.array([end[1]]), self.delta, self.Q, self.R,
+                              self.terminal)[0][0]
         Qbar = np.kron(np.eye(N), self.delta * self.Q)
-        Qbar[-n:, -n:] = np.asarray(P)
+        Qbar[-n:, -n:] = self.terminal_scale * P
         return Qbar, np.kron(np.eye(N), self.delta * self.R)
 
     def _input_bounds(self, reference):
@@ -415,10 +672,40 @@ class PathFollowingMPC:
         status : str
             The QP solver's status.
         """
+        prediction = self._prediction(tau0, nu)
+        return self._solve(tracking_error(q, prediction[0][0, :3]), *prediction)
+
+    def plan_error(self, e0, tau0: float, nu: float):
+        """Solve the QP (6.21)-(6.22) from the tracking error ``e0`` of the linearised model.
+
+        Parameters
+        ----------
+        e0 : array_like, shape (3,)
+            The error ``R(theta)^T (q_r - q)`` at the reference point ``tau0``.
+        tau0 : float
+            Path parameter of the reference at the current instant.
+        nu : float
+            Path speed.
+
+        Returns
+        -------
+        controls : numpy.ndarray, shape (horizon, 2)
+            The planned ``(u1, u2)``.
+        cost : float
+            The optimal cost ``sum_k delta (e_k'Q e_k + u_k'R u_k) + e_N'P e_N``.
+        reference : numpy.ndarray, shape (horizon + 1, 5)
+            The reference ``(x, y, theta, v, w)`` along the horizon.
+        status : str
+            The QP solver's status.
+        """
+        e0 = real_array(e0, "e0", shape=(3,))
+        return self._solve(e0, *self._prediction(real_number(tau0, "tau0"),
+                                                 positive_number(nu, "nu")))
+
+    def _solve(self, e0, reference, Sx, Su, end):
+        """The QP of :meth:`plan_error` on a prediction of :meth:`_prediction`."""
         N = self.horizon
-        reference, Sx, Su, A_end = self._prediction(tau0, nu)
-        e0 = tracking_error(q, reference[0, :3])
-        Qbar, Rbar = self._weights(A_end)
+        Qbar, Rbar = self._weights(end)
         free = Sx @ e0
         H = 2 * (Su.T @ Qbar @ Su + Rbar)
         f = 2 * Su.T @ Qbar @ free
@@ -467,12 +754,12 @@ class PathFollowingMPC:
         status : str
         """
         N, eps = self.horizon, 1e-4
-        reference, Sx, Su, A_end = self._prediction(tau0, nu0)
+        reference, Sx, Su, end = self._prediction(tau0, nu0)
         shifted, Sx_eps, Su_eps, _ = self._prediction(tau0, nu0 + eps)
         e0 = tracking_error(q, reference[0, :3])
         U0 = np.zeros(2 * N) if U_guess is None else np.asarray(U_guess, dtype=float).ravel()
         G = ((Sx_eps - Sx) @ e0 + (Su_eps - Su) @ U0) / eps
-        Qbar, Rbar = self._weights(A_end)
+        Qbar, Rbar = self._weights(end)
         # z = (U, dnu) with dnu = nu - nu0: e = free + Su U + G dnu.
         free = Sx @ e0
         M = np.column_stack([Su, G])
@@ -582,7 +869,7 @@ class PathFollowingMPC:
 
 
 _CONTROLLER_OPTIONS = ("delta", "horizon", "Q", "R", "u_max", "v_max", "w_max", "nu", "speed_bounds",
-                       "speed_weight", "speed_step", "search_window")
+                       "speed_weight", "speed_step", "search_window", "terminal", "terminal_scale")
 
 
 def _same_path(first: Path, second: Path) -> bool:
@@ -596,6 +883,8 @@ def _same_path(first: Path, second: Path) -> bool:
 def _same_option(built, value) -> bool:
     if built is None or value is None:
         return built is value
+    if isinstance(built, str) or isinstance(value, str):
+        return built == value
     try:
         return bool(np.allclose(np.asarray(built, dtype=float), np.asarray(value, dtype=float),
                                 rtol=1e-12, atol=1e-12))
@@ -868,3 +1157,128 @@ class WholePathProblem:
                                  np.array(values.value(self._U)).T.reshape(self.N, 2),
                                  reference, str(stats.get("return_status", "unknown")), success)
 
+
+
+@dataclass(frozen=True)
+class ValueDecrease:
+    """The MPC's optimal cost along a closed loop on the linearised model, the result of
+    :func:`value_decrease`.
+
+    Stability through the terminal cost means the optimal cost ``V_N`` is a Lyapunov function
+    of the closed loop: ``V_N(e_{k+1}) - V_N(e_k) <= -l(e_k, u_k)`` at every step, with the stage
+    cost ``l(e, u) = delta (e'Qe + u'Ru)`` of the applied input.  ``ratio`` is
+    ``(V_N(e_{k+1}) - V_N(e_k) + l_k) / l_k``: the inequality holds where it is at most zero.
+
+    Attributes
+    ----------
+    t : numpy.ndarray, shape (K + 1,)
+        Sampling instants (s).
+    tau : numpy.ndarray, shape (K + 1,)
+        The reference's path parameter, carried forward: ``tau_{k+1} = tau_k + nu delta``.
+    e : numpy.ndarray, shape (K + 1, 3)
+        The error of the linearised model (6.19).
+    value : numpy.ndarray, shape (K + 1,)
+        ``V_N(e_k)``, the QP's optimal cost.
+    stage : numpy.ndarray, shape (K,)
+        ``l(e_k, u_k)``.
+    ratio : numpy.ndarray, shape (K,)
+        The share of the stage cost that the decrease of ``V_N`` fails to pay.
+    statuses : tuple of str
+        The QP solver's status of each step (``"U_max relaxed"`` where the bounds gave way).
+    """
+
+    t: np.ndarray
+    tau: np.ndarray
+    e: np.ndarray
+    value: np.ndarray
+    stage: np.ndarray
+    ratio: np.ndarray
+    statuses: tuple = field(repr=False)
+
+    @property
+    def worst(self) -> float:
+        """The largest ``ratio`` of the run."""
+        return float(np.max(self.ratio))
+
+    def holds(self, tolerance: float = 1e-6) -> bool:
+        """Whether ``V_N`` fell by at least the stage cost at every step.
+
+        Parameters
+        ----------
+        tolerance : float, default 1e-6
+            Allowed ``ratio`` above zero (the QP's accuracy).
+
+        Returns
+        -------
+        bool
+        """
+        return bool(self.worst <= nonnegative_number(tolerance, "tolerance"))
+
+
+def value_decrease(controller: PathFollowingMPC, e0, tau0: float, t_final: float
+                   ) -> ValueDecrease:
+    """Run the MPC on the linearised model (6.19) and record the decrease of its optimal cost.
+
+    The nominal setting of the stability argument after (6.22): the plant is the sampled
+    linear model the QP predicts with, ``e_{k+1} = A_d(tau_k) e_k + B_d(tau_k) u_k``, and the
+    reference is carried forward at the constant speed ``nu`` (no closest-point search), so
+    that every problem is the previous one shifted by a sample.  Where the terminal cost
+    satisfies the decrease condition (:func:`terminal_decrease`) and the input bounds do not
+    bind beyond the horizon, ``V_N`` falls by at least the stage cost at every step; where they
+    fail the record shows by how much.
+
+    Parameters
+    ----------
+    controller : PathFollowingMPC
+        At constant speed (no ``speed_bounds``).
+    e0 : array_like, shape (3,)
+        Initial error.
+    tau0 : float
+        Initial path parameter of the reference.
+    t_final : float
+        Length of the run (s), a multiple of the sampling time.
+
+    Returns
+    -------
+    ValueDecrease
+
+    Raises
+    ------
+    ValueError
+        For a bad argument, a controller that optimises the speed, or a run whose horizon
+        would leave the path.
+    """
+    if not isinstance(controller, PathFollowingMPC):
+        raise ValueError(f"controller must be a PathFollowingMPC; got {short(controller)}")
+    if controller.speed_bounds is not None:
+        raise ValueError("controller must run at constant speed (speed_bounds=None): the "
+                         "decrease of V_N is stated for a fixed reference")
+    e = real_array(e0, "e0", shape=(3,))
+    tau = real_number(tau0, "tau0")
+    delta, nu = controller.delta, controller.nu
+    steps = steps_of(t_final, delta, "t_final", "delta")
+    lo, hi = controller.path.tau_range
+    top = hi - (steps + controller.horizon) * nu * delta
+    if not lo <= tau <= top:
+        raise ValueError(f"tau0={tau} and t_final={t_final}: the run's last horizon must end "
+                         f"on the path, tau0 in [{lo}, {top:.6g}]")
+    taus, errors, values, stages, statuses = [tau], [e], [], [], []
+    for k in range(steps + 1):
+        U, value, reference, status = controller.plan_error(e, tau, nu)
+        if not status.startswith("solved"):
+            raise ValueError(f"the QP failed at step {k} ({status}); the record would be "
+                             "meaningless")
+        values.append(value)
+        if k == steps:
+            break
+        statuses.append(status)
+        stages.append(delta * float(e @ controller.Q @ e + U[0] @ controller.R @ U[0]))
+        Ad, Bd = discretized_error_model(reference[0, 3], reference[0, 4], delta)
+        e = Ad[0] @ e + Bd[0] @ U[0]
+        tau = tau + nu * delta
+        taus.append(tau)
+        errors.append(e)
+    value_array, stage = np.array(values), np.array(stages)
+    ratio = (np.diff(value_array) + stage) / stage
+    return ValueDecrease(t=delta * np.arange(steps + 1), tau=np.array(taus), e=np.array(errors),
+                         value=value_array, stage=stage, ratio=ratio, statuses=tuple(statuses))
