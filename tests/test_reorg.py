@@ -490,3 +490,213 @@ def test_a_milp_out_of_time_returns_a_collision_free_plan_with_its_gap():
             assert reorg.closest_approach(plan.paths[i], plan.paths[k])[0] >= 15.0 - 1e-9
     relaxed = reorg.reorganize(starts, targets, speeds, method="assignment")
     assert plan.time >= relaxed.time - 1e-9      # no plan beats the bound without separation
+
+
+# ---------------------------------------------------------------------------------------------
+# M > N targets and the three objectives of Section 8.2, against a brute force of the test's own
+# ---------------------------------------------------------------------------------------------
+
+
+def brute_force(starts, targets, speeds, separation, objective):
+    """The optimum over every injection of the vehicles into the targets and every speed tuple,
+    written here apart from the library's methods: costs from the distances, collisions by the
+    scalar closest approach of each pair of straight motions."""
+    starts, targets = np.asarray(starts, float), np.asarray(targets, float)
+    n, m = len(starts), len(targets)
+    distance = np.linalg.norm(targets[None] - starts[:, None], axis=2)
+    best = math.inf
+    for chosen in itertools.permutations(range(m), n):
+        for v in itertools.product(speeds, repeat=n):
+            d = [distance[i, chosen[i]] for i in range(n)]
+            if objective == "total_distance":
+                value = sum(d)
+            else:
+                times = [d[i] / v[i] for i in range(n)]
+                value = max(times) if objective == "max_time" else sum(times)
+            if value >= best:
+                continue
+            if separation is not None:
+                motions = [reorg.Motion.straight(starts[i], targets[chosen[i]], v[i])
+                           for i in range(n)]
+                if any(reorg.closest_approach(motions[i], motions[k])[0] < separation
+                       for i in range(n) for k in range(i)):
+                    continue
+            best = value
+    return best
+
+
+@settings(max_examples=30, deadline=None)
+@given(instances, st.integers(1, 3), st.integers(1, 2), st.integers(1, 2),
+       st.sampled_from(reorg.OBJECTIVES), st.sampled_from([None, 8.0, 20.0]))
+def test_more_targets_than_vehicles_every_objective_dp_and_exact_against_brute_force(
+        seed, n, extra, k, objective, separation):
+    rng = np.random.default_rng(seed)
+    starts = rng.uniform(0, 60, (n, 2))
+    targets = rng.uniform(0, 60, (n + extra, 2))       # M > N: some targets stay free
+    speeds = tuple(np.linspace(1.0, 0.5, k))
+    common = dict(speeds=speeds, separation=separation, objective=objective)
+    best = brute_force(starts, targets, speeds, separation, objective)
+    dp = reorg.reorganize(starts, targets, **common)
+    exact = reorg.reorganize(starts, targets, method="milp", **common)
+    exhaustive = reorg.reorganize(starts, targets, method="exhaustive", **common)
+    for result in (exact, exhaustive):
+        assert result.feasible == math.isfinite(best)
+        if result.feasible:
+            assert result.time == pytest.approx(best, rel=1e-9)
+    if separation is None:
+        # exact without a separation: the DP equals the optimum, and so does the assignment
+        assert dp.status == "optimal" and dp.time == pytest.approx(best, rel=1e-12)
+        assignment = reorg.reorganize(starts, targets, method="assignment", **common)
+        assert assignment.time == pytest.approx(best, rel=1e-12)
+    elif not math.isfinite(best):
+        assert not dp.feasible                          # nothing to find
+    if dp.feasible:
+        # never better than the optimum, an injection into the M targets, of the objective asked
+        assert dp.time >= best * (1 - 1e-9)
+        assert len(set(dp.assignment)) == n and set(dp.assignment) <= set(range(n + extra))
+        assert dp.objective == objective
+        assert dp.cost(objective) == pytest.approx(dp.time, rel=1e-12)
+        if separation is not None:
+            for i in range(n):
+                for j in range(i):
+                    assert reorg.closest_approach(dp.paths[i], dp.paths[j])[0] >= separation
+
+
+@settings(max_examples=25, deadline=None)
+@given(instances, st.integers(2, 4), st.integers(0, 3), st.sampled_from([None, 10.0]))
+def test_each_plan_is_best_under_its_own_objective(seed, n, extra, separation):
+    # the three plans compared under every criterion: each minimises its own (the exact MILP)
+    rng = np.random.default_rng(seed)
+    starts, targets = rng.uniform(0, 60, (n, 2)), rng.uniform(0, 60, (n + extra, 2))
+    plans = {o: reorg.reorganize(starts, targets, (1.0, 0.5), separation=separation,
+                                 objective=o, method="milp") for o in reorg.OBJECTIVES}
+    if not plans["max_time"].feasible:
+        assert not any(p.feasible for p in plans.values())
+        return
+    for own, plan in plans.items():
+        assert plan.objective == own and plan.cost(own) == pytest.approx(plan.time, rel=1e-12)
+        for other in plans.values():
+            assert plan.cost(own) <= other.cost(own) * (1 + 1e-9)
+
+
+def test_more_targets_than_vehicles_leaves_the_far_targets_free():
+    starts = [(0.0, 0.0), (0.0, 10.0)]
+    targets = [(100.0, 0.0), (3.0, 0.0), (100.0, 10.0), (3.0, 10.0)]
+    for objective in reorg.OBJECTIVES:
+        for method in ("dp", "exhaustive", "milp"):
+            plan = reorg.reorganize(starts, targets, objective=objective, method=method,
+                                    separation=2.0)
+            assert plan.assignment == (1, 3)
+            assert plan.cost("total_distance") == pytest.approx(6.0)
+
+
+def test_the_objectives_differ_on_one_instance():
+    # d(A, 1) = 1, d(B, 2) = 10, d(A, 2) = d(B, 1) = 6: the sums prefer A -> 1, B -> 2
+    # (11 against 12), the largest time A -> 2, B -> 1 (6 against 10)
+    starts = [(0.0, 0.0), (29 / 14, math.sqrt(36 - (15 / 14) ** 2))]
+    targets = [(1.0, 0.0), (-6.0, 0.0)]
+    for method in ("dp", "exhaustive", "assignment", "milp"):
+        plans = {o: reorg.reorganize(starts, targets, objective=o, method=method)
+                 for o in reorg.OBJECTIVES}
+        assert plans["total_distance"].assignment == plans["total_time"].assignment == (0, 1)
+        assert plans["max_time"].assignment == (1, 0)
+        assert plans["total_distance"].time == pytest.approx(11.0)
+        assert plans["max_time"].time == pytest.approx(6.0)
+        assert plans["max_time"].cost("total_distance") == pytest.approx(12.0)
+        assert plans["total_distance"].cost("max_time") == pytest.approx(10.0)
+
+
+@pytest.mark.parametrize(("call", "argument"), [
+    (lambda: reorg.reorganize([(0, 0)], [(1, 1)]).cost("fuel"), "objective"),
+    (lambda: reorg.dp_state_estimate(2, 3, 1, True, objective="fuel"), "objective"),
+    (lambda: reorg.execute_many([], []), "plans"),
+    (lambda: reorg.execute_many(reorg.reorganize([(0, 0)], [(1, 1)]), [[0.0]]), "plans"),
+    (lambda: reorg.execute_many([reorg.reorganize([(0, 0)], [(1, 1)])], []), "headings"),
+    (lambda: reorg.execute_many([reorg.reorganize([(0, 0)], [(1, 1)])], [[0.0, 1.0]]),
+     r"headings\[0\]"),
+    (lambda: reorg.execute_many([reorg.reorganize([(0, 0)], [(1, 1)])], [[0.0]], mode="fly"),
+     "mode"),
+    (lambda: reorg.execute(reorg.reorganize([(0, 0)], [(1, 1)]), [0.0]).keeps(0.0),
+     "separation"),
+])
+def test_objective_and_execution_arguments_are_checked(call, argument):
+    with pytest.raises(ValueError, match=argument):
+        call()
+
+
+# ---------------------------------------------------------------------------------------------
+# Execution by unicycles: many plans at once, the exact flow and the continuous-time certificate
+# ---------------------------------------------------------------------------------------------
+
+
+def _plans(count, seed=3):
+    rng = np.random.default_rng(seed)
+    plans, headings = [], []
+    for _ in range(count):
+        n = int(rng.integers(2, 5))
+        starts, targets, _ = reorg.random_instance(rng, n, side=8.0, spacing=1.5)
+        plans.append(reorg.reorganize(starts, targets, (1.0, 0.5), separation=1.0))
+        headings.append(rng.uniform(-np.pi, np.pi, n))
+    return plans, headings
+
+
+@pytest.mark.parametrize("mode", reorg.EXECUTION_MODES)
+def test_execute_many_equals_execute_one_plan_at_a_time(mode):
+    plans, headings = _plans(6)
+    together = reorg.execute_many(plans, headings, mode=mode)
+    for plan, h, run in zip(plans, headings, together, strict=True):
+        alone = reorg.execute(plan, h, mode=mode)
+        assert run.q.shape == alone.q.shape
+        np.testing.assert_allclose(run.q, alone.q, rtol=0, atol=1e-12)
+        assert run.separation_certificate == pytest.approx(alone.separation_certificate, abs=1e-12)
+        assert run.align_time == alone.align_time
+
+
+def _fine_flow(state, control, dt, substeps):
+    """Positions along one held-control step, by RK4 on many substeps (independent of the
+    library's closed-form flow)."""
+    out = [state[..., :2].copy()]
+    h = dt / substeps
+
+    def rhs(s):
+        return np.stack([control[..., 0] * np.cos(s[..., 2]), control[..., 0] * np.sin(s[..., 2]),
+                         control[..., 1]], axis=-1)
+
+    s = state.copy()
+    for _ in range(substeps):
+        k1 = rhs(s)
+        k2 = rhs(s + h / 2 * k1)
+        k3 = rhs(s + h / 2 * k2)
+        k4 = rhs(s + h * k3)
+        s = s + h / 6 * (k1 + 2 * k2 + 2 * k3 + k4)
+        out.append(s[..., :2].copy())
+    return np.stack(out), s
+
+
+@pytest.mark.parametrize("mode", reorg.EXECUTION_MODES)
+def test_the_certificate_bounds_the_distance_between_the_samples(mode):
+    plans, headings = _plans(4, seed=11)
+    for run in reorg.execute_many(plans, headings, mode=mode, dt=0.05):
+        n = run.q.shape[1]
+        if n < 2:
+            continue
+        # the steps integrated again by a fine RK4 with the same held controls
+        fine, ends = _fine_flow(run.q[:-1], run.u, 0.05, 40)        # (41, K - 1, N, 2)
+        np.testing.assert_allclose(ends, run.q[1:], rtol=0, atol=1e-9)   # the flow is exact
+        i, j = np.triu_indices(n, 1)
+        dense = float(np.linalg.norm(fine[:, :, i] - fine[:, :, j], axis=-1).min())
+        assert run.separation_certificate <= dense + 1e-9       # a lower bound between samples
+        assert dense <= run.min_separation + 1e-9
+        assert dense - run.separation_certificate < 1e-3        # and a tight one
+        verdict = run.keeps(1.0)
+        assert verdict == (True if run.separation_certificate >= 1.0 else
+                           False if run.min_separation < 1.0 else None)
+
+
+def test_a_coarse_certificate_still_holds_where_turning_bends_the_chords():
+    # a tight circle at a large step: the chords cut inside the arcs, the bound subtracts it
+    plan = reorg.reorganize([(0.0, 0.0), (0.0, 2.5)], [(3.0, 0.0), (3.0, 2.5)])
+    run = reorg.execute(plan, [np.pi / 2, -np.pi / 2], mode="track", dt=0.2)
+    fine, _ = _fine_flow(run.q[:-1], run.u, 0.2, 200)
+    dense = float(np.linalg.norm(fine[:, :, 0] - fine[:, :, 1], axis=-1).min())
+    assert run.separation_certificate <= dense + 1e-9 <= run.min_separation + 2e-9

@@ -74,8 +74,12 @@ __all__ = [
     "EXECUTION_MODES",
     "Execution",
     "execute",
+    "execute_many",
+    "OBJECTIVES",
 ]
 
+#: The criteria of Section 8.2 (p. 137-138): the largest travel time (the thesis' choice), the
+#: total travel time and the total distance.
 OBJECTIVES = ("max_time", "total_time", "total_distance")
 
 
@@ -795,7 +799,8 @@ class Reorganization:
     speeds : tuple of float
         ``speeds[i]`` is its speed.
     time : float
-        The objective's value (``inf`` when infeasible).
+        The value of the objective it minimised (``objective``): the largest travel time (s),
+        the total travel time (s) or the total distance (m); ``inf`` when infeasible.
     paths : tuple of Motion
         The motions.
     states_visited : int
@@ -811,6 +816,8 @@ class Reorganization:
     gap : float or None
         Relative optimality gap: 0 for a proven optimum, the MILP solver's gap when it stopped
         at its time limit, None where no bound is known (the DP with separation).
+    objective : str, default "max_time"
+        The criterion of Section 8.2 it minimised, one of :data:`OBJECTIVES`.
     """
 
     assignment: tuple
@@ -821,14 +828,55 @@ class Reorganization:
     status: ReorgStatus
     method: str
     gap: float | None = None
+    objective: str = "max_time"
 
     def __post_init__(self):
         object.__setattr__(self, "status", ReorgStatus(self.status))
+        if self.objective not in OBJECTIVES:
+            raise ValueError(f"objective must be one of {OBJECTIVES}; got {short(self.objective)}")
 
     @property
     def feasible(self) -> bool:
         """Whether a solution was found."""
         return self.status is not ReorgStatus.INFEASIBLE
+
+    def cost(self, objective: str) -> float:
+        """The plan's value under any criterion of Section 8.2, recomputed from its paths.
+
+        ``"total_distance"`` is ``sum_i |b_i - a_i|`` (the path lengths, detours included),
+        ``"total_time"`` is ``sum_i |b_i - a_i| / v_i`` and ``"max_time"`` is
+        ``max_i |b_i - a_i| / v_i``, the thesis' criterion (p. 137-138).  A plan minimised
+        under one criterion can so be compared with the others under every one.
+
+        Parameters
+        ----------
+        objective : {"max_time", "total_time", "total_distance"}
+
+        Returns
+        -------
+        float
+            In seconds (the times) or metres (the distance); ``inf`` for an infeasible plan.
+
+        Raises
+        ------
+        ValueError
+            If ``objective`` is not one of :data:`OBJECTIVES`.
+
+        Examples
+        --------
+        >>> plan = reorganize([[0, 0], [0, 3]], [[4, 0], [4, 3], [9, 9]], speeds=(1.0, 2.0),
+        ...                   objective="total_distance")
+        >>> plan.cost("total_distance"), plan.cost("max_time")
+        (8.0, 4.0)
+        """
+        if objective not in OBJECTIVES:
+            raise ValueError(f"objective must be one of {OBJECTIVES}; got {short(objective)}")
+        if not self.feasible:
+            return math.inf
+        if objective == "total_distance":
+            return float(sum(p.length for p in self.paths))
+        durations = [p.duration for p in self.paths]
+        return float(max(durations) if objective == "max_time" else sum(durations))
 
 
 def _check(starts, targets, speeds, separation, objective, obstacles):
@@ -989,7 +1037,12 @@ class _Instance:
         if gap is None and ReorgStatus(status) is ReorgStatus.OPTIMAL:
             gap = 0.0
         return Reorganization(tuple(int(j) for j in assignment), chosen, float(value), paths,
-                              visited, status, method, gap)
+                              visited, status, method, gap, self.objective)
+
+    def infeasible(self, visited, method) -> Reorganization:
+        """The result that says no solution was found."""
+        return Reorganization((), (), math.inf, (), visited, ReorgStatus.INFEASIBLE, method,
+                              objective=self.objective)
 
 
 #: Largest number of moves (vehicle, target, speed) for which the conflicts of all pairs are
@@ -1366,8 +1419,16 @@ def dp_state_estimate(n_vehicles: int, n_targets: int, n_speeds: int, separated:
     Returns
     -------
     int
+
+    Raises
+    ------
+    ValueError
+        If a count is not a positive integer or ``objective`` is not one of
+        :data:`OBJECTIVES`.
     """
     N, M = positive_integer(n_vehicles, "n_vehicles"), positive_integer(n_targets, "n_targets")
+    if objective not in OBJECTIVES:
+        raise ValueError(f"objective must be one of {OBJECTIVES}; got {short(objective)}")
     k = positive_integer(n_speeds, "n_speeds") if separated else 1
     return int(sum(math.comb(M, M - (N - 1 - i)) * k ** (i + 1) for i in range(N)))
 
@@ -1566,7 +1627,7 @@ def _dynamic_programme(inst: _Instance) -> Reorganization:
         if result < best_value:
             best_value, best_V = result, V
     if best_V is None:
-        return Reorganization((), (), math.inf, (), len(value), ReorgStatus.INFEASIBLE, "dp")
+        return inst.infeasible(len(value), "dp")
     assignment, S, V = [0] * N, full, best_V
     for i in range(N - 1, -1, -1):                                # Algorithm 4
         assignment[i] = best_target[(i, V, S)]
@@ -1597,7 +1658,7 @@ def _exhaustive(inst: _Instance) -> Reorganization:
                 continue
             best, best_solution = total, (targets, speed_idx)
     if best_solution is None:
-        return Reorganization((), (), math.inf, (), visited, ReorgStatus.INFEASIBLE, "exhaustive")
+        return inst.infeasible(visited, "exhaustive")
     return inst.solution(best_solution[0], best_solution[1], best, visited, ReorgStatus.OPTIMAL,
                          "exhaustive")
 
@@ -1613,7 +1674,7 @@ def _branch_and_bound(inst: _Instance, max_nodes: int = MAX_STATES) -> Reorganiz
     if dp_state_estimate(N, M, K, inst.separation is not None) <= max_nodes:
         start = _dynamic_programme(inst)
     else:
-        start = Reorganization((), (), math.inf, (), 0, ReorgStatus.INFEASIBLE, "dp")
+        start = inst.infeasible(0, "dp")
     incumbent = start.time
     best = (list(start.assignment), [inst.speeds.index(v) for v in start.speeds]) \
         if start.feasible else None
@@ -1663,7 +1724,7 @@ def _branch_and_bound(inst: _Instance, max_nodes: int = MAX_STATES) -> Reorganiz
             raise ValueError(f"branch and bound stopped after max_states = {max_nodes} nodes "
                              "without a collision-free solution: raise max_states, or relax the "
                              "separation")
-        return Reorganization((), (), math.inf, (), nodes, ReorgStatus.INFEASIBLE, "branch_and_bound")
+        return inst.infeasible(nodes, "branch_and_bound")
     return inst.solution(best[0], best[1], incumbent, nodes + start.states_visited,
                          ReorgStatus.OPTIMAL if complete else ReorgStatus.FEASIBLE, "branch_and_bound")
 
@@ -1706,7 +1767,7 @@ def _assignment(inst: _Instance) -> Reorganization:
         return bool(np.all(matching >= 0))
 
     def infeasible():
-        return Reorganization((), (), math.inf, (), solves, ReorgStatus.INFEASIBLE, "assignment")
+        return inst.infeasible(solves, "assignment")
 
     if not perfect(finite):
         return infeasible()
@@ -1774,7 +1835,7 @@ def _milp(inst: _Instance, time_limit: float | None, started: float | None = Non
     vehicle, target, speed, cost = _moves(inst)
     n = len(vehicle)
     if n == 0 or len(np.unique(vehicle)) < N:
-        return Reorganization((), (), math.inf, (), 0, ReorgStatus.INFEASIBLE, "milp")
+        return inst.infeasible(0, "milp")
     epigraph = inst.objective == "max_time"
     n_var = n + int(epigraph)
     # HiGHS takes coefficients of 1e15 for errors and tiny ones for zeros: hand it the costs
@@ -1804,7 +1865,7 @@ def _milp(inst: _Instance, time_limit: float | None, started: float | None = Non
     # the assignment without the separation: a lower bound (exact, polynomial), also on z
     relaxed = _assignment(inst)
     if not relaxed.feasible:
-        return Reorganization((), (), math.inf, (), 0, ReorgStatus.INFEASIBLE, "milp")
+        return inst.infeasible(0, "milp")
     bound = relaxed.time
     lower_z = [relaxed.time * scale] if epigraph else []
     by_vehicle = [np.flatnonzero(vehicle == k) for k in range(N)]
@@ -1928,7 +1989,7 @@ def _milp(inst: _Instance, time_limit: float | None, started: float | None = Non
         solves += 1
         nodes += int(getattr(result, "mip_node_count", 0) or 0)
         if result.status == 2:      # the program with a subset of the constraints: exact
-            return Reorganization((), (), math.inf, (), nodes, ReorgStatus.INFEASIBLE, "milp")
+            return inst.infeasible(nodes, "milp")
         dual = getattr(result, "mip_dual_bound", None)
         if dual is not None and np.isfinite(dual):
             bound = max(bound, float(dual) / scale)
@@ -2003,10 +2064,15 @@ class Execution:
         How long the vehicles turned on the spot before the plan's clock started (s); 0 in
         mode "track".
     min_separation : float
-        Smallest distance between two vehicles over the samples (m).
+        Smallest distance between two vehicles over the samples (m): an upper bound of the
+        least distance in continuous time (every sample is an exact state).
     separation_certificate : float
-        A lower bound of the distance between two vehicles at *every* instant: the sampled
-        minimum less ``v_max dt`` (two vehicles each within ``v_max dt / 2`` of a sample).
+        A lower bound of the distance between two vehicles at *every* instant of
+        ``[0, t[-1]]`` of the continuous-time motion (m).  On a step each vehicle moves with
+        its control held, along an arc (integrated exactly), which stays within
+        ``|v w| dt^2 / 8`` of the chord between its two samples; the bound is the least, over
+        the steps and the pairs, of the exact closest approach of the two chords less both
+        vehicles' deviations.  With ``min_separation`` it brackets the true least distance.
     max_deviation : float
         Largest distance from a vehicle to its planned position (m).
     arrival_error : float
@@ -2034,6 +2100,33 @@ class Execution:
         """
         return _pairwise_minimum(self.q[:, :, :2])
 
+    def keeps(self, separation: float) -> bool | None:
+        """Whether the vehicles stayed ``separation`` apart at every instant of the run (8.1).
+
+        Parameters
+        ----------
+        separation : float
+            The distance ``epsilon`` (m), positive.
+
+        Returns
+        -------
+        bool or None
+            True when ``separation_certificate`` proves it for continuous time, False when
+            a sample (an exact state) is closer, None when neither is proved (the certificate
+            below ``separation``, every sample at or above it).
+
+        Raises
+        ------
+        ValueError
+            If ``separation`` is not a positive number.
+        """
+        separation = positive_number(separation, "separation")
+        if self.separation_certificate >= separation:
+            return True
+        if self.min_separation < separation:
+            return False
+        return None
+
 
 def _pairwise_minimum(points) -> np.ndarray:
     """Smallest pairwise distance at each instant of ``points`` (K, N, 2)."""
@@ -2042,6 +2135,43 @@ def _pairwise_minimum(points) -> np.ndarray:
         return np.full(points.shape[0], np.inf)
     i, j = np.triu_indices(n, 1)
     return np.linalg.norm(points[:, i] - points[:, j], axis=-1).min(axis=1)
+
+
+def _continuous_certificate(q, u, dt: float) -> float:
+    """A lower bound of the least pairwise distance of unicycles between their samples.
+
+    ``q`` (K, N, 3) are exact states and ``u`` (K - 1, N, 2) the controls held on each step.
+    On a step, vehicle ``i`` moves along an arc with ``|p''| = |v_i w_i|``, so it stays within
+    ``|v_i w_i| dt^2 / 8`` of the chord between its samples (the error of linear
+    interpolation); the chords of two vehicles have a relative motion linear in time, whose
+    closest approach to zero is exact.
+    """
+    n = q.shape[1]
+    if n < 2 or len(u) == 0:
+        return float(_pairwise_minimum(q[:, :, :2]).min())
+    i, j = np.triu_indices(n, 1)
+    r = q[:, i, :2] - q[:, j, :2]
+    r0, d = r[:-1], r[1:] - r[:-1]
+    dd = np.einsum("kpc,kpc->kp", d, d)
+    with np.errstate(divide="ignore", invalid="ignore"):
+        s = np.where(dd > 0, -np.einsum("kpc,kpc->kp", r0, d) / np.where(dd > 0, dd, 1.0), 0.0)
+    s = np.clip(s, 0.0, 1.0)
+    closest = np.linalg.norm(r0 + s[..., None] * d, axis=-1)
+    bend = dt**2 / 8 * np.abs(u[..., 0] * u[..., 1])
+    return float((closest - bend[:, i] - bend[:, j]).min())
+
+
+def _unicycle_step(state, v, w, dt: float) -> np.ndarray:
+    """The exact flow of the unicycle (2.17) over ``dt`` with ``(v, w)`` held: an arc whose
+    chord has length ``v dt sin(w dt / 2) / (w dt / 2)`` along ``theta + w dt / 2``."""
+    phi = w * dt
+    chord = v * dt * np.sinc(phi / (2 * np.pi))
+    middle = state[..., 2] + phi / 2
+    out = np.empty_like(state)
+    out[..., 0] = state[..., 0] + chord * np.cos(middle)
+    out[..., 1] = state[..., 1] + chord * np.sin(middle)
+    out[..., 2] = state[..., 2] + phi
+    return out
 
 
 def _reference(path: Motion, t: np.ndarray, eps: float = 1e-4):
@@ -2062,6 +2192,27 @@ def _reference(path: Motion, t: np.ndarray, eps: float = 1e-4):
             on = moving & (t >= start) & (t < end)
             turn[on] = np.sign(piece.sweep) * path.speed / piece.radius
     return p, heading, speed, turn
+
+
+def _execution_plan(plan, headings, v_max, w_max: float, plan_name: str, headings_name: str):
+    """Check one plan and its headings for execution; return the headings and the speed
+    limit (default 1.5 times the plan's fastest speed)."""
+    if not isinstance(plan, Reorganization):
+        raise ValueError(f"{plan_name} must be a Reorganization; got {type(plan).__name__}")
+    if not plan.feasible:
+        raise ValueError(f"{plan_name} is infeasible: there is nothing to execute")
+    headings = real_array(headings, headings_name, shape=(len(plan.paths),))
+    fastest = max(p.speed for p in plan.paths)
+    v_max = 1.5 * fastest if v_max is None else positive_number(v_max, "v_max")
+    for i, path in enumerate(plan.paths):
+        if v_max < path.speed:
+            raise ValueError(f"v_max={v_max} is below vehicle {i}'s planned speed {path.speed}"
+                             + ("" if plan_name == "plan" else f" in {plan_name}"))
+        for piece in path.pieces:
+            if piece.kind == "arc" and path.speed / piece.radius > w_max + 1e-12:
+                raise ValueError(f"vehicle {i}'s path has an arc of radius {piece.radius:.3g} m "
+                                 f"that needs a turn rate above w_max={w_max}")
+    return headings, v_max
 
 
 def execute(plan: Reorganization, headings, mode: str = "track", dt: float = 0.01,
@@ -2085,6 +2236,11 @@ def execute(plan: Reorganization, headings, mode: str = "track", dt: float = 0.0
       which it arrives, less than ``speed dt``), and the vehicles stand apart at their starts
       while they turn.  Arcs need ``speed / radius <= w_max``.
 
+    The control is held on each step of ``dt`` and the unicycle integrated exactly (under a
+    constant ``(v, w)`` it moves along an arc), so the samples are states of the
+    continuous-time system and ``Execution.separation_certificate`` bounds the distance
+    between the samples too.  :func:`execute_many` runs many plans at once.
+
     Parameters
     ----------
     plan : Reorganization
@@ -2093,7 +2249,7 @@ def execute(plan: Reorganization, headings, mode: str = "track", dt: float = 0.0
         Initial headings (rad) of the vehicles.
     mode : {"track", "align_first"}
     dt : float, default 0.01
-        Step (s) of the simulation (RK4 with the control held).
+        Step (s) of the simulation (the control held on each).
     v_max : float, optional
         Speed limit (m/s); default 1.5 times the fastest planned speed.
     w_max : float, default 1.0
@@ -2120,76 +2276,154 @@ def execute(plan: Reorganization, headings, mode: str = "track", dt: float = 0.0
     >>> bool(run.max_deviation < 0.01 and run.min_separation > 2.9)
     True
     """
-    if not isinstance(plan, Reorganization):
-        raise ValueError(f"plan must be a Reorganization; got {type(plan).__name__}")
-    if not plan.feasible:
-        raise ValueError("plan is infeasible: there is nothing to execute")
-    n = len(plan.paths)
-    headings = real_array(headings, "headings", shape=(n,))
+    headings, v_max = _execution_plan(plan, headings, v_max, _turn_limit(w_max), "plan",
+                                      "headings")
+    options = _execution_options(mode, dt, w_max, gains, settle)
+    return _simulate([plan], headings[None, :], np.array([v_max]), *options)[0]
+
+
+def execute_many(plans, headings, mode: str = "track", dt: float = 0.01,
+                 v_max: float | None = None, w_max: float = 1.0, gains=(2.0, 4.0, 3.0),
+                 settle: float = 2.0) -> list:
+    """Many plans executed by unicycles at once, vectorised over the plans.
+
+    Each plan runs as :func:`execute` runs it, with the same options; the plans with the same
+    number of vehicles are simulated together, one array operation per step for all of
+    them, so a study of many seeded instances costs about one simulation.
+
+    Parameters
+    ----------
+    plans : sequence of Reorganization
+        Feasible plans.
+    headings : sequence of array_like
+        ``headings[b]``, shape (N_b,): the initial headings (rad) for ``plans[b]``.
+    mode : {"track", "align_first"}
+    dt : float, default 0.01
+        Step (s).
+    v_max : float, optional
+        Speed limit (m/s); default, for each plan, 1.5 times its fastest planned speed.
+    w_max : float, default 1.0
+        Turn-rate limit (rad/s).
+    gains : (float, float, float), default (2, 4, 3)
+        ``(k1, k2, k3)``, positive.
+    settle : float, default 2.0
+        Time simulated after each plan's last arrival (s).
+
+    Returns
+    -------
+    list of Execution
+        One per plan, in order; each equals ``execute(plans[b], headings[b], ...)``.
+
+    Raises
+    ------
+    ValueError
+        As :func:`execute`, naming the plan (``plans[b]``); and for ``plans`` and ``headings``
+        of different lengths or an empty ``plans``.
+
+    Examples
+    --------
+    >>> plans = [reorganize([[0.0, 0.0], [0.0, 3.0]], [[4.0, y], [4.0, 3.0]]) for y in (0.0, 1.0)]
+    >>> runs = execute_many(plans, [[0.0, 0.0], [0.5, 0.0]], mode="align_first")
+    >>> [bool(run.keeps(1.0)) for run in runs]
+    [True, True]
+    """
+    if isinstance(plans, Reorganization):
+        raise ValueError("plans must be a sequence of Reorganization; for one plan use execute")
+    try:
+        plans = list(plans)
+        headings = list(headings)
+    except TypeError:
+        raise ValueError("plans and headings must be sequences (one array of headings per "
+                         "plan)") from None
+    if not plans:
+        raise ValueError("plans must hold at least one plan")
+    if len(headings) != len(plans):
+        raise ValueError(f"headings must give one array per plan ({len(plans)}); got "
+                         f"{len(headings)}")
+    w_limit = _turn_limit(w_max)
+    checked = [_execution_plan(plan, h, v_max, w_limit, f"plans[{b}]", f"headings[{b}]")
+               for b, (plan, h) in enumerate(zip(plans, headings, strict=True))]
+    options = _execution_options(mode, dt, w_max, gains, settle)
+    groups: dict = {}
+    for b, plan in enumerate(plans):
+        groups.setdefault(len(plan.paths), []).append(b)
+    runs: list = [None] * len(plans)
+    for members in groups.values():
+        results = _simulate([plans[b] for b in members],
+                            np.array([checked[b][0] for b in members]),
+                            np.array([checked[b][1] for b in members]), *options)
+        for b, run in zip(members, results, strict=True):
+            runs[b] = run
+    return runs
+
+
+def _turn_limit(w_max) -> float:
+    return positive_number(w_max, "w_max")
+
+
+def _execution_options(mode, dt, w_max, gains, settle):
+    """Check the options shared by :func:`execute` and :func:`execute_many`."""
     if mode not in EXECUTION_MODES:
         raise ValueError(f"mode must be one of {EXECUTION_MODES}; got {mode!r}")
     dt = positive_number(dt, "dt")
     w_max = positive_number(w_max, "w_max")
-    fastest = max(p.speed for p in plan.paths)
-    v_max = 1.5 * fastest if v_max is None else positive_number(v_max, "v_max")
     gains = real_array(gains, "gains", shape=(3,))
     if np.any(gains <= 0):
         raise ValueError(f"gains must be positive; got {gains.tolist()}")
     settle = positive_number(settle, "settle")
-    for i, path in enumerate(plan.paths):
-        if v_max < path.speed:
-            raise ValueError(f"v_max={v_max} is below vehicle {i}'s planned speed {path.speed}")
-        for piece in path.pieces:
-            if piece.kind == "arc" and path.speed / piece.radius > w_max + 1e-12:
-                raise ValueError(f"vehicle {i}'s path has an arc of radius {piece.radius:.3g} m "
-                                 f"that needs a turn rate above w_max={w_max}")
+    return mode, dt, w_max, gains, settle
+
+
+def _simulate(plans, headings, v_max, mode, dt, w_max, gains, settle) -> list:
+    """Plans with the same number of vehicles N executed together: ``headings`` (B, N),
+    ``v_max`` (B,).  Each vehicle depends on its own reference only, so every plan's run is
+    the one it would have alone (simulated up to its own horizon)."""
+    B, n = headings.shape
     k1, k2, k3 = gains
-    first = np.array([_reference(path, np.zeros(1))[1][0] for path in plan.paths])
+    first = np.array([[_reference(path, np.zeros(1))[1][0] for path in plan.paths]
+                      for plan in plans])
     turn = np.abs(wrap_angle(first - headings))
     # on the step grid, so that the shifted plan is sampled where the vehicles are
-    align = float(np.ceil(turn.max() / w_max / dt - 1e-9) * dt) if mode == "align_first" else 0.0
-    horizon = align + max(p.duration for p in plan.paths) + settle
-    steps = int(np.ceil(horizon / dt))
-    t = dt * np.arange(steps + 1)
-    refs = [_reference(path, t - align) for path in plan.paths]
-    q = np.zeros((steps + 1, n, 3))
-    q[0, :, :2] = [path.start for path in plan.paths]
-    q[0, :, 2] = headings
-    u = np.zeros((steps, n, 2))
-
-    def rhs(state, control):
-        return np.column_stack([control[:, 0] * np.cos(state[:, 2]),
-                                control[:, 0] * np.sin(state[:, 2]), control[:, 1]])
-
-    for k in range(steps):
+    align = (np.ceil(turn.max(axis=1) / w_max / dt - 1e-9) * dt if mode == "align_first"
+             else np.zeros(B))
+    horizon = align + np.array([max(p.duration for p in plan.paths) for plan in plans]) + settle
+    steps = np.ceil(horizon / dt).astype(int)
+    t = dt * np.arange(int(steps.max()) + 1)
+    p_d = np.empty((len(t), B, n, 2))
+    theta_d, v_d, w_d = (np.empty((len(t), B, n)) for _ in range(3))
+    for b, plan in enumerate(plans):
+        for i, path in enumerate(plan.paths):
+            p_d[:, b, i], theta_d[:, b, i], v_d[:, b, i], w_d[:, b, i] = _reference(
+                path, t - align[b])
+    q = np.zeros((len(t), B, n, 3))
+    q[0, :, :, :2] = [[path.start for path in plan.paths] for plan in plans]
+    q[0, :, :, 2] = headings
+    u = np.zeros((len(t) - 1, B, n, 2))
+    limit = v_max[:, None]
+    for k in range(len(t) - 1):
         state = q[k]
-        if t[k] < align - 1e-12:          # turn on the spot, landing on the heading exactly
-            w = np.clip(wrap_angle(first - state[:, 2]) / dt, -w_max, w_max)
-            control = np.column_stack([np.zeros(n), w])
-        else:
-            p_d = np.array([r[0][k] for r in refs])
-            theta_d = np.array([r[1][k] for r in refs])
-            v_d = np.array([r[2][k] for r in refs])
-            w_d = np.array([r[3][k] for r in refs])
-            dx, dy = (p_d - state[:, :2]).T
-            cos, sin = np.cos(state[:, 2]), np.sin(state[:, 2])
-            e1, e2 = cos * dx + sin * dy, -sin * dx + cos * dy
-            e3 = wrap_angle(theta_d - state[:, 2])
-            control = np.column_stack([
-                np.clip(v_d * np.cos(e3) + k1 * e1, -v_max, v_max),
-                np.clip(w_d + k2 * v_d * e2 + k3 * np.sin(e3), -w_max, w_max)])
-        u[k] = control
-        k_1 = rhs(state, control)
-        k_2 = rhs(state + dt / 2 * k_1, control)
-        k_3 = rhs(state + dt / 2 * k_2, control)
-        k_4 = rhs(state + dt * k_3, control)
-        q[k + 1] = state + dt / 6 * (k_1 + 2 * k_2 + 2 * k_3 + k_4)
-    reference = np.stack([r[0] for r in refs], axis=1)
-    separation = _pairwise_minimum(q[:, :, :2])
-    targets = np.array([path.end for path in plan.paths])
-    return Execution(
-        t=t, q=q, reference=reference, u=u, mode=mode, align_time=align,
-        min_separation=float(separation.min()),
-        separation_certificate=float(separation.min() - v_max * dt),
-        max_deviation=float(np.linalg.norm(q[:, :, :2] - reference, axis=-1).max()),
-        arrival_error=float(np.linalg.norm(q[-1, :, :2] - targets, axis=-1).max()))
+        theta = state[..., 2]
+        dx, dy = p_d[k, ..., 0] - state[..., 0], p_d[k, ..., 1] - state[..., 1]
+        cos, sin = np.cos(theta), np.sin(theta)
+        e1, e2 = cos * dx + sin * dy, -sin * dx + cos * dy
+        e3 = wrap_angle(theta_d[k] - theta)
+        v = np.clip(v_d[k] * np.cos(e3) + k1 * e1, -limit, limit)
+        w = np.clip(w_d[k] + k2 * v_d[k] * e2 + k3 * np.sin(e3), -w_max, w_max)
+        turning = (t[k] < align - 1e-12)[:, None]    # turn on the spot, landing on the heading
+        v = np.where(turning, 0.0, v)
+        w = np.where(turning, np.clip(wrap_angle(first - theta) / dt, -w_max, w_max), w)
+        u[k, ..., 0], u[k, ..., 1] = v, w
+        q[k + 1] = _unicycle_step(state, v, w, dt)
+    runs = []
+    for b, plan in enumerate(plans):
+        last = int(steps[b]) + 1
+        q_b, u_b, reference = q[:last, b], u[: last - 1, b], p_d[:last, b]
+        targets = np.array([path.end for path in plan.paths])
+        runs.append(Execution(
+            t=t[:last].copy(), q=q_b.copy(), reference=reference.copy(), u=u_b.copy(),
+            mode=mode, align_time=float(align[b]),
+            min_separation=float(_pairwise_minimum(q_b[:, :, :2]).min()),
+            separation_certificate=_continuous_certificate(q_b, u_b, dt),
+            max_deviation=float(np.linalg.norm(q_b[:, :, :2] - reference, axis=-1).max()),
+            arrival_error=float(np.linalg.norm(q_b[-1, :, :2] - targets, axis=-1).max())))
+    return runs
