@@ -1,5 +1,7 @@
 """Chapter 7: formation tree, relative models, explicit formation laws and the two-layer loop."""
 
+import dataclasses
+
 import numpy as np
 import pytest
 from scipy.integrate import quad_vec
@@ -7,6 +9,7 @@ from scipy.linalg import expm
 
 from thesislib import formation as fm
 from thesislib.explicit import solve_online
+from thesislib.geometry import rotation_matrix
 from thesislib.models import unicycle_exact
 
 DESIGN = fm.FormationLayerDesign()
@@ -388,3 +391,111 @@ def test_final_alignment_removes_the_frozen_lateral_errors():
     assert before > 0.2          # (7.13) at v_n = 0 cannot remove them
     assert after <= 0.051
     assert aligned.largest_wheel_speed() <= aligned.wheel_limit + 1e-9
+
+
+# ---------------------------------------------------------------------------------------------
+# Section 7.5.3: the trajectory layer updated every k samples, and what the vehicles receive
+# ---------------------------------------------------------------------------------------------
+
+GOAL = (16.0, 4.0, 0.245)
+
+
+class RecordingLayer(fm.TrajectoryLayer):
+    """The trajectory layer, keeping every plan it returns with the time it was asked at."""
+
+    def __init__(self, *args, **kwargs):
+        super().__init__(*args, **kwargs)
+        self.plans = []
+
+    def solve(self, t, q, previous=None):
+        plan = super().solve(t, q, previous)
+        self.plans.append((t, plan))
+        return plan
+
+
+def test_period_one_with_a_reused_layer_is_the_loop_of_every_sample(diamond, laws, seeded_run):
+    layer = fm.TrajectoryLayer(GOAL, slots=fm.formation_slots(diamond))
+    for _ in range(2):   # the same layer twice: a reused layer carries nothing over
+        run = fm.simulate(diamond, placement(diamond), GOAL, 20.0, laws=laws, trajectory_layer=layer,
+                          trajectory_period=1)
+        assert run.trajectory_period == 1
+        np.testing.assert_array_equal(run.reference, seeded_run.reference)
+        np.testing.assert_array_equal(run.u_reference, seeded_run.u_reference)
+        for name in diamond.vehicles:
+            np.testing.assert_array_equal(run.vehicles[name].q, seeded_run.vehicles[name].q)
+            np.testing.assert_array_equal(run.vehicles[name].error, seeded_run.vehicles[name].error)
+        assert run.statuses == seeded_run.statuses and run.arrival_time == seeded_run.arrival_time
+    assert "held plan" not in seeded_run.sources and "held" not in seeded_run.statuses
+
+
+@pytest.fixture(scope="module")
+def held_run(diamond, laws):
+    layer = RecordingLayer(GOAL, slots=fm.formation_slots(diamond))
+    run = fm.simulate(diamond, placement(diamond), GOAL, 6.0, laws=laws, trajectory_layer=layer,
+                      trajectory_period=5, check_online=False)
+    return run, layer.plans
+
+
+def test_between_updates_the_vehicles_follow_the_last_plan_shifted_in_time(held_run):
+    run, plans = held_run
+    period, delta = 5, 0.1
+    assert [t for t, _ in plans] == pytest.approx([j * period * delta for j in range(12)])
+    assert all(plan.success for _, plan in plans)
+    for j, (_, plan) in enumerate(plans):
+        rows = slice(j * period, (j + 1) * period)
+        # the applied wheel speeds of the period are the plan's first rows (clipped to 0.7)
+        np.testing.assert_array_equal(run.u_reference[rows], np.clip(plan.u[:period], -0.7, 0.7))
+        assert run.sources[rows] == ("plan",) + ("held plan",) * (period - 1)
+        assert run.statuses[j * period + 1:(j + 1) * period] == ("held",) * (period - 1)
+    assert np.count_nonzero(run.solve_times) == len(plans)
+
+
+def test_a_longer_period_changes_the_run_within_the_limits(held_run, seeded_run):
+    run, _ = held_run
+    every = seeded_run.reference[: len(run.t)]
+    assert np.max(np.abs(run.reference - every)) > 1e-3     # the held plans drive another path
+    np.testing.assert_array_equal(run.reference[0], every[0])
+    assert run.largest_wheel_speed() <= 1.0 + 1e-12
+    assert np.max(np.abs(run.u_reference)) <= 0.7 + 1e-12
+
+
+def test_transmitted_bytes_count_the_arrays_the_vehicles_receive(diamond, held_run, seeded_run):
+    run, plans = held_run
+    counted = fm.transmitted_bytes(run)
+    every = fm.transmitted_bytes(seeded_run)
+    steps = len(run.t) - 1
+    # independently: float64 wheel speeds (2), the reference's pose (3), the parent's pose (3)
+    control, pose = np.zeros(2).nbytes, np.zeros(3).nbytes
+    trajectory = plans[0][1].q.nbytes                     # a whole predicted trajectory
+    assert trajectory == 8 * 3 * (round(3.2 / 0.1) + 1) == 792
+    for name in diamond.vehicles:
+        poses = pose * (1 if diamond.parent(name) == fm.REFERENCE else 2)
+        assert counted[name]["scheme"] == control + poses == every[name]["scheme"]
+        assert counted[name]["samples"] == steps        # the reference is not stopped by 6 s
+        # one whole trajectory per update, spread over the period's samples
+        assert counted[name]["whole_trajectories"] == pytest.approx(
+            poses + trajectory * len(plans) / steps, rel=1e-12)
+        # every sample an update: one trajectory per sample while the layer steers
+        assert every[name]["whole_trajectories"] == poses + trajectory
+        assert every[name]["samples"] == round(seeded_run.arrival_time / 0.1)
+    assert counted["L"]["scheme"] == 40 and counted["C"]["scheme"] == 64
+
+
+@pytest.mark.parametrize("period", [0, 2.5, "5", 33, True])
+def test_trajectory_period_is_checked(diamond, laws, period):
+    with pytest.raises(ValueError, match="trajectory_period"):
+        fm.simulate(diamond, placement(diamond), GOAL, 1.0, laws=laws, trajectory_period=period)
+
+
+def test_transmitted_bytes_refuses_what_it_cannot_count(diamond, laws, seeded_run):
+    with pytest.raises(ValueError, match="run must be a FormationRun"):
+        fm.transmitted_bytes("run")
+    with pytest.raises(ValueError, match="run must carry"):
+        fm.transmitted_bytes(dataclasses.replace(seeded_run, messages={}))
+    # every vehicle at its place of the goal's formation: the layer stops at the first sample
+    at_goal = {v: (*(np.array(GOAL[:2]) + rotation_matrix(GOAL[2]) @ diamond.desired_position(v)),
+                   GOAL[2]) for v in diamond.vehicles}
+    parked = fm.simulate(diamond, at_goal, GOAL, 0.2, laws=laws, reference_start=GOAL)
+    assert parked.arrival_time == 0.0
+    with pytest.raises(ValueError, match="no sample was steered"):
+        fm.transmitted_bytes(parked)

@@ -49,7 +49,7 @@ plotting, report
 
 from .explicit import condensed_qp, solve_explicit, solve_online
 from .feedback import KAuxParameters, TargetSet, k_aux, k_aux_law
-from .formation import Edge, Formation, formation_laws
+from .formation import Edge, Formation, formation_laws, transmitted_bytes
 from .formation import simulate as simulate_formation
 from .geometry import closest_point, rotation_matrix, wrap_angle
 from .lqr import care, riccati_ode, sampled_data_lqr, zero_order_hold
@@ -132,6 +132,7 @@ __all__ = [
     "solve_online",
     "stabilize",
     "stabilizer",
+    "transmitted_bytes",
     "unicycle",
     "wheel_speed_robot",
     "wrap_angle",

@@ -74,6 +74,7 @@ __all__ = [
     "formation_slots",
     "fitted_reference",
     "simulate",
+    "transmitted_bytes",
 ]
 
 #: Default name of the root of the formation tree.
@@ -1071,15 +1072,17 @@ class FormationRun:
         Its wheel speeds.
     vehicles : dict of str to VehicleRun
     solve_times : numpy.ndarray
-        Wall time (s) of the trajectory layer's solves (one per ``delta``).
+        Wall time (s) of the trajectory layer's solves (one entry per ``delta``; 0 where it
+        did not solve: between updates and after the stop).
     statuses : tuple of str
-        Their solver statuses.
+        Their solver statuses (``"held"`` between updates, ``"arrived"`` after the stop).
     fallback : numpy.ndarray of bool
         Where a solve failed and the plan in force (or the fallback: k_aux, or a stop among
         obstacles) was used.
     sources : tuple of str
-        What produced the reference's control at each solve: ``"plan"``, ``"previous plan"``,
-        ``"fallback"`` (:class:`~thesislib.mpc.PlanFollower`) or ``"arrived"``.
+        What produced the reference's control in each trajectory-layer interval: ``"plan"``,
+        ``"previous plan"``, ``"fallback"`` (:class:`~thesislib.mpc.PlanFollower`),
+        ``"held plan"`` (between updates, ``trajectory_period > 1``) or ``"arrived"``.
     clipped : numpy.ndarray
         How far each such control lay outside the layer's bounds before it was clipped.
     laws : dict of str to VehicleLaw
@@ -1091,7 +1094,22 @@ class FormationRun:
     wheel_limit : float
         The wheel-speed limit of the run.
     arrival_time : float
-        When the reference vehicle entered the goal's target set Sigma (inf if it did not).
+        When the trajectory layer found the reference vehicle in the goal's target set Sigma
+        and stopped it (inf if it did not); with ``trajectory_period = k`` this is an update
+        instant, a multiple of ``k * delta``.
+    trajectory_period : int, default 1
+        The trajectory layer's update period, in its samples ``delta`` (see :func:`simulate`).
+    messages : dict of str to dict of str to numpy.ndarray
+        ``messages[vehicle][item]``, shape (K,): the bytes (``nbytes``) of each array the loop
+        passed to the vehicle at each formation-layer sample: ``"u_trajectory"`` (the trajectory
+        layer's wheel speeds), ``"reference"`` (the reference vehicle's pose) and, for a vehicle
+        whose parent is not the reference, ``"parent"`` (the parent's pose).  See
+        :func:`transmitted_bytes`.
+    trajectory_bytes : numpy.ndarray of int, shape (K,)
+        Per formation-layer sample: the bytes of the trajectory layer's whole predicted
+        trajectory (the states ``Plan.q`` of the plan just computed, ``(Np + 1) x 3`` float64)
+        at the samples where the layer solved, 0 elsewhere: what the loop would pass to every
+        vehicle if it sent predicted trajectories instead of the control.
     """
 
     t: np.ndarray
@@ -1109,6 +1127,10 @@ class FormationRun:
     obstacles: tuple = ()
     wheel_limit: float = 1.0
     arrival_time: float = math.inf
+    trajectory_period: int = 1
+    messages: dict = field(default_factory=dict, repr=False)
+    trajectory_bytes: np.ndarray = field(default_factory=lambda: np.zeros(0, dtype=int),
+                                         repr=False)
 
     def largest_wheel_speed(self) -> float:
         """The largest wheel speed over every vehicle, wheel and instant.
@@ -1426,12 +1448,20 @@ def simulate(formation: Formation, q0s, goal, t_final: float, *,
              reference_start=None, laws: dict | None = None,
              trajectory_layer: TrajectoryLayer | None = None, plant_substeps: int = 10,
              check_online: bool = True, stop_at_goal: bool = True, align_at_goal: bool = False,
-             progress: Callable | None = None) -> FormationRun:
+             trajectory_period: int = 1, progress: Callable | None = None) -> FormationRun:
     """Run the two-layer scheme of Section 7.5.3 from an initial placement to a goal.
 
     Every vehicle, the reference included, is simulated with the nonlinear model (7.6)-(7.8).
     Each vehicle applies ``u = u_trajectory + du``, where ``u_trajectory`` is the reference
     vehicle's control and ``du`` its own formation correction.
+
+    What passes between the vehicles is explicit: at every formation-layer sample each vehicle
+    computes its correction from its own pose and a message of arrays, the trajectory layer's
+    control ``u_trajectory`` (2 wheel speeds), the reference vehicle's pose and, for a vehicle
+    whose parent is not the reference, the parent's pose; the bytes of every message are
+    recorded (``FormationRun.messages``, :func:`transmitted_bytes`).  Section 7.5.3: "For the
+    Trajectory Controller, the control law is computed centrally and then communicated to each
+    vehicle. The frequency of update might be relatively low".
 
     Parameters
     ----------
@@ -1468,8 +1498,23 @@ def simulate(formation: Formation, q0s, goal, t_final: float, *,
         Also solve every vehicle's QP online (DAQP) at every step and record the difference.
     stop_at_goal : bool
         Once the reference vehicle is in the target set Sigma of the goal (its pose within
-        0.05 m and 0.1 rad, to 1e-6), the trajectory layer stops it (zero wheel speeds) instead of
-        solving on; the time is ``FormationRun.arrival_time``.
+        0.05 m and 0.1 rad, to 1e-6) at an update instant of the trajectory layer, the layer
+        stops it (zero wheel speeds) instead of solving on; the time is
+        ``FormationRun.arrival_time``.
+    trajectory_period : int, default 1
+        Update period of the trajectory layer, in its samples ``delta`` (Section 7.5.3: "The
+        frequency of update might be relatively low").  The layer solves (7.17) at the instants
+        ``j k delta`` only (``k = trajectory_period``); in between, the vehicles keep following
+        the last accepted plan, shifted in time: in the ``i``-th interval after the plan was
+        accepted they apply its row ``u[i]`` (its optimised controls, then its tail law along
+        its prediction), clipped to the layer's bounds like every applied control.  Only the
+        plan's control sequence is held; the reference's pose is simulated, not taken from the
+        plan's prediction, and the formation layer acts at every sample as before.  The stop of
+        ``stop_at_goal`` is a decision of the layer too, taken at its update instants.  After a
+        failed solve the rest of the last accepted plan is followed on (the rule of
+        :class:`~thesislib.mpc.PlanFollower`); the next solve is warm-started from the last
+        accepted plan.  The default 1 is the loop of every sample.  At most the horizon
+        ``Tp / delta``, so that a plan covers the period.
     align_at_goal : bool, default False
         Once the reference has stopped (``stop_at_goal``), replace the formation layer by a
         final alignment: each vehicle drives to its place next to its parent, ``p_parent +
@@ -1488,8 +1533,9 @@ def simulate(formation: Formation, q0s, goal, t_final: float, *,
     Raises
     ------
     ValueError
-        For a malformed argument, an obstacle that covers a start or the goal or lies within
-        the clearance of a slot (:func:`formation_slots`) at the start, or a prebuilt
+        For a malformed argument (``trajectory_period`` not a positive integer or longer than
+        the trajectory layer's horizon), an obstacle that covers a start or the goal or lies
+        within the clearance of a slot (:func:`formation_slots`) at the start, or a prebuilt
         ``laws`` or ``trajectory_layer`` that contradicts the arguments beside it.
     """
     if not isinstance(formation, Formation):
@@ -1522,6 +1568,14 @@ def simulate(formation: Formation, q0s, goal, t_final: float, *,
     per_step = steps_of(trajectory.delta, formation_layer.h, "trajectory.delta", "formation_layer.h")
     steps = steps_of(t_final, trajectory.delta, "t_final", "trajectory.delta")
     plant_substeps = positive_integer(plant_substeps, "plant_substeps")
+    trajectory_period = positive_integer(trajectory_period, "trajectory_period")
+    horizon = round(trajectory.Tp / trajectory.delta)
+    if trajectory_period > horizon:
+        raise ValueError(f"trajectory_period={trajectory_period} samples is longer than the "
+                         f"trajectory layer's horizon, {horizon} samples (Tp = {trajectory.Tp} s, "
+                         f"delta = {trajectory.delta} s): between updates the vehicles follow "
+                         "the last plan, which must cover the period; choose at most "
+                         f"{horizon}")
     _check_obstacles_clear(obstacles, formation, poses, goal, trajectory, float(t_final))
     if laws is None:
         laws = formation_laws(formation, formation_layer, forbidden_zones)
@@ -1547,28 +1601,45 @@ def simulate(formation: Formation, q0s, goal, t_final: float, *,
     sigma = TargetSet()
     target = TargetSet(radius=sigma.radius + 1e-6, heading=sigma.heading + 1e-6)
     arrival_time = math.inf
+    stopped = False
     solves = Recorder("solve_time", "status", "fallback", "source", "clipped")
-    samples = Recorder("q", "u_reference", "du", "inside", "online", "lookup", "error")
+    samples = Recorder("q", "u_reference", "du", "inside", "online", "lookup", "error", "message",
+                       "trajectory_bytes")
     regions: dict = {}  # the region each vehicle's lookup found last, tried first at the next step
     for k in range(steps):
-        arrived = stop_at_goal and (math.isfinite(arrival_time) or target.contains(
-            trajectory_layer.to_goal_frame(state[0])))
-        if arrived:                              # the reference stops in Sigma of the goal
-            arrival_time = min(arrival_time, k * trajectory.delta)
+        update = k % trajectory_period == 0      # the trajectory layer acts at j k delta only
+        if (update and stop_at_goal and not stopped
+                and target.contains(trajectory_layer.to_goal_frame(state[0]))):
+            stopped, arrival_time = True, k * trajectory.delta   # it stops the reference in Sigma
+        plan_bytes = 0
+        if stopped:
             u_reference = np.zeros(2)
             solves.add(solve_time=0.0, status="arrived", fallback=False, source="arrived",
                        clipped=0.0)
-        else:
+        elif update:
             plan = trajectory_layer.solve(k * trajectory.delta, state[0], follower.previous)
             u_reference = follower.control(plan, state[0])
             solves.add(solve_time=plan.solve_time, status=plan.status, fallback=not plan.success,
                        source=follower.source, clipped=follower.clipped)
-        for _ in range(per_step):
-            layer = _formation_layer_step(formation, laws, state, regions, check_online)
-            if arrived and align_at_goal:
+            if plan.success:    # the whole predicted trajectory, had it been sent instead
+                plan_bytes = int(plan.q.nbytes)
+        else:                   # between updates: the plan in force, shifted in time
+            u_reference = _held_control(follower, state[0])
+            solves.add(solve_time=0.0, status="held", fallback=False, source=follower.source,
+                       clipped=follower.clipped)
+        for step in range(per_step):
+            layer, messages = _formation_layer_step(formation, laws, state, u_reference, regions,
+                                                    check_online)
+            if stopped and align_at_goal:
                 layer["du"] = _alignment_controls(formation, state, aligner)
-            samples.add(q=state.copy(), u_reference=u_reference, **layer)
-            controls = u_reference + np.vstack([np.zeros(2), layer["du"]])
+            samples.add(q=state.copy(), u_reference=u_reference,
+                        message={v: {item: int(a.nbytes) for item, a in m.items()}
+                                 for v, m in messages.items()},
+                        trajectory_bytes=plan_bytes if step == 0 else 0, **layer)
+            # each vehicle applies the control it received plus its own correction
+            controls = np.vstack([u_reference] + [messages[v]["u_trajectory"] + du
+                                                  for v, du in zip(order, layer["du"],
+                                                                   strict=True)])
             for _ in range(plant_substeps):
                 state = rk4_step(lambda x, c=controls: vehicle_model.f(x.T, c.T).T, state,
                                  h / plant_substeps)
@@ -1581,6 +1652,7 @@ def simulate(formation: Formation, q0s, goal, t_final: float, *,
     u_reference = samples.array("u_reference")
     du, inside = samples.array("du"), samples.array("inside", dtype=bool)
     online, lookups = samples.array("online", dtype=float), samples.array("lookup")
+    sent = samples.items("message")
     errors = np.concatenate([samples.array("error"), np.array([[final_errors[v] for v in order]])])
     vehicles = {
         vehicle: VehicleRun(
@@ -1595,7 +1667,10 @@ def simulate(formation: Formation, q0s, goal, t_final: float, *,
         fallback=solves.array("fallback", dtype=bool), sources=solves.items("source"),
         clipped=solves.array("clipped", dtype=float), laws=laws, formation=formation,
         goal=goal, obstacles=tuple(obstacles), wheel_limit=trajectory.wheel_limit,
-        arrival_time=arrival_time)
+        arrival_time=arrival_time, trajectory_period=trajectory_period,
+        messages={v: {item: np.array([m[v][item] for m in sent]) for item in sent[0][v]}
+                  for v in order} if sent else {v: {} for v in order},
+        trajectory_bytes=samples.array("trajectory_bytes", dtype=int))
 
 
 def _kaux_wheels(bound: float) -> Callable:
@@ -1637,20 +1712,51 @@ def _alignment_controls(formation: Formation, state, law: Callable) -> np.ndarra
     return np.array(controls)
 
 
-def _formation_layer_step(formation: Formation, laws: dict, state, regions: dict,
-                          check_online: bool) -> dict:
-    """One sample of the formation layer: every vehicle's error, looked-up correction, whether
-    the error lay in the law's domain, the difference to the online QP and the lookup time.
+def _held_control(follower: PlanFollower, q) -> np.ndarray:
+    """Between two updates of the trajectory layer: the next row of the plan in force (one
+    more interval since it was accepted), or past its horizon (or without one) the fallback
+    law at ``q``; clipped to the bounds like every applied control (``follower`` updated)."""
+    follower.since_success += 1
+    previous = follower.previous
+    if previous is not None and follower.since_success < len(previous.u):
+        u, follower.source = previous.u[follower.since_success], "held plan"
+    else:
+        u, follower.source = follower.fallback_law(q), "fallback"
+    return follower.bound(u, f"the {follower.source}'s control")
+
+
+def _vehicle_error(edge: Edge, pose, message: Mapping) -> np.ndarray:
+    """The formation error of one vehicle from its own pose and what it received: the
+    reference's pose and, unless its parent is the reference, its parent's pose."""
+    reference = message["reference"]
+    parent = relative_pose(message["parent"], reference) if "parent" in message else np.zeros(3)
+    e = relative_pose(pose, reference) - parent - np.r_[edge.offset, 0.0]
+    e[2] = wrap_angle(e[2])
+    return e
+
+
+def _formation_layer_step(formation: Formation, laws: dict, state, u_reference, regions: dict,
+                          check_online: bool) -> tuple[dict, dict]:
+    """One sample of the formation layer: the message each vehicle receives, and each one's
+    error, looked-up correction, whether the error lay in the law's domain, the difference to
+    the online QP and the lookup time.
 
     ``state`` holds the reference and then the vehicles in ``formation.order``; ``regions``
-    (updated) the region each vehicle's lookup found last.
+    (updated) the region each vehicle's lookup found last.  A vehicle's message holds the
+    arrays it is passed: ``u_trajectory`` (the trajectory layer's control), ``reference``
+    (the reference's pose) and ``parent`` (its parent's pose, unless that is the reference).
     """
     order = formation.order
-    errors = _formation_errors(formation, state[0],
-                               dict(zip((formation.reference,) + order, state, strict=True)))
+    poses = dict(zip((formation.reference,) + order, state, strict=True))
     rows: dict[str, list] = {"du": [], "inside": [], "online": [], "lookup": [], "error": []}
+    messages: dict[str, dict[str, np.ndarray]] = {}
     for vehicle in order:
-        e = errors[vehicle]
+        edge = formation.edge(vehicle)
+        message = {"u_trajectory": u_reference, "reference": poses[formation.reference]}
+        if edge.parent != formation.reference:
+            message["parent"] = poses[edge.parent]
+        messages[vehicle] = message
+        e = _vehicle_error(edge, poses[vehicle], message)
         start = time.perf_counter()
         du, ok, regions[vehicle] = laws[vehicle].lookup(e, hint=regions.get(vehicle))
         rows["lookup"].append(time.perf_counter() - start)
@@ -1663,4 +1769,59 @@ def _formation_layer_step(formation: Formation, laws: dict, state, regions: dict
         rows["inside"].append(ok)
         rows["online"].append(difference)
         rows["error"].append(e)
-    return {name: np.array(values) for name, values in rows.items()}
+    return {name: np.array(values) for name, values in rows.items()}, messages
+
+
+def transmitted_bytes(run: FormationRun) -> dict:
+    """Bytes each vehicle receives per formation-layer sample: the book's scheme against
+    sending whole predicted trajectories (Section 7.5.3).
+
+    Counted from what the loop of :func:`simulate` recorded (``FormationRun.messages`` and
+    ``FormationRun.trajectory_bytes``, the ``nbytes`` of the arrays it passed), over the samples
+    before the trajectory layer stopped the reference (while it steers).  Under the book's
+    scheme a vehicle receives the trajectory layer's control and the poses its error needs
+    (the reference's, and its parent's unless that is the reference).  With whole trajectories
+    it would receive, instead of the control, the layer's predicted trajectory (the states of
+    each accepted plan, ``(Np + 1) x 3`` float64, once per update) and the same poses.
+
+    Parameters
+    ----------
+    run : FormationRun
+        A run of :func:`simulate`.
+
+    Returns
+    -------
+    dict of str to dict of str to float
+        Per vehicle: ``"scheme"`` and ``"whole_trajectories"``, the mean bytes per sample under
+        each; ``"control"``, ``"poses"`` and ``"trajectory"``, their parts (the control's bytes,
+        the poses' bytes, the predicted trajectories' bytes), also means per sample; and
+        ``"samples"``, the number of samples counted.
+
+    Raises
+    ------
+    ValueError
+        If ``run`` is not a :class:`FormationRun` with the loop's records, or the trajectory
+        layer stopped the reference from the first sample on (nothing was steered).
+    """
+    if not isinstance(run, FormationRun):
+        raise ValueError(f"run must be a FormationRun (from simulate); got {type(run).__name__}")
+    steps = len(run.t) - 1
+    if (set(run.messages) != set(run.vehicles) or run.trajectory_bytes.shape != (steps,)
+            or any(a.shape != (steps,) for m in run.messages.values() for a in m.values())
+            or any("u_trajectory" not in m for m in run.messages.values())):
+        raise ValueError("run must carry the loop's records of what it passed (messages and "
+                         "trajectory_bytes, one entry per sample): a run of simulate")
+    steered = run.t[:-1] < run.arrival_time - 1e-9
+    if not np.any(steered):
+        raise ValueError("run: the trajectory layer stopped the reference at the first sample; "
+                         "no sample was steered, so there is nothing to count")
+    trajectory = float(np.mean(run.trajectory_bytes[steered]))
+    counts = {}
+    for vehicle, message in run.messages.items():
+        control = float(np.mean(message["u_trajectory"][steered]))
+        poses = float(np.mean(sum(a[steered] for item, a in message.items()
+                                  if item != "u_trajectory")))
+        counts[vehicle] = {"scheme": control + poses, "whole_trajectories": trajectory + poses,
+                           "control": control, "poses": poses, "trajectory": trajectory,
+                           "samples": int(np.sum(steered))}
+    return counts
