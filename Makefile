@@ -1,6 +1,7 @@
 # Every workflow of the project is a target here. `make book` and `make test` work on a fresh
 # machine that has Python 3.11 and make: they create .venv and install what they need.
 
+SHELL  := bash
 PYTHON ?= python3
 VENV   := .venv
 BIN    := $(VENV)/bin
@@ -13,11 +14,12 @@ unexport MPLBACKEND
 	install-check lab bench lint clean
 
 help:
-	@echo "make book            execute every notebook and build the HTML book into _build/html"
+	@echo "make book            build the HTML book into _build/html, executing the notebooks"
+	@echo "                     that are not in the execution cache (make test-notebooks fills it)"
 	@echo "make pdf             the whole book as one PDF (LaTeX), _build/latex/book.pdf, reusing"
 	@echo "                     the notebooks make book executed; installs TeX Live when missing"
 	@echo "make test            unit tests, then the notebook tests (nbval)"
-	@echo "make test-unit       unit tests only"
+	@echo "make test-unit       unit tests only (over UNIT_WORKERS processes, default 2)"
 	@echo "make test-notebooks  notebook tests only (over NBVAL_WORKERS processes, default 2)"
 	@echo "make test-book       load every built page in headless Chromium, offline, and check it"
 	@echo "make test-pdf        check the built PDF: pages, every thesis figure, no ?? and no error"
@@ -41,17 +43,29 @@ $(STAMP): environment.txt pyproject.toml | $(BIN)/python
 
 install: $(STAMP)
 
+# The execution cache (_config.yml, execute.cache) is emptied first when the library's sources
+# changed since it was filled (tests/nbval_cache.py): jupyter-cache matches a notebook by its own
+# code only. The build log is kept: .ci/run counts the notebooks each build executed from it.
+CACHE := _build/.jupyter_cache
+GUARD := $(BIN)/python tests/nbval_cache.py guard $(CACHE)
+
 book: $(STAMP)
-	$(BIN)/jupyter-book build . --builder html -W -n --keep-going
+	@$(GUARD)
+	@mkdir -p _build
+	set -o pipefail; $(BIN)/jupyter-book build . --builder html -W -n --keep-going 2>&1 \
+	  | tee _build/book-html.log
 	@echo "Book built: open _build/html/index.html"
 
 # The PDF: Jupyter Book 1's LaTeX builder with XeLaTeX (_config.yml, latex:). The notebooks
 # are not executed again: the build reads them from the execution cache (_build/.jupyter_cache)
-# that `make book` filled, and executes only those that changed since. The PDF is copied beside
+# that `make test-notebooks` or `make book` filled, and executes only those that changed since. The PDF is copied beside
 # the HTML pages (when they are built), where the landing page links it.
 LATEXOPTS ?= -interaction=nonstopmode -halt-on-error
 pdf: $(STAMP) tex
-	LATEXOPTS="$(LATEXOPTS)" $(BIN)/jupyter-book build . --builder pdflatex -W -n --keep-going
+	@$(GUARD)
+	@mkdir -p _build
+	set -o pipefail; LATEXOPTS="$(LATEXOPTS)" $(BIN)/jupyter-book build . --builder pdflatex \
+	  -W -n --keep-going 2>&1 | tee _build/book-pdf.log
 	@if [ -d _build/html ]; then cp _build/latex/book.pdf _build/html/book.pdf; fi
 	@echo "PDF built: _build/latex/book.pdf"
 
@@ -77,15 +91,26 @@ install-check: $(STAMP)
 
 test: test-unit test-notebooks
 
-test-unit: $(STAMP)
-	$(BIN)/python -m pytest tests --ignore=tests/test_rendered_book.py --ignore=tests/test_pdf.py
+# The unit tests over UNIT_WORKERS processes, each test file in one of them (its module-scoped
+# fixtures, such as a built controller, are then built once).
+UNIT_WORKERS ?= 2
 
-# Each notebook runs in one worker (--dist loadfile keeps its cells together, in order).
+test-unit: $(STAMP)
+	$(BIN)/python -m pytest -n $(UNIT_WORKERS) --dist loadfile tests \
+	  --ignore=tests/test_rendered_book.py --ignore=tests/test_pdf.py
+
+# Each notebook runs in one worker (--dist loadfile keeps its cells together, in order). The
+# notebooks nbval executes without failure go into the book's execution cache
+# (tests/nbval_cache.py), so that `make book` afterwards reads them instead of executing them
+# again; NBVAL_FILL_CACHE= (empty) turns that off.
 NBVAL_WORKERS ?= 2
+NBVAL_FILL_CACHE ?= $(CACHE)
 
 test-notebooks: $(STAMP)
-	$(BIN)/python -m pytest --nbval-lax --nbval-cell-timeout=900 -n $(NBVAL_WORKERS) \
-	  --dist loadfile notebooks
+	@$(GUARD)
+	PYTHONPATH=tests $(BIN)/python -m pytest -p nbval_cache \
+	  $(if $(NBVAL_FILL_CACHE),--nbval-fill-cache=$(NBVAL_FILL_CACHE)) \
+	  --nbval-lax --nbval-cell-timeout=900 -n $(NBVAL_WORKERS) --dist loadfile notebooks
 
 # Needs the built book (make book, and make pdf for the landing page's link to the PDF) and
 # Chromium with its driver (Debian: chromium and

@@ -44,6 +44,7 @@ import casadi as ca
 import numpy as np
 from scipy.optimize import minimize
 
+from ._threads import single_threaded_call
 from ._validate import (
     callable_or_none,
     check_law,
@@ -2002,10 +2003,14 @@ class Recorder:
         return len(next(iter(self._columns.values())))
 
 
+@single_threaded_call
 def run_mpc(optimizer: Optimizer, q0, t_final: float, plant: KinematicModel | None = None,
             plant_substeps: int = 20, disturbance=None, progress=None, stop=None,
             measurement=None, actuation=None, delay: int = 0) -> MPCResult:
     """Closed loop of the sampled-data MPC (4.2) with the optimiser ``optimizer``.
+
+    The loop runs with one BLAS and OpenMP thread (its arrays hold a few numbers; more threads
+    only compete for the cores with other work), and restores the caller's limits after.
 
     Parameters
     ----------

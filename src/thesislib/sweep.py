@@ -31,6 +31,7 @@ from typing import Any
 
 import numpy as np
 
+from ._threads import single_threaded
 from ._validate import nonnegative_integer, short
 
 __all__ = ["map", "case_generators"]
@@ -106,8 +107,15 @@ def _bar(show: bool, total: int):
 
 def _run_chunk(setup, func, chunk):
     """One worker's share of a sweep with a ``setup``: build once, apply to every case."""
-    resource = setup()
-    return [func(resource, *args) for args in chunk]
+    with single_threaded():
+        resource = setup()
+        return [func(resource, *args) for args in chunk]
+
+
+def _run_case(func, *args):
+    """One case in a worker process, with one BLAS thread (the workers fill the cores)."""
+    with single_threaded():
+        return func(*args)
 
 
 def map(func: Callable, cases: Iterable, *, seed: int | None = None, n_jobs: int | None = None,
@@ -131,6 +139,8 @@ def map(func: Callable, cases: Iterable, *, seed: int | None = None, n_jobs: int
     client : dask.distributed.Client or str, optional
         A Dask client, or the address of a scheduler (``"tcp://host:8786"``) to connect to for
         this call.  The cases then run on the cluster's workers through joblib's Dask backend.
+        In other processes (local workers or the cluster's) every case runs with one BLAS and
+        OpenMP thread: the workers fill the cores already.
     setup : callable, optional
         ``setup()`` builds what every case needs and is expensive or cannot travel between
         processes (a CasADi solver, say).  The cases are then split into one contiguous chunk
@@ -224,7 +234,7 @@ def _parallel(parallel, func, setup, arguments, chunks, bar):
 
     if setup is None:
         results: list = []
-        for result in parallel(joblib.delayed(func)(*args) for args in arguments):
+        for result in parallel(joblib.delayed(_run_case)(func, *args) for args in arguments):
             results.append(result)
             bar.update(1)
         return results
