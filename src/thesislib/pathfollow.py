@@ -20,6 +20,9 @@ the default) or the discrete one of the zero-order-hold model with the stage wei
 stability remark after (6.22) relies on [CA98b] along the path, and :func:`value_decrease` the
 decrease of the MPC's optimal cost along a closed loop on the linearised model.
 
+The closed loops and the checks run with one BLAS thread (:mod:`thesislib._threads`): each of
+their steps solves a Riccati equation of three states, which OpenBLAS's threads only slow down.
+
 The thesis keeps ``nu`` constant within each problem; with ``speed_bounds`` the controller
 also chooses ``nu`` in each problem, by a bounded scalar search over the QP's optimal cost plus
 ``speed_weight (nu - nu)^2``: the speed profile that Section 6.3.1 promises.
@@ -37,6 +40,7 @@ import daqp
 import numpy as np
 from scipy.linalg import eigh, solve_discrete_are
 
+from ._threads import single_threaded_call
 from ._validate import (
     callable_or_none,
     nonnegative_number,
@@ -464,6 +468,7 @@ class TerminalDecrease:
         return float(self.scale / (1.0 - self.worst) if self.worst > 0 else self.scale)
 
 
+@single_threaded_call
 def terminal_decrease(path: Path, nu: float, delta: float = 0.1, Q=None, R=None,
                       terminal: str = "dare", scale: float = 1.0, samples: int = 2001
                       ) -> TerminalDecrease:
@@ -892,6 +897,7 @@ def _same_option(built, value) -> bool:
         return False
 
 
+@single_threaded_call
 def follow(path: Path, q0, t_final: float, seed: int = 0, noise: NoiseModel | None | bool = True,
            controller: PathFollowingMPC | None = None, plant_substeps: int = 10,
            tau_start: float | None = None, **options) -> PathFollowingResult:
@@ -1215,6 +1221,7 @@ class ValueDecrease:
         return bool(self.worst <= nonnegative_number(tolerance, "tolerance"))
 
 
+@single_threaded_call
 def value_decrease(controller: PathFollowingMPC, e0, tau0: float, t_final: float
                    ) -> ValueDecrease:
     """Run the MPC on the linearised model (6.19) and record the decrease of its optimal cost.
