@@ -62,3 +62,16 @@ def test_closest_point_is_the_brute_force_minimum(px, py):
 def test_bad_input_names_the_argument(call, argument):
     with pytest.raises(ValueError, match=argument):
         call()
+
+
+def test_wrap_angle_of_one_float_is_the_array_result_bitwise():
+    # one float takes a path without NumPy; it must round exactly as the array path does
+    rng = np.random.default_rng(3)
+    angles = np.concatenate([rng.uniform(-50.0, 50.0, 20_000),
+                             [np.pi, -np.pi, 3 * np.pi, np.nextafter(np.pi, 4.0),
+                              -np.nextafter(np.pi, 4.0), 0.0, -0.0, 1e300, -1e300, 5e-324]])
+    one_by_one = np.array([geometry.wrap_angle(float(a)) for a in angles])
+    np.testing.assert_array_equal(one_by_one, geometry.wrap_angle(angles))
+    assert all(type(geometry.wrap_angle(float(a))) is float for a in angles[:5])
+    with pytest.raises(ValueError, match="angle"):
+        geometry.wrap_angle(float("nan"))

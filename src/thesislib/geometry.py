@@ -37,6 +37,11 @@ def wrap_angle(angle):
     float or numpy.ndarray
         The wrapped angles, of the shape of ``angle``.
     """
+    if type(angle) is float and math.isfinite(angle):
+        # one number (the closed loops' case): the same arithmetic without NumPy's overhead
+        # (Python's float % rounds as np.mod does: fmod, then the divisor's sign)
+        scalar = math.pi - (math.pi - angle) % (2.0 * math.pi)
+        return math.pi if scalar <= -math.pi else scalar
     angle = real_array(angle, "angle")
     wrapped = np.pi - np.mod(np.pi - angle, 2.0 * np.pi)
     # just above pi, pi - angle rounds to -2 pi + pi - angle = 2 pi in np.mod, and the result

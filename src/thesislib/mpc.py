@@ -444,12 +444,17 @@ class HeadingTerminalSet:
             For a state of the wrong size or not finite (NaN is in no set).
         """
         x, y, theta = (float(v) for v in real_array(q, "q", shape=(3,)))
+        return self._violation(x, y, theta)
+
+    def _violation(self, x: float, y: float, theta: float) -> float:
+        """:meth:`violation` of a pose given as three finite floats, unchecked (the sampled
+        checks of :mod:`thesislib.stability` call it hundreds of thousands of times)."""
         r = math.hypot(x, y)
         if r == 0.0:
             return 0.0
         # cos(theta - phi) * r = -(x cos(theta) + y sin(theta))
         heading = math.cos(self.tolerance) * r + (x * math.cos(theta) + y * math.sin(theta))
-        sigma = max(r - self.target.radius, abs(wrap_angle(theta)) - self.target.heading)
+        sigma = max(r - self.target.radius, abs(wrap_angle(float(theta))) - self.target.heading)
         least = min(heading, sigma)
         if self.ball_radius > 0:
             least = min(least, r - self.ball_radius)

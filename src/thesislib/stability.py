@@ -112,7 +112,7 @@ def terminal_cost_gradient(q, design: StabilizingDesign = StabilizingDesign()) -
         For ``eta = 0`` (W as printed) at ``r = 0``, where the gradient is not defined.
     """
     design = _design(design)
-    x, y, theta = _state(q)
+    x, y, theta = (float(v) for v in _state(q))
     r = math.hypot(x, y)
     eta = design.corner
     s = math.hypot(r, eta)
@@ -620,7 +620,7 @@ def reach_time(q, design: StabilizingDesign = StabilizingDesign(), w_max: float 
         ``t_max``.
     """
     design = _design(design)
-    x, y, theta = _state(q)
+    x, y, theta = (float(v) for v in _state(q))
     w_max, dt, t_max = (positive_number(w_max, "w_max"), positive_number(dt, "dt"),
                         positive_number(t_max, "t_max"))
     steps = math.floor(t_max / dt + 1e-9)
@@ -631,7 +631,7 @@ def reach_time(q, design: StabilizingDesign = StabilizingDesign(), w_max: float 
     direction = math.copysign(1.0, -wrap_angle(theta - heading_to_origin(x, y)))
     t = 0.0
     for _ in range(steps + 1):      # counted: a dt too small to advance t cannot hang the loop
-        if S.contains((x, y, theta)):
+        if S._violation(x, y, theta) <= 0.0:      # S.contains without re-checking the floats
             return t
         theta += direction * w_max * dt
         t += dt
@@ -663,10 +663,10 @@ def invariance_violation(q, design: StabilizingDesign = StabilizingDesign(),
     float
     """
     design = _design(design)
-    x, y, theta = _state(q)
+    x, y, theta = (float(v) for v in _state(q))
     duration, hold = positive_number(duration, "duration"), positive_number(hold, "hold")
     S = design.terminal_set
-    worst = S.violation((x, y, theta))
+    worst = S._violation(x, y, theta)               # S.violation, the floats checked above
     for _ in range(max(1, round(duration / hold))):
         v, w = k_aux_scalar(x, y, theta, design.kaux)
         if abs(w) < 1e-12:
@@ -676,7 +676,7 @@ def invariance_violation(q, design: StabilizingDesign = StabilizingDesign(),
             x = x + v / w * (math.sin(th) - math.sin(theta))
             y = y - v / w * (math.cos(th) - math.cos(theta))
             theta = th
-        worst = max(worst, S.violation((x, y, theta)))
+        worst = max(worst, S._violation(x, y, theta))
     return worst
 
 
