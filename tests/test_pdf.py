@@ -131,3 +131,17 @@ def test_the_pdf_leaves_out_the_bookkeeping_code_and_the_players(text):
     assert text.count("ledger.claim(") >= 1             # the API reference's examples remain
     assert "IPython.core.display.HTML object" not in text
     assert text.count("An animation of this run plays here in the HTML version") >= 4
+
+
+def test_the_pages_after_the_thesis_are_appendices(text):
+    # the thesis has nine chapters; the library's and the reproduction's pages follow as
+    # appendices A, B, ... (book/_ext/latex_book.py), not as chapters 10 and on
+    assert "CHAPTER NINE" in text and "CHAPTER TEN" not in text
+    assert "A Your own vehicle" in text and "APPENDIX" in text
+
+
+def test_the_reproduction_page_prints_no_markdown_source(text):
+    # the nine ledgers pasted on the HTML reproduction page are not repeated on paper (each
+    # closes its chapter); raw Markdown table rows are what a paste would print
+    assert "|---|" not in text
+    assert "| key | claim |" not in text

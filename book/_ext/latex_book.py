@@ -12,8 +12,10 @@ leaves out or shows differently from the HTML pages.
 - An animation (Matplotlib's JavaScript player, an HTML-only output) cannot play on paper; the
   PDF prints a sentence that points to the HTML book instead.  Every animation of the book
   replays a run whose still figure is in the same chapter.
+- The parts after the thesis' nine chapters (using the library, about this reproduction) are
+  appendices A, B, ...: their pages are not chapters 10 and on of the thesis.
 
-Both changes run only for the LaTeX builder, before MyST-NB chooses the output format of each
+The changes to the pages run only for the LaTeX builder, before MyST-NB chooses the output format of each
 output (its ``SelectMimeType`` post-transform, priority 4); the HTML pages are unchanged.
 """
 
@@ -98,7 +100,34 @@ class MonospaceSpelling(SphinxPostTransform):
                 literal.children = [nodes.Text(text)]
 
 
+PART = re.compile(r"^\\part\{", re.M)
+
+
+def appendices_after_the_thesis(tex: str) -> str:
+    """``tex`` with ``\\appendix`` before its second ``\\part``: the parts after the thesis'
+    chapters are lettered appendices (unchanged if it has one part, or is marked already)."""
+    parts = list(PART.finditer(tex))
+    if len(parts) < 2 or "\\appendix" in tex[parts[0].start():parts[1].start()]:
+        return tex
+    where = parts[1].start()
+    return tex[:where] + "\\appendix\n" + tex[where:]
+
+
+def _mark_appendices(app, exception) -> None:
+    """After the LaTeX builder wrote the book's .tex (and before latexmk reads it)."""
+    if exception is not None or app.builder.name != "latex":
+        return
+    from pathlib import Path
+
+    for path in Path(app.outdir).glob("*.tex"):
+        text = path.read_text(encoding="utf-8")
+        marked = appendices_after_the_thesis(text)
+        if marked != text:
+            path.write_text(marked, encoding="utf-8")
+
+
 def setup(app):
     app.add_post_transform(PrintedPage)
     app.add_post_transform(MonospaceSpelling)
+    app.connect("build-finished", _mark_appendices)
     return {"parallel_read_safe": True, "parallel_write_safe": True}
