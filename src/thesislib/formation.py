@@ -33,6 +33,7 @@ import casadi as ca
 import numpy as np
 from scipy.linalg import solve_discrete_are
 
+from ._threads import single_threaded_call
 from ._validate import (
     callable_or_none,
     nonnegative_number,
@@ -1441,6 +1442,7 @@ def _check_obstacles_clear(obstacles, formation, poses, goal, design, t_final: f
                                  "the goal")
 
 
+@single_threaded_call
 def simulate(formation: Formation, q0s, goal, t_final: float, *,
              trajectory: TrajectoryLayerDesign | None = None,
              formation_layer: FormationLayerDesign | None = None,
@@ -1454,6 +1456,7 @@ def simulate(formation: Formation, q0s, goal, t_final: float, *,
     Every vehicle, the reference included, is simulated with the nonlinear model (7.6)-(7.8).
     Each vehicle applies ``u = u_trajectory + du``, where ``u_trajectory`` is the reference
     vehicle's control and ``du`` its own formation correction.
+    The loop runs with one BLAS and OpenMP thread (as :func:`thesislib.mpc.run_mpc`).
 
     What passes between the vehicles is explicit: at every formation-layer sample each vehicle
     computes its correction from its own pose and a message of arrays, the trajectory layer's
