@@ -246,3 +246,51 @@ loops = {"point stabilisation": default[1], "Chapter 7 layer": best[1],
 print("95th percentile of each loop with the library's default solver: "
       + ", ".join(f"{name} {1e3 * p95:.2f} ms" for name, p95 in loops.items())
       + f" (goal: none above 5 ms; largest {1e3 * max(loops.values()):.2f} ms)")
+
+# -- 5. a loaded machine: thread oversubscription ---------------------------------------------
+# The path-following loop idle, then beside two processes that keep every core busy (one
+# thread each, as a sweep's workers run): the library's loop (one BLAS thread,
+# thesislib._threads) against the same loop with NumPy's default of one BLAS thread per core
+# (what it had before).
+print("5. path following on a loaded machine (two busy single-threaded processes beside it)")
+import multiprocessing  # noqa: E402
+
+from threadpoolctl import threadpool_limits  # noqa: E402
+
+
+def busy(stop):
+    """One core's worth of BLAS until ``stop`` is set (the load of a sweep's worker)."""
+    a = np.random.default_rng(0).standard_normal((400, 400))
+    with threadpool_limits(limits=1):
+        while not stop.is_set():
+            a = np.tanh(a @ a)
+
+
+def path_step(loop):
+    run = loop(pathfollow.figure_eight(), [0.55, 0.1, 0.0], 20.0, seed=0)
+    return float(np.median(run.solve_times))
+
+
+unlimited = pathfollow.follow.__wrapped__   # the loop without the library's thread limit
+with threadpool_limits(limits=os.cpu_count()):
+    idle = {"one BLAS thread (library)": path_step(pathfollow.follow),
+            "a BLAS thread per core": path_step(unlimited)}
+    stop = multiprocessing.Event()
+    load = [multiprocessing.Process(target=busy, args=(stop,)) for _ in range(2)]
+    for process in load:
+        process.start()
+    time.sleep(1.0)
+    try:
+        loaded = {"one BLAS thread (library)": path_step(pathfollow.follow),
+                  "a BLAS thread per core": path_step(unlimited)}
+    finally:
+        stop.set()
+        for process in load:
+            process.join()
+for name in idle:
+    print(f"  {name:26s} median step idle {1e3 * idle[name]:5.2f} ms, loaded "
+          f"{1e3 * loaded[name]:6.2f} ms: loaded / idle {loaded[name] / idle[name]:4.1f}")
+print(f"  path-following step loaded / idle with the library's loop: "
+      f"{loaded['one BLAS thread (library)'] / idle['one BLAS thread (library)']:.1f} "
+      f"(goal: at most 2; with a thread per core "
+      f"{loaded['a BLAS thread per core'] / idle['a BLAS thread per core']:.1f})")
