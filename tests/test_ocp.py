@@ -3,7 +3,7 @@
 import numpy as np
 import pytest
 
-from thesislib import ocp
+from thesislib import models, ocp
 
 Q0 = ocp.TEST_PROBLEM_Q0
 CASES = [(p, i, f) for p in ocp.PARAMETERIZATIONS for i in ("euler", "rk4")
@@ -110,3 +110,14 @@ def test_a_turned_heading_is_the_same_problem():
 def test_safety_review_reproducers(call, argument):
     with pytest.raises(ValueError, match=argument):
         call()
+
+
+def test_a_model_the_test_problem_is_not_stated_for_is_refused():
+    # L (5.7) and the terminal cost read (x, y, theta): a four-state car would be optimised for
+    # a cost of its first three states and reported as solved
+    with pytest.raises(ValueError, match="model must have the unicycle's pose"):
+        ocp.DirectMethod(model=models.car_like(), N=10)
+    with pytest.raises(ValueError, match="model must have the unicycle's pose"):
+        ocp.DirectMethod(model=models.double_integrator, N=10, u_min=(-1,), u_max=(1,))
+    mismatched = ocp.DirectMethod(model=models.mismatched_unicycle(radius_ratio=1.1), N=10)
+    assert mismatched.model.n == 3

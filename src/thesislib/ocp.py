@@ -275,7 +275,10 @@ class DirectMethod:
     u_min, u_max : sequence of float
         Control bounds, enforced at every grid interval.
     model : KinematicModel
-        The plant (default: the unicycle (5.1)).
+        The plant (default: the unicycle (5.1)). The test problem's L (5.7), terminal cost (5.8)
+        and k_aux guess are stated for a pose ``(x, y, theta)`` and two controls, so the model
+        must have them (for example the plants of :func:`~thesislib.models.mismatched_unicycle`
+        or the car with a curvature input).
     kaux_parameters : KAuxParameters
         The k_aux that produces the initial guess (5.10)/(5.12).
     solver : {"ipopt", "fatrop", "sqp"}, default "ipopt"
@@ -288,6 +291,12 @@ class DirectMethod:
         See :func:`terminal_cost`.
     polynomial_basis : {"scaled", "raw"}
         Monomials in ``t / T`` (default) or in ``t`` as printed in (5.13).
+
+    Raises
+    ------
+    ValueError
+        On an unknown option, a malformed number or bound, ``solver="rti"``, or a model
+        without the unicycle's pose and two controls.
     """
 
     def __init__(self, parameterization: str = "piecewise_constant", T: float = 20.0,
@@ -312,6 +321,14 @@ class DirectMethod:
         degree = nonnegative_integer(degree, "degree")
         if not isinstance(model, KinematicModel):
             raise ValueError(f"model must be a KinematicModel; got {model!r}")
+        if model.n != 3 or model.m != 2 or tuple(model.angles) != (2,):
+            # L (5.7), the terminal cost (5.8) and the k_aux guess are functions of a pose
+            # (x, y, theta) and two controls: another model would be solved for a cost that
+            # means nothing for it, and reported as a success
+            raise ValueError(
+                f"model must have the unicycle's pose (x, y, theta), theta its only angle, and "
+                f"two controls: the test problem (5.7) is stated for them; {model.name} has "
+                f"n={model.n}, m={model.m}, angles={tuple(model.angles)}")
         self.u_min = real_array(u_min, "u_min", finite=False)
         self.u_max = real_array(u_max, "u_max", finite=False)
         if self.u_min.shape != (model.m,) or self.u_max.shape != (model.m,):
