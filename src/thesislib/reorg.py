@@ -843,9 +843,10 @@ class Reorganization:
     def cost(self, objective: str) -> float:
         """The plan's value under any criterion of Section 8.2, recomputed from its paths.
 
-        ``"total_distance"`` is ``sum_i |b_i - a_i|`` (the path lengths, detours included),
-        ``"total_time"`` is ``sum_i |b_i - a_i| / v_i`` and ``"max_time"`` is
-        ``max_i |b_i - a_i| / v_i``, the thesis' criterion (p. 137-138).  A plan minimised
+        With ``l_i`` the length of vehicle ``i``'s path (``|b_i - a_i|`` for a straight move, the
+        detour's length where an obstacle is in the way) and ``v_i`` its speed,
+        ``"total_distance"`` is ``sum_i l_i``, ``"total_time"`` is ``sum_i l_i / v_i`` and
+        ``"max_time"`` is ``max_i l_i / v_i``, the thesis' criterion (p. 137-138).  A plan minimised
         under one criterion can so be compared with the others under every one.
 
         Parameters
