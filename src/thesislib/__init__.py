@@ -51,7 +51,7 @@ from .explicit import condensed_qp, solve_explicit, solve_online
 from .feedback import KAuxParameters, TargetSet, k_aux, k_aux_law
 from .formation import Edge, Formation, formation_laws, transmitted_bytes
 from .formation import simulate as simulate_formation
-from .geometry import closest_point, rotation_matrix, wrap_angle
+from .geometry import Disc, closest_point, rotation_matrix, wrap_angle
 from .lqr import care, riccati_ode, sampled_data_lqr, zero_order_hold
 from .lyapunov import level_set_estimate, lie_derivative
 from .models import (
@@ -81,6 +81,7 @@ from .mpc import (
 from .ocp import DirectMethod, solve_direct
 from .pathfollow import Path, PathFollowingMPC, figure_eight, follow
 from .reorg import Obstacle, reorganize
+from .reorg import execute as execute_reorganization
 from .report import Ledger, Verdict
 
 __version__ = "0.2.0"
@@ -88,6 +89,7 @@ __version__ = "0.2.0"
 __all__ = [
     "BoxTerminalSet",
     "DirectMethod",
+    "Disc",
     "Edge",
     "Formation",
     "HeadingTerminalSet",
@@ -110,6 +112,7 @@ __all__ = [
     "closest_point",
     "condensed_qp",
     "double_integrator",
+    "execute_reorganization",
     "figure_eight",
     "follow",
     "formation_laws",

@@ -253,13 +253,13 @@ class Disc:
         """The centre's speed (m/s)."""
         return float(np.hypot(*self.velocity))
 
-    def center_at(self, t):
+    def center_at(self, t=0.0):
         """The centre at time(s) ``t``.
 
         Parameters
         ----------
-        t : float or array_like, shape (K,)
-            Time (s).
+        t : float or array_like, shape (K,), default 0.0
+            Time (s); a static disc's centre is the same at every time.
 
         Returns
         -------
