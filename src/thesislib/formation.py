@@ -1108,9 +1108,10 @@ class FormationRun:
         :func:`transmitted_bytes`.
     trajectory_bytes : numpy.ndarray of int, shape (K,)
         Per formation-layer sample: the bytes of the trajectory layer's whole predicted
-        trajectory (the states ``Plan.q`` of the plan just computed, ``(Np + 1) x 3`` float64)
-        at the samples where a solve of the layer succeeded, 0 elsewhere: what the loop would pass to every
-        vehicle if it sent predicted trajectories instead of the control.
+        trajectory (the states ``Plan.q`` of the plan just computed, ``(Np + 1) x 3``
+        float64) at the samples where a solve of the layer succeeded, 0 elsewhere: what the
+        loop would pass to every vehicle if it sent predicted trajectories instead of the
+        control.
     """
 
     t: np.ndarray
