@@ -30,6 +30,7 @@ also chooses ``nu`` in each problem, by a bounded scalar search over the QP's op
 
 from __future__ import annotations
 
+import math
 import time
 from collections.abc import Callable
 from dataclasses import dataclass, field
@@ -52,10 +53,10 @@ from ._validate import (
     steps_of,
 )
 from ._validate import seed as seed_value
-from .geometry import closest_point, wrap_angle
+from .geometry import Disc, closest_point, wrap_angle
 from .lqr import _stabilisable, care, check_lq
 from .models import rk4_step, unicycle
-from .mpc import Recorder
+from .mpc import Recorder, _discs
 from .tracking import discretized_error_model, linearized_error_model, tracking_error
 
 __all__ = [
@@ -211,6 +212,9 @@ class Path:
 
 
 _INFEASIBLE_COST = 1e12
+#: The least lateral part of the disc rows' normal, in enlarged radii, of the QPs tried in turn
+#: (PathFollowingMPC.obstacle_rows, PathFollowingMPC.step).
+TILTS = (2.0,)
 
 
 def figure_eight() -> Path:
@@ -279,7 +283,24 @@ class PathFollowingResult:
     solve_times : numpy.ndarray, shape (K,)
         Wall time (s) of each QP.
     statuses : tuple of str
-        The QP solver's status of each step.
+        The QP solver's status of each step (``"fallback: evade ..."`` where the loop fell back).
+    obstacles : tuple of Disc
+        The disc obstacles of the run (``follow(..., obstacles=...)``), empty otherwise.
+    min_clearance : float
+        Smallest distance (m) from the plant's position to a disc's boundary over the fine
+        plant trajectory, each disc where it is at that instant; ``inf`` without obstacles.
+    clearance_certificate : float
+        A lower bound of the clearance at every instant: over each fine step of the plant, the
+        smaller clearance of its two ends less half the largest relative displacement within
+        it (the plant's planar speed at the step's ends plus the disc's speed, times the
+        step), as :attr:`thesislib.mpc.MPCResult.clearance_certificate`.  Positive means no
+        contact.  ``inf`` without obstacles.
+    fallback : numpy.ndarray of bool, shape (K,)
+        True where the QP with the disc constraints was infeasible and the loop applied
+        :meth:`PathFollowingMPC.evade`.
+    fine_t, fine_q : numpy.ndarray
+        The plant trajectory at the integrator's resolution, ``(K plant_substeps + 1,)`` and
+        ``(K plant_substeps + 1, 3)``.
     """
 
     t: np.ndarray
@@ -291,6 +312,12 @@ class PathFollowingResult:
     distance: np.ndarray
     solve_times: np.ndarray
     statuses: tuple = field(repr=False)
+    obstacles: tuple = ()
+    min_clearance: float = math.inf
+    clearance_certificate: float = math.inf
+    fallback: np.ndarray | None = field(default=None, repr=False)
+    fine_t: np.ndarray | None = field(default=None, repr=False)
+    fine_q: np.ndarray | None = field(default=None, repr=False)
 
     def distance_after(self, t_start: float):
         """RMS and maximum distance to the path from ``t_start`` on.
@@ -572,6 +599,10 @@ class PathFollowingMPC:
         decrease condition of [CA98b] exactly where the reference's curvature is constant.
     terminal_scale : float, default 1.0
         A factor on ``P`` (see :attr:`TerminalDecrease.scale_needed`).
+    obstacle_margin : float, default 0.08
+        With disc obstacles (:meth:`step`, ``follow(..., obstacles=...)``): the allowance (m)
+        for the difference between the linearised prediction and the plant, on top of the
+        between-samples margin; see :meth:`obstacle_rows`.
 
     Raises
     ------
@@ -583,7 +614,7 @@ class PathFollowingMPC:
                  u_max: float = 0.5, v_max: float = 1.0, w_max: float = 1.0, nu: float = 3.0,
                  speed_bounds: tuple[float, float] | None = None, speed_weight: float = 0.05,
                  speed_step: float = 1.0, search_window: float = 3.0, terminal: str = "care",
-                 terminal_scale: float = 1.0):
+                 terminal_scale: float = 1.0, obstacle_margin: float = 0.08):
         if not isinstance(path, Path):
             raise ValueError("path must be a thesislib.pathfollow.Path")
         delta = positive_number(delta, "delta")
@@ -607,6 +638,10 @@ class PathFollowingMPC:
         self.u_max, self.v_max, self.w_max, self.nu = u_max, v_max, w_max, nu
         self.speed_bounds, self.speed_weight = speed_bounds, speed_weight
         self.search_window = search_window
+        self.obstacle_margin = nonnegative_number(obstacle_margin, "obstacle_margin")
+        self.lookout = v_max * horizon * delta / 4  # where a disc holds the reference's pace
+        self.lead = horizon * delta / 2             # by how long (s) it may lead the robot
+        self._last_plan: np.ndarray | None = None  # the previous plan, for the disc rows
 
     def _prediction(self, tau0: float, nu: float):
         """The reference over the horizon and the condensed error model (6.19) along it.
@@ -707,8 +742,164 @@ class PathFollowingMPC:
         return self._solve(e0, *self._prediction(real_number(tau0, "tau0"),
                                                  positive_number(nu, "nu")))
 
-    def _solve(self, e0, reference, Sx, Su, end):
-        """The QP of :meth:`plan_error` on a prediction of :meth:`_prediction`."""
+    def disc_margin(self, disc: Disc) -> float:
+        """The clearance (m) the QP keeps from ``disc`` at the predicted sampling instants.
+
+        ``(v_max + disc.speed) delta / 2 + obstacle_margin``: the between-samples part and the
+        allowance for the linearisation (see :meth:`obstacle_rows`).
+
+        Parameters
+        ----------
+        disc : Disc
+
+        Returns
+        -------
+        float
+        """
+        if not isinstance(disc, Disc):
+            raise ValueError(f"disc must be a geometry.Disc; got {short(disc)}")
+        return (self.v_max + disc.speed) * self.delta / 2 + self.obstacle_margin
+
+    def obstacle_rows(self, e0, reference, Sx, Su, discs, t: float, U_guess=None,
+                      tilt: float = TILTS[0]):
+        """The disc constraints of the QP: one half-plane per disc and predicted instant.
+
+        The robot's position is a nonlinear function of the error and the reference,
+        ``p = p_r - R(theta_r - e3) (e1, e2)`` (the inverse of (2.39)).  About the error
+        ``e_hat_k`` that the linear model (6.19) predicts for the guess ``U_guess`` (the
+        previous plan shifted by a sample; zero at the first step) it is linearised,
+        ``p_k ~ p_hat_k + J_k (e_k - e_hat_k)``, with ``J_k = [-R(theta), -R(theta) E,
+        R'(theta) (e1, e2)]`` at ``theta = theta_r,k - e3_hat_k`` (``E`` swaps the columns).  Each
+        disc ``j``, where it will be at the predicted instant ``t_k = t + k delta``, is replaced
+        by a half-plane tangent to its enlarged boundary::
+
+            n_jk' (p_k - c_j(t_k)) >= r_j + m_j,   |n_jk| = 1,
+
+        linear in the QP's inputs through ``e_k = Sx_k e0 + Su_k U``.  For any unit ``n_jk`` a
+        position in the half-plane is at least ``r_j + m_j`` from the centre (the half-plane
+        lies outside the enlarged disc), so the constraint is conservative wherever the
+        linearisation holds.  The normal is the direction from the centre to ``p_hat_k``,
+        written in the reference's frame as ``(ahead, lateral)``, with the lateral part raised
+        to at least ``tilt (r_j + m_j)`` in size (sign of ``lateral``, left where it is zero):
+        the plain radial normal (``tilt = 0``) of a disc on the path would be a wall across
+        it, in front of which the robot stops; the tilted one is a slope it slides along to
+        one side (``tilt = 2`` is a design choice, tried against 1, 3 and 5 on discs on the
+        eight).  Where the rows leave no feasible input, :meth:`step` falls back to
+        :meth:`evade`.
+
+        The margin ``m_j = (v_max + s_j) delta / 2 + obstacle_margin`` (:meth:`disc_margin`).
+        Between two sampling instants the robot moves at most ``v_max`` and the disc ``s_j``
+        (m/s), and every instant lies within ``delta / 2`` of a sampling instant, so a
+        clearance of ``(v_max + s_j) delta / 2`` at the instants keeps the continuous motion
+        clear of the disc.  ``obstacle_margin`` (default 0.08 m) is an allowance for what the
+        linear model (6.19) and the linearisation of ``p`` miss (second order in the error and
+        in its change from the guess); no a-priori bound is derived for it, so the clearance is
+        checked a posteriori on the fine plant simulation (:func:`follow`).
+
+        Parameters
+        ----------
+        e0 : array_like, shape (3,)
+            The current error.
+        reference : numpy.ndarray, shape (horizon + 1, 5)
+            The reference along the horizon (:meth:`plan`).
+        Sx, Su : numpy.ndarray
+            The condensed model, shapes ``(3 horizon, 3)`` and ``(3 horizon, 2 horizon)``.
+        discs : sequence of Disc
+        t : float
+            The current time (s): disc ``j`` is at ``c_j + v_j (t + k delta)`` at step ``k``.
+        U_guess : array_like, shape (horizon, 2), optional
+            The inputs to linearise about; zero by default.
+        tilt : float, default 2.0
+            The least lateral part of the normal, in enlarged radii ``r_j + m_j``; 0 gives the
+            radial normal.
+
+        Returns
+        -------
+        A : numpy.ndarray, shape (len(discs) horizon, 2 horizon)
+        lower : numpy.ndarray, shape (len(discs) horizon,)
+            The rows ``A U >= lower``.
+        """
+        N = self.horizon
+        discs = _discs(discs)
+        guess = np.zeros(2 * N) if U_guess is None else real_array(U_guess, "U_guess",
+                                                                   shape=(N, 2)).ravel()
+        e_hat = (Sx @ e0 + Su @ guess).reshape(N, 3)
+        theta = reference[1:, 2] - e_hat[:, 2]
+        c, s = np.cos(theta), np.sin(theta)
+        r1, r2 = e_hat[:, 0], e_hat[:, 1]
+        p_hat = reference[1:, :2] - np.column_stack([c * r1 - s * r2, s * r1 + c * r2])
+        J = np.empty((N, 2, 3))
+        J[:, 0, 0], J[:, 1, 0] = -c, -s
+        J[:, 0, 1], J[:, 1, 1] = s, -c
+        J[:, 0, 2], J[:, 1, 2] = -s * r1 - c * r2, c * r1 - s * r2
+        JSu = np.einsum("kij,kjm->kim", J, Su.reshape(N, 3, 2 * N))
+        times = t + self.delta * np.arange(1, N + 1)
+        rows, lower = [], []
+        along = np.column_stack([np.cos(reference[1:, 2]), np.sin(reference[1:, 2])])
+        aside = np.column_stack([-along[:, 1], along[:, 0]])
+        for disc in discs:
+            offset = p_hat - disc.center_at(times)
+            ahead, lateral = np.sum(offset * along, axis=1), np.sum(offset * aside, axis=1)
+            side = np.where(lateral < 0, -1.0, 1.0)
+            reach = disc.radius + self.disc_margin(disc)
+            # the normal's lateral part at least twice the enlarged radius: a wall across the path
+            # becomes a slope the robot slides along, to the side it is on (left if centred)
+            tilted = (ahead[:, None] * along
+                      + (side * np.maximum(np.abs(lateral), tilt * reach))[:, None] * aside)
+            normal = tilted / np.linalg.norm(tilted, axis=1)[:, None]
+            a = np.einsum("ki,kim->km", normal, JSu)
+            rows.append(a)
+            lower.append(reach - np.sum(normal * offset, axis=1) + a @ guess)
+        if not rows:
+            return np.zeros((0, 2 * N)), np.zeros(0)
+        return np.vstack(rows), np.concatenate(lower)
+
+    def evade(self, q, obstacles, t: float = 0.0) -> np.ndarray:
+        """The fallback among discs: the held control that keeps the most clearance.
+
+        Each of the 15 controls ``v`` in ``{0, +-v_max / 2, +-v_max}``, ``w`` in ``{0, +-w_max}``
+        is held over the horizon on the exact unicycle (arcs), and scored by the least
+        clearance, less :meth:`disc_margin`, from the discs (where they are) at the horizon's
+        sampling instants; the best is returned, the stop ``(0, 0)`` where it ties.  Every
+        candidate lies within ``|v| <= v_max``, ``|w| <= w_max``.  Braking alone would leave
+        the robot where a moving disc is about to pass.
+
+        Parameters
+        ----------
+        q : array_like, shape (3,)
+            Robot pose.
+        obstacles : sequence of Disc
+        t : float, default 0.0
+            The current time (s).
+
+        Returns
+        -------
+        numpy.ndarray, shape (2,)
+            ``(v, w)``.
+        """
+        q = real_array(q, "q", shape=(3,))
+        discs = _discs(obstacles)
+        t = real_number(t, "t")
+        tau = self.delta * np.arange(1, self.horizon + 1)
+        best, best_score = np.zeros(2), -np.inf
+        for v in (0.0, 0.5 * self.v_max, -0.5 * self.v_max, self.v_max, -self.v_max):
+            for w in (0.0, self.w_max, -self.w_max):
+                if abs(w) > 1e-12:
+                    x = q[0] + v / w * (np.sin(q[2] + w * tau) - np.sin(q[2]))
+                    y = q[1] - v / w * (np.cos(q[2] + w * tau) - np.cos(q[2]))
+                else:
+                    x, y = q[0] + v * tau * np.cos(q[2]), q[1] + v * tau * np.sin(q[2])
+                points = np.column_stack([x, y])
+                score = min((float(np.min(d.distance(points, t + tau))) - self.disc_margin(d)
+                             for d in discs), default=np.inf)
+                if score > best_score + 1e-12:
+                    best, best_score = np.array([v, w]), score
+        return best
+
+    def _solve(self, e0, reference, Sx, Su, end, discs=(), t: float = 0.0, U_guess=None,
+               tilt: float = TILTS[0]):
+        """The QP of :meth:`plan_error` on a prediction of :meth:`_prediction`, with the rows
+        of :meth:`obstacle_rows` for ``discs``."""
         N = self.horizon
         Qbar, Rbar = self._weights(end)
         free = Sx @ e0
@@ -716,8 +907,14 @@ class PathFollowingMPC:
         f = 2 * Su.T @ Qbar @ free
         constant = float(free @ Qbar @ free + self.delta * e0 @ self.Q @ e0)
         lower, upper, relaxed = self._input_bounds(reference)
-        x, fval, exitflag, _ = daqp.solve(0.5 * (H + H.T), f, np.zeros((0, 2 * N)), upper, lower,
-                                          np.zeros(2 * N, dtype=np.int32))
+        if discs:
+            A, row_lower = self.obstacle_rows(e0, reference, Sx, Su, discs, t, U_guess, tilt)
+            x, fval, exitflag, _ = daqp.solve(
+                0.5 * (H + H.T), f, A, np.r_[upper, np.full(row_lower.size, np.inf)],
+                np.r_[lower, row_lower], np.zeros(2 * N + row_lower.size, dtype=np.int32))
+        else:
+            x, fval, exitflag, _ = daqp.solve(0.5 * (H + H.T), f, np.zeros((0, 2 * N)), upper,
+                                              lower, np.zeros(2 * N, dtype=np.int32))
         status = ("solved" if exitflag == 1 else f"daqp exit flag {exitflag}") + (
             ", U_max relaxed" if relaxed else "")
         cost = float(fval) + constant if exitflag == 1 else _INFEASIBLE_COST
@@ -822,8 +1019,20 @@ class PathFollowingMPC:
             hi = min(hi, tau_previous + self.search_window)
         return closest_point(self.path.point, np.asarray(q)[:2], (lo, hi), samples=401).tau
 
-    def step(self, q, tau_previous: float | None, tau0: float | None = None):
+    def step(self, q, tau_previous: float | None, tau0: float | None = None, obstacles=(),
+             t: float = 0.0):
         """One sampling instant: choose ``tau0`` and ``nu``, solve, return the control.
+
+        With ``obstacles`` the QP carries the half-planes of :meth:`obstacle_rows`, linearised
+        about the previous plan shifted by a sample (zero inputs when ``tau_previous`` is
+        None).  Within ``disc_margin + lookout`` of a disc's boundary (``lookout = v_max
+        horizon delta / 4``) ``tau0`` is ``tau_previous + nu delta``, but at most ``nu lead``
+        (``lead = horizon delta / 2`` seconds) ahead of the closest point and never behind it:
+        the reference runs on at its speed (6.12) instead of waiting at the closest point of a
+        robot held up by the disc, without running away from it.  If the QP is infeasible
+        the control is :meth:`evade`'s (the held control, within every bound, that keeps the
+        most clearance over the horizon; the stop where nothing does better), and the status
+        says ``"fallback: evade (...)"``.
 
         Parameters
         ----------
@@ -834,6 +1043,10 @@ class PathFollowingMPC:
         tau0 : float, optional
             Start the reference here instead of at the closest point (e.g. the ``tau0`` that
             :class:`WholePathProblem` chooses, for the first step).
+        obstacles : sequence of Disc, default ()
+            Disc obstacles (:class:`~thesislib.geometry.Disc`), static or at constant velocity.
+        t : float, default 0.0
+            The current time (s), where the moving discs are.
 
         Returns
         -------
@@ -846,16 +1059,53 @@ class PathFollowingMPC:
         status : str
         solve_time : float
             Wall time (s).
+
+        Raises
+        ------
+        ValueError
+            For a ``tau0`` off the path, obstacles that are not discs, or obstacles with
+            ``speed_bounds`` (the speed-optimising QP takes no disc rows).
         """
+        discs = _discs(obstacles)
+        if discs and self.speed_bounds is not None:
+            raise ValueError("obstacles: the controller optimises the speed (speed_bounds), "
+                             "whose QP takes no disc constraints; build it without speed_bounds")
+        t = real_number(t, "t")
         if tau0 is None:
             tau0 = self.closest(q, tau_previous)
+            if tau_previous is not None and any(
+                    float(d.distance(np.asarray(q)[:2], t)) < self.disc_margin(d) + self.lookout
+                    for d in discs):
+                # near a disc the reference runs on at its speed, tau(t) = tau0 + nu t (6.12),
+                # so that it leads the robot past the disc; ahead of it, the closest point
+                closest = tau0
+                tau0 = max(closest, min(tau_previous + self.nu * self.delta,
+                                        closest + self.nu * self.lead))
+                tau0 = min(tau0, self.path.tau_range[1])
         else:
             lo, hi = self.path.tau_range
             tau0 = real_number(tau0, "tau0")
             if not lo <= tau0 <= hi:
                 raise ValueError(f"tau0={tau0} lies outside the path's range {self.path.tau_range}")
         start = time.perf_counter()
-        if self.speed_bounds is None:
+        if discs:
+            nu = self.nu
+            plan = None if tau_previous is None else self._last_plan
+            shifted = None if plan is None else np.vstack([plan[1:], plan[-1:]])
+            ahead, Sx, Su, end = self._prediction(tau0, nu)
+            e0 = tracking_error(q, ahead[0, :3])
+            for tilt in TILTS:
+                U, _, reference, status = self._solve(e0, ahead, Sx, Su, end, discs=discs, t=t,
+                                                      U_guess=shifted, tilt=tilt)
+                if status.startswith("solved"):
+                    status += "" if tilt == TILTS[0] else ", radial disc rows"
+                    break
+            if not status.startswith("solved"):
+                self._last_plan = None
+                return (self.evade(q, discs, t), tau0, nu, reference[0, :3],
+                        f"fallback: evade ({status})", time.perf_counter() - start)
+            self._last_plan = U
+        elif self.speed_bounds is None:
             nu = self.nu
             U, _, reference, status = self.plan(q, tau0, nu)
         else:
@@ -874,7 +1124,8 @@ class PathFollowingMPC:
 
 
 _CONTROLLER_OPTIONS = ("delta", "horizon", "Q", "R", "u_max", "v_max", "w_max", "nu", "speed_bounds",
-                       "speed_weight", "speed_step", "search_window", "terminal", "terminal_scale")
+                       "speed_weight", "speed_step", "search_window", "terminal", "terminal_scale",
+                       "obstacle_margin")
 
 
 def _same_path(first: Path, second: Path) -> bool:
@@ -900,8 +1151,15 @@ def _same_option(built, value) -> bool:
 @single_threaded_call
 def follow(path: Path, q0, t_final: float, seed: int = 0, noise: NoiseModel | None | bool = True,
            controller: PathFollowingMPC | None = None, plant_substeps: int = 10,
-           tau_start: float | None = None, **options) -> PathFollowingResult:
+           tau_start: float | None = None, obstacles=None, **options) -> PathFollowingResult:
     """Follow ``path`` from ``q0`` for ``t_final`` seconds with the MPC of Section 6.3.
+
+    With ``obstacles`` every QP keeps the discs clear at the predicted sampling instants
+    (:meth:`PathFollowingMPC.obstacle_rows`), the loop falls back to
+    :meth:`PathFollowingMPC.evade` where that QP is infeasible
+    (recorded in ``fallback``), and the clearance is measured on the fine plant trajectory
+    (``min_clearance``, ``clearance_certificate``).  Every applied control lies within
+    ``|v| <= v_max``, ``|w| <= w_max``, with or without obstacles.
 
     Parameters
     ----------
@@ -922,6 +1180,11 @@ def follow(path: Path, q0, t_final: float, seed: int = 0, noise: NoiseModel | No
     tau_start : float, optional
         The reference's starting parameter at the first step (default: the closest point);
         later steps take the closest point near the previous one, as always.
+    obstacles : sequence of Disc, optional
+        Disc obstacles (:class:`~thesislib.geometry.Disc`), at rest or moving at constant
+        velocity, known to the controller; coerced and checked as by
+        :func:`thesislib.mpc.stabilize`.  Needs a controller at constant speed (no
+        ``speed_bounds``).
     **options
         Options of :class:`PathFollowingMPC` (``delta``, ``horizon``, ``Q``, ``nu``, ...).
 
@@ -932,7 +1195,9 @@ def follow(path: Path, q0, t_final: float, seed: int = 0, noise: NoiseModel | No
     Raises
     ------
     ValueError
-        For a bad argument, or an option that contradicts the prebuilt ``controller``.
+        For a bad argument, an option that contradicts the prebuilt ``controller``, obstacles
+        that are not discs, a disc that covers the start (with its margin,
+        :meth:`PathFollowingMPC.disc_margin`), or obstacles beside ``speed_bounds``.
     """
     if not isinstance(path, Path):
         if callable(path):
@@ -956,6 +1221,15 @@ def follow(path: Path, q0, t_final: float, seed: int = 0, noise: NoiseModel | No
     delta = controller.delta
     steps = steps_of(t_final, delta, "t_final", "delta")
     plant_substeps = positive_integer(plant_substeps, "plant_substeps")
+    discs = () if obstacles is None else _discs(obstacles)
+    if discs and controller.speed_bounds is not None:
+        raise ValueError("obstacles: the controller optimises the speed (speed_bounds), whose QP "
+                         "takes no disc constraints; build it without speed_bounds")
+    for disc in discs:
+        margin = controller.disc_margin(disc)
+        if disc.distance(q[:2], 0.0) <= margin:
+            raise ValueError(f"obstacles: {disc} covers the start {q[:2].tolist()} (with the "
+                             f"margin {margin:.3g} m); move the obstacle or the start")
     if not (noise is None or isinstance(noise, bool | NoiseModel)):
         raise ValueError(f"noise must be a NoiseModel, True or None; got {short(noise)}")
     seed = seed_value(seed, "seed")
@@ -965,9 +1239,14 @@ def follow(path: Path, q0, t_final: float, seed: int = 0, noise: NoiseModel | No
     record = Recorder("q", "u", "reference", "tau", "nu", "solve_time", "status")
     tau_previous = None
     h = delta / plant_substeps
+    fine, speeds = [q.copy()], []
     for k in range(steps):
-        u, tau0, nu, reference, status, solve_time = controller.step(
-            q, tau_previous, tau_start if k == 0 else None)
+        if discs:
+            u, tau0, nu, reference, status, solve_time = controller.step(
+                q, tau_previous, tau_start if k == 0 else None, obstacles=discs, t=k * delta)
+        else:
+            u, tau0, nu, reference, status, solve_time = controller.step(
+                q, tau_previous, tau_start if k == 0 else None)
         record.add(q=q.copy(), u=u, reference=reference, tau=tau0, nu=nu, solve_time=solve_time,
                    status=status)
         tau_previous = tau0
@@ -979,17 +1258,35 @@ def follow(path: Path, q0, t_final: float, seed: int = 0, noise: NoiseModel | No
                              (1 + eps[2]) * u[1]])
 
         for _ in range(plant_substeps):
+            before = q
             q = rk4_step(rhs, q, h)
+            fine.append(q.copy())
+            if discs:   # the planar speed at both ends of the fine step, under the held control
+                speeds.append(max(float(np.hypot(*rhs(before)[:2])),
+                                  float(np.hypot(*rhs(q)[:2]))))
         q[2] = wrap_angle(q[2])
     states = np.vstack([record.array("q").reshape(-1, 3), q])
     lo, hi = path.tau_range
     distance = np.array([closest_point(path.point, s[:2], (lo, hi), samples=2001).distance
                          for s in states])
+    statuses = record.items("status")
+    fine_q = np.array(fine)
+    fine_t = h * np.arange(fine_q.shape[0])
+    clearance = certificate = math.inf
+    if discs:
+        gaps = np.array([disc.distance(fine_q, fine_t) for disc in discs])
+        ends = np.minimum(gaps[:, :-1], gaps[:, 1:])
+        slack = (np.array(speeds)[None, :] + np.array([d.speed for d in discs])[:, None]) * h / 2
+        clearance, certificate = float(gaps.min()), float(np.min(ends - slack))
     return PathFollowingResult(t=delta * np.arange(steps + 1), q=states, u=record.array("u"),
                                reference=record.array("reference"), tau=record.array("tau"),
                                nu=record.array("nu"), distance=distance,
                                solve_times=record.array("solve_time"),
-                               statuses=record.items("status"))
+                               statuses=statuses, obstacles=discs, min_clearance=clearance,
+                               clearance_certificate=certificate,
+                               fallback=np.array([s.startswith("fallback") for s in statuses],
+                                                 dtype=bool),
+                               fine_t=fine_t, fine_q=fine_q)
 
 
 @dataclass(frozen=True)

@@ -3,6 +3,9 @@
 * Obstacles for a single robot: :func:`random_obstacle_scene` draws a start and disc
   obstacles, static and moving, in the robot's way; :func:`obstacle_run` runs the
   point-stabilising MPC among them (:func:`thesislib.mpc.stabilize`) and scores the run.
+* Obstacles while following a path: :func:`random_path_scene` draws discs, static and
+  moving, on the figure eight of Section 6.3.4; :func:`path_obstacle_run` runs the
+  path-following MPC among them (:func:`thesislib.pathfollow.follow`) and scores the run.
 * Robustness: :class:`Perturbation` describes measurement noise, actuator noise, wheel and
   axle errors and a computation delay; :func:`perturbed_run` runs a scheme under one draw of
   it.
@@ -22,16 +25,22 @@ import numpy as np
 
 from ._validate import nonnegative_integer, nonnegative_number, positive_number, real_array, short
 from .feedback import TargetSet, k_aux
-from .geometry import Disc
+from .geometry import Disc, closest_point
 from .models import mismatched_unicycle, unicycle
 from .mpc import MPCResult, SampledDataMPC, run_mpc, stabilize
 from .ocp import running_cost
+from .pathfollow import Path, PathFollowingMPC, PathFollowingResult, figure_eight, follow
 
 __all__ = [
     "ObstacleScene",
     "random_obstacle_scene",
     "ObstacleOutcome",
     "obstacle_run",
+    "PathScene",
+    "PATH_START",
+    "random_path_scene",
+    "PathObstacleOutcome",
+    "path_obstacle_run",
     "Perturbation",
     "perturbed_run",
     "RunOutcome",
@@ -217,6 +226,213 @@ def obstacle_run(scene: ObstacleScene, optimizer: SampledDataMPC,
         final_distance=float(np.hypot(*run.q[-1, :2])),
         final_clearance=min((float(d.distance(run.q[-1], run.t[-1])) for d in scene.obstacles),
                             default=math.inf))
+
+
+#: The start of the path-following runs, chapter 6's (m, m, rad).
+PATH_START = np.array([0.55, 0.1, 0.0])
+
+
+@dataclass(frozen=True)
+class PathScene:
+    """A start and the discs on the way along a path.
+
+    Attributes
+    ----------
+    q0 : numpy.ndarray, shape (3,)
+    obstacles : tuple of Disc
+    path : Path
+    """
+
+    q0: np.ndarray
+    obstacles: tuple
+    path: Path
+
+
+def random_path_scene(rng: np.random.Generator, n_static: int = 1, n_moving: int = 1,
+                      radius=(0.06, 0.12), offset: float = 0.05, speed=(0.05, 0.15),
+                      window=(3.0, 9.0), nu: float = 3.0, keep_clear: float = 0.3,
+                      path: Path | None = None, q0=None) -> PathScene:
+    """Draw discs on the way of a reference running along ``path`` (the figure eight).
+
+    The reference starts at the path's closest point ``tau_s`` to ``q0`` and runs at
+    ``d tau / dt = nu``.  Each static disc sits at the path point the reference passes at a
+    time drawn uniformly in ``window``, moved up to ``offset`` aside (normal to the path); each
+    moving disc crosses the path at right angles at the point and the time so drawn, at a
+    speed drawn in ``speed``.  A disc within ``keep_clear`` of the start at t = 0 is redrawn.
+
+    Parameters
+    ----------
+    rng : numpy.random.Generator
+    n_static, n_moving : int
+        Numbers of static and moving discs.
+    radius : (float, float)
+        Range of the radii (m).
+    offset : float
+        Largest distance (m) of a static disc's centre from the path.
+    speed : (float, float)
+        Range of the moving discs' speeds (m/s).
+    window : (float, float)
+        Range of the times (s) at which the reference passes a disc.
+    nu : float
+        The reference's path speed.
+    keep_clear : float
+        Distance (m) every disc keeps from the start at t = 0.
+    path : Path, optional
+        Default :func:`~thesislib.pathfollow.figure_eight`.
+    q0 : array_like, shape (3,), optional
+        Default :data:`PATH_START`, chapter 6's start.
+
+    Returns
+    -------
+    PathScene
+
+    Raises
+    ------
+    ValueError
+        For bad input, or when 1000 draws place no disc clear of the start.
+    """
+    if not isinstance(rng, np.random.Generator):
+        raise ValueError(f"rng must be a numpy.random.Generator; got {short(rng)}")
+    n_static = nonnegative_integer(n_static, "n_static")
+    n_moving = nonnegative_integer(n_moving, "n_moving")
+    offset = nonnegative_number(offset, "offset")
+    keep_clear = nonnegative_number(keep_clear, "keep_clear")
+    nu = positive_number(nu, "nu")
+    path = figure_eight() if path is None else path
+    if not isinstance(path, Path):
+        raise ValueError(f"path must be a thesislib.pathfollow.Path; got {short(path)}")
+    q0 = PATH_START.copy() if q0 is None else real_array(q0, "q0", shape=(3,))
+    lo, hi = (positive_number(w, "window") for w in window)
+    if lo > hi:
+        raise ValueError(f"window must be increasing; got {window}")
+    tau_s = closest_point(path.point, q0[:2], path.tau_range).tau
+    if tau_s + nu * hi > path.tau_range[1]:
+        raise ValueError(f"window={window}: the reference leaves the path before {hi} s")
+
+    def draw() -> tuple:
+        when = rng.uniform(lo, hi)
+        x, y, theta, _, _ = path.reference(np.array([tau_s + nu * when]), nu)
+        aside = np.array([-np.sin(theta[0]), np.cos(theta[0])])
+        return when, np.array([x[0], y[0]]), aside
+
+    discs: list[Disc] = []
+    for kind, count in (("static", n_static), ("moving", n_moving)):
+        for _ in range(count):
+            for _ in range(_SCENE_DRAWS):
+                when, point, aside = draw()
+                if kind == "static":
+                    disc = Disc(point + rng.uniform(-offset, offset) * aside, rng.uniform(*radius))
+                else:
+                    velocity = rng.choice([-1.0, 1.0]) * rng.uniform(*speed) * aside
+                    disc = Disc(point - when * velocity, rng.uniform(*radius), velocity=velocity)
+                if float(disc.distance(q0[:2], 0.0)) > keep_clear:
+                    discs.append(disc)
+                    break
+            else:
+                raise ValueError(f"{_SCENE_DRAWS} draws placed no {kind} disc keep_clear="
+                                 f"{keep_clear} m from the start; lower keep_clear")
+    return PathScene(q0=q0, obstacles=tuple(discs), path=path)
+
+
+@dataclass(frozen=True)
+class PathObstacleOutcome:
+    """What one path-following run among discs did, against the same run without them.
+
+    Attributes
+    ----------
+    min_clearance : float
+        Smallest distance (m) to a disc over the fine plant trajectory.
+    clearance_certificate : float
+        The lower bound at every instant (:class:`~thesislib.pathfollow.PathFollowingResult`).
+    fallback_steps : int
+        Steps where the QP was infeasible and the loop fell back to the evasive control.
+    following : bool
+        Whether the robot is back on the path at the end: within ``tolerance`` of it over the
+        last ``settle`` seconds, with the reference no more than ``lag`` (in ``tau``) behind the
+        unconstrained run's.
+    final_distance : float
+        Largest distance (m) to the path over the last ``settle`` seconds.
+    tau_lag : float
+        How far (in ``tau``) the final reference lies behind the unconstrained run's.
+    blind_clearance : float
+        Smallest distance (m) to a disc of the run whose controller ignores the discs
+        (negative: it drives through one).
+    bound_excess : float
+        How far an applied control lies outside ``|v| <= v_max``, ``|w| <= w_max`` (0 if none).
+    """
+
+    min_clearance: float
+    clearance_certificate: float
+    fallback_steps: int
+    following: bool
+    final_distance: float
+    tau_lag: float
+    blind_clearance: float
+    bound_excess: float
+
+    @property
+    def collided(self) -> bool:
+        """Whether the certified clearance is not positive."""
+        return self.clearance_certificate <= 0
+
+
+def path_obstacle_run(scene: PathScene, controller: PathFollowingMPC, t_final: float = 15.0,
+                      settle: float = 3.0, tolerance: float = 0.05, lag: float = 3.0,
+                      blind: PathFollowingResult | None = None) -> PathObstacleOutcome:
+    """Follow a scene's path among its discs, and without them, on the nominal plant; score.
+
+    Parameters
+    ----------
+    scene : PathScene
+    controller : PathFollowingMPC
+        At constant speed (no ``speed_bounds``), built for ``scene.path``.
+    t_final : float, default 15.0
+        Length of the runs (s).
+    settle : float, default 3.0
+        The final window (s) in which the robot must be back on the path.
+    tolerance : float, default 0.05
+        Distance (m) to the path that counts as on it.
+    lag : float, default 3.0
+        How far (in ``tau``; 1 s of the reference at ``nu = 3``) the reference may end behind
+        the unconstrained run's.
+    blind : PathFollowingResult, optional
+        The run without discs from ``scene.q0`` over ``t_final`` on the nominal plant, when
+        computed once for many scenes of one start; run here otherwise.
+
+    Returns
+    -------
+    PathObstacleOutcome
+    """
+    if not isinstance(scene, PathScene):
+        raise ValueError(f"scene must be a PathScene; got {short(scene)}")
+    if not isinstance(controller, PathFollowingMPC):
+        raise ValueError(f"controller must be a PathFollowingMPC; got {short(controller)}")
+    t_final = positive_number(t_final, "t_final")
+    settle = positive_number(settle, "settle")
+    tolerance = positive_number(tolerance, "tolerance")
+    lag = nonnegative_number(lag, "lag")
+    if settle > t_final:
+        raise ValueError(f"settle={settle} must not exceed t_final={t_final}")
+    run = follow(scene.path, scene.q0, t_final, noise=None, controller=controller,
+                 obstacles=scene.obstacles)
+    if blind is None:
+        blind = follow(scene.path, scene.q0, t_final, noise=None, controller=controller)
+    elif not (isinstance(blind, PathFollowingResult) and math.isclose(blind.t[-1], t_final)
+              and np.allclose(blind.q[0], scene.q0)):
+        raise ValueError("blind must be the PathFollowingResult of a run from scene.q0 over "
+                         f"t_final={t_final} s")
+    assert blind.fine_q is not None and blind.fine_t is not None
+    blind_clearance = min((float(np.min(d.distance(blind.fine_q, blind.fine_t)))
+                           for d in scene.obstacles), default=math.inf)
+    final_distance = float(np.max(run.distance[run.t >= t_final - settle]))
+    tau_lag = float(blind.tau[-1] - run.tau[-1])
+    excess = float(np.max(np.maximum(np.abs(run.u) - [controller.v_max, controller.w_max], 0.0)))
+    return PathObstacleOutcome(
+        min_clearance=run.min_clearance, clearance_certificate=run.clearance_certificate,
+        fallback_steps=sum(s.startswith("fallback") for s in run.statuses),
+        following=bool(final_distance <= tolerance and tau_lag <= lag),
+        final_distance=final_distance, tau_lag=tau_lag, blind_clearance=blind_clearance,
+        bound_excess=excess)
 
 
 @dataclass(frozen=True)
