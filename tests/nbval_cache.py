@@ -232,6 +232,31 @@ def execution_summary(cache_dir: str | os.PathLike, build_logs: list[str]) -> di
     return dict(sorted(counts.items()))
 
 
+def execution_seconds(cache_dir: str | os.PathLike) -> dict[str, float]:
+    """Each cached notebook's execution time (s), as nbval or the book build recorded it.
+
+    Parameters
+    ----------
+    cache_dir : str or os.PathLike
+        The jupyter-cache directory.
+
+    Returns
+    -------
+    dict
+        ``{notebook: seconds}``, notebooks relative to the repository; empty without a cache.
+    """
+    if not (Path(cache_dir) / "global.db").is_file():
+        return {}
+    from jupyter_cache import get_cache
+
+    seconds = {}
+    for record in get_cache(str(cache_dir)).list_cache_records():
+        value = (record.data or {}).get("execution_seconds")
+        if value is not None:
+            seconds[os.path.relpath(os.path.abspath(record.uri), ROOT)] = float(value)
+    return seconds
+
+
 def _main(argv: list[str]) -> None:
     import argparse
 
@@ -248,10 +273,19 @@ def _main(argv: list[str]) -> None:
             print(f"{arguments.cache_dir}: emptied, its notebooks were executed with other "
                   "library sources")
         return
-    print("Executions of each notebook (nbval, book):")
-    for notebook, count in execution_summary(arguments.cache_dir, arguments.build_logs).items():
+    seconds = execution_seconds(arguments.cache_dir)
+    print("Executions of each notebook (nbval, book) and its execution time in the cache:")
+    counts = execution_summary(arguments.cache_dir, arguments.build_logs)
+    for notebook in sorted(set(counts) | set(seconds)):
+        count = counts.get(notebook, {"nbval": 0, "book": 0})
+        took = f", {seconds[notebook]:.0f} s" if notebook in seconds else ""
         print(f"  {notebook}: nbval {count['nbval']}, book {count['book']}, "
-              f"total {count['nbval'] + count['book']}")
+              f"total {count['nbval'] + count['book']}{took}")
+    chapters = {name: value for name, value in seconds.items() if "/ch" in name}
+    if chapters:
+        slowest = max(chapters, key=chapters.__getitem__)
+        print(f"  slowest chapter: {slowest}, {chapters[slowest]:.0f} s (goal: at most 90 s, "
+              "measured on an idle machine; CI runs two notebooks at once)")
 
 
 if __name__ == "__main__":

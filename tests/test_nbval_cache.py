@@ -68,6 +68,8 @@ def test_nbval_fills_the_cache_the_book_reads(tmp_path):
     log.write_text(built.stdout)
     counts = nbval_cache.execution_summary(tmp_path / "_build" / ".jupyter_cache", [str(log)])
     assert [count for count in counts.values()] == [{"nbval": 1, "book": 0}]
+    seconds = nbval_cache.execution_seconds(tmp_path / "_build" / ".jupyter_cache")
+    assert list(seconds) == list(counts) and list(seconds.values())[0] > 0
 
 
 def test_a_failing_notebook_is_not_cached(tmp_path):
@@ -100,3 +102,7 @@ def test_the_digest_follows_the_library_sources(tmp_path):
     before = nbval_cache.sources_digest(root)
     (root / "src" / "thesislib" / "a.py").write_text("x = 2\n")
     assert nbval_cache.sources_digest(root) != before
+
+
+def test_no_cache_has_no_execution_times(tmp_path):
+    assert nbval_cache.execution_seconds(tmp_path / "absent") == {}
