@@ -137,7 +137,13 @@ def test_a_prebuilt_controller_keeps_its_terminal_cost():
     (lambda: pathfollow.value_decrease(pathfollow.PathFollowingMPC(pathfollow.figure_eight()),
                                        [0, 0], 1.0, 1.0), "e0"),
     (lambda: pathfollow.value_decrease(pathfollow.PathFollowingMPC(pathfollow.figure_eight()),
-                                       [0, 0, 0], 118.0, 1.0), "tau0"),
+                                       [0.01, 0, 0], 118.0, 1.0), "tau0"),
+    # the record divides by the stage cost: zero at the origin, or anywhere with a singular Q
+    (lambda: pathfollow.value_decrease(pathfollow.PathFollowingMPC(pathfollow.figure_eight()),
+                                       [0, 0, 0], 1.0, 1.0), "e0 must not be zero"),
+    (lambda: pathfollow.value_decrease(
+        pathfollow.PathFollowingMPC(pathfollow.figure_eight(), Q=np.diag([1.0, 1.0, 0.0])),
+        [0.01, 0, 0], 1.0, 1.0), "Q must be positive definite"),
 ])
 def test_bad_input_names_the_argument(call, argument):
     with pytest.raises(ValueError, match=argument):

@@ -486,10 +486,11 @@ class TerminalDecrease:
 
     @property
     def scale_needed(self) -> float:
-        """The smallest factor ``c`` on the unscaled ``P`` with which the condition holds on the
-        whole sample, ``scale * max 1 / (1 - ratio(tau))`` (the ratio falls linearly in ``c``
-        for the fixed ``K``); infinite where ``ratio >= 1``, where ``V_f`` does not decrease
-        along ``A_K`` at all."""
+        """A factor ``c`` on the unscaled ``P`` with which the condition holds on the whole
+        sample, for the fixed ``K``: where it fails (``worst > 0``) the smallest one,
+        ``scale / (1 - worst)`` (the ratio falls linearly in ``c``); where it holds already,
+        ``scale`` itself (a smaller factor may hold too, and is not sought); infinite where
+        ``worst >= 1``, where ``V_f`` does not decrease along ``A_K`` at all."""
         if self.worst >= 1.0:
             return float("inf")
         return float(self.scale / (1.0 - self.worst) if self.worst > 0 else self.scale)
@@ -1549,8 +1550,9 @@ def value_decrease(controller: PathFollowingMPC, e0, tau0: float, t_final: float
     Raises
     ------
     ValueError
-        For a bad argument, a controller that optimises the speed, or a run whose horizon
-        would leave the path.
+        For a bad argument (a zero ``e0`` among them), a controller that optimises the speed
+        or has a singular ``Q``, a run whose horizon would leave the path, or a stage cost
+        that vanishes on the way.
     """
     if not isinstance(controller, PathFollowingMPC):
         raise ValueError(f"controller must be a PathFollowingMPC; got {short(controller)}")
@@ -1558,6 +1560,12 @@ def value_decrease(controller: PathFollowingMPC, e0, tau0: float, t_final: float
         raise ValueError("controller must run at constant speed (speed_bounds=None): the "
                          "decrease of V_N is stated for a fixed reference")
     e = real_array(e0, "e0", shape=(3,))
+    if not np.any(e):
+        raise ValueError("e0 must not be zero: the record divides by the stage cost, which is "
+                         "zero at the origin")
+    if np.min(np.linalg.eigvalsh(controller.Q)) <= 0:
+        raise ValueError("the controller's Q must be positive definite: with a singular Q the "
+                         "stage cost can vanish away from the origin and the ratio is undefined")
     tau = real_number(tau0, "tau0")
     delta, nu = controller.delta, controller.nu
     steps = steps_of(t_final, delta, "t_final", "delta")
@@ -1583,6 +1591,9 @@ def value_decrease(controller: PathFollowingMPC, e0, tau0: float, t_final: float
         taus.append(tau)
         errors.append(e)
     value_array, stage = np.array(values), np.array(stages)
+    if np.any(stage <= 0):        # the error reached the origin exactly: nothing left to pay
+        raise ValueError(f"the stage cost vanished at step {int(np.argmax(stage <= 0))} (the "
+                         "error reached zero); shorten t_final")
     ratio = (np.diff(value_array) + stage) / stage
     return ValueDecrease(t=delta * np.arange(steps + 1), tau=np.array(taus), e=np.array(errors),
                          value=value_array, stage=stage, ratio=ratio, statuses=tuple(statuses))
