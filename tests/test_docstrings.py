@@ -163,6 +163,8 @@ def _resolves(target: str, module, owner=None) -> bool:
     """Whether a cross-reference names something as Sphinx would find it: in the class the
     docstring belongs to, its module, thesislib, or an importable module."""
     target = target.removeprefix("thesislib.")
+    if any(part.startswith("_") for part in target.split(".")):
+        return False        # the API reference documents public names only
     for base in (owner, module, thesislib):
         if base is None:
             continue

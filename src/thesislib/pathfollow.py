@@ -20,7 +20,7 @@ the default) or the discrete one of the zero-order-hold model with the stage wei
 stability remark after (6.22) relies on [CA98b] along the path, and :func:`value_decrease` the
 decrease of the MPC's optimal cost along a closed loop on the linearised model.
 
-The closed loops and the checks run with one BLAS thread (:mod:`thesislib._threads`): each of
+The closed loops and the checks run with one BLAS thread (``thesislib._threads``): each of
 their steps solves a Riccati equation of three states, which OpenBLAS's threads only slow down.
 
 The thesis keeps ``nu`` constant within each problem; with ``speed_bounds`` the controller
@@ -293,7 +293,7 @@ class PathFollowingResult:
         A lower bound of the clearance at every instant: over each fine step of the plant, the
         smaller clearance of its two ends less half the largest relative displacement within
         it (the plant's planar speed at the step's ends plus the disc's speed, times the
-        step), as :attr:`thesislib.mpc.MPCResult.clearance_certificate`.  Positive means no
+        step), as ``clearance_certificate`` of :class:`thesislib.mpc.MPCResult`.  Positive means no
         contact.  ``inf`` without obstacles.
     fallback : numpy.ndarray of bool, shape (K,)
         True where the QP with the disc constraints was infeasible and the loop applied
