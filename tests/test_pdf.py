@@ -104,7 +104,10 @@ def test_the_equations_keep_the_thesis_numbers(text):
 def test_the_bibliography_and_the_ledgers_are_printed(text):
     assert "Mat11" in text and "Caldeira Matos" in text
     assert "Optimization and control of nonholonomic vehicles and vehicles formations" in text
-    assert text.count("reproduced") >= 20            # the ledger tables' verdict column
+    # the verdict column of the chapters' ledgers (the reproduction page does not repeat them on
+    # paper): without column widths the long ledgers ran off the page after their claim column
+    # and the PDF held 13 of these; with them, every verdict prints
+    assert text.count("reproduced") >= 40
 
 
 def test_no_reference_is_left_unresolved(text):

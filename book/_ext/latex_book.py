@@ -12,6 +12,7 @@ leaves out or shows differently from the HTML pages.
 - An animation (Matplotlib's JavaScript player, an HTML-only output) cannot play on paper; the
   PDF prints a sentence that points to the HTML book instead.  Every animation of the book
   replays a run whose still figure is in the same chapter.
+- The ledger tables get column widths, so that their prose wraps inside the page.
 - The parts after the thesis' nine chapters (using the library, about this reproduction) are
   appendices A, B, ...: their pages are not chapters 10 and on of the thesis.
 
@@ -83,6 +84,39 @@ class PrintedPage(SphinxPostTransform):
                 bundle.replace_self(note)
 
 
+#: The ledger tables' columns (thesislib.report.Ledger.table) and their shares of the page's
+#: width on paper: without widths Sphinx typesets a long table with columns that do not wrap,
+#: and the ledger's prose columns ran off the page.
+LEDGER_COLUMNS = ("key", "claim", "thesis", "where", "book", "check", "verdict")
+LEDGER_WIDTHS = (9, 24, 20, 9, 9, 10, 19)
+
+
+def _header(table: nodes.table) -> tuple[str, ...]:
+    for thead in table.findall(nodes.thead):
+        for row in thead.findall(nodes.row):
+            return tuple(entry.astext().strip() for entry in row.findall(nodes.entry))
+    return ()
+
+
+class LedgerWidths(SphinxPostTransform):
+    """Give the ledger tables column widths, so that their cells wrap (LaTeX only)."""
+
+    default_priority = 5          # after MyST-NB has turned the Markdown outputs into tables
+    formats = ("latex",)
+
+    def run(self, **kwargs) -> None:
+        for table in list(self.document.findall(nodes.table)):
+            if _header(table) != LEDGER_COLUMNS:
+                continue
+            specs = list(table.findall(nodes.colspec))
+            if len(specs) != len(LEDGER_WIDTHS):
+                continue
+            for spec, width in zip(specs, LEDGER_WIDTHS, strict=True):
+                spec["colwidth"] = width
+            if "colwidths-given" not in table["classes"]:
+                table["classes"].append("colwidths-given")
+
+
 class MonospaceSpelling(SphinxPostTransform):
     """Spell in ASCII the characters FreeMono lacks, in every code and output block (LaTeX
     only; after the other post-transforms, glue's pastes among them)."""
@@ -129,5 +163,6 @@ def _mark_appendices(app, exception) -> None:
 def setup(app):
     app.add_post_transform(PrintedPage)
     app.add_post_transform(MonospaceSpelling)
+    app.add_post_transform(LedgerWidths)
     app.connect("build-finished", _mark_appendices)
     return {"parallel_read_safe": True, "parallel_write_safe": True}
