@@ -217,3 +217,14 @@ def law_output(value, name: str, size: int) -> np.ndarray:
     if not np.all(np.isfinite(array)):
         raise ValueError(f"{name} returned a value that is not finite: {array.tolist()}")
     return array
+
+
+def speed_pairs(v, w, v_name: str, w_name: str) -> tuple[np.ndarray, np.ndarray]:
+    """Two reference speeds (linear and angular), scalars or 1-D arrays of one shape, as 1-D
+    float arrays; ``ValueError`` naming both otherwise."""
+    v_array = np.atleast_1d(real_array(v, v_name)).astype(float)
+    w_array = np.atleast_1d(real_array(w, w_name)).astype(float)
+    if v_array.shape != w_array.shape or v_array.ndim != 1:
+        raise ValueError(f"{v_name} and {w_name} must be scalars or 1-D arrays of one shape; "
+                         f"got {v_array.shape} and {w_array.shape}")
+    return v_array, w_array

@@ -50,6 +50,7 @@ from ._validate import (
     real_array,
     real_number,
     short,
+    speed_pairs,
     steps_of,
 )
 from ._validate import seed as seed_value
@@ -416,11 +417,7 @@ def terminal_weights(v_r, w_r, delta: float = 0.1, Q=None, R=None, terminal: str
         where the Riccati equation has no stabilising solution (``v_r = w_r = 0``: the lateral
         error cannot be steered).
     """
-    v = np.atleast_1d(real_array(v_r, "v_r")).astype(float)
-    w = np.atleast_1d(real_array(w_r, "w_r")).astype(float)
-    if v.shape != w.shape or v.ndim != 1:
-        raise ValueError(f"v_r and w_r must be scalars or 1-D arrays of one shape; got {v.shape} "
-                         f"and {w.shape}")
+    v, w = speed_pairs(v_r, w_r, "v_r", "w_r")
     delta = positive_number(delta, "delta")
     Q, R = _check_weights(Q, R)
     P, K, _, _ = _terminal_weights(v, w, delta, Q, R, _terminal_choice(terminal))

@@ -16,7 +16,7 @@ from dataclasses import dataclass
 import numpy as np
 import sympy as sp
 
-from ._validate import positive_number, real_array, real_number
+from ._validate import positive_number, real_array, real_number, speed_pairs
 from .geometry import wrap_angle
 from .models import simulate_feedback, unicycle, unicycle_exact
 
@@ -127,11 +127,7 @@ def discretized_error_model(v_d, w_d, h: float):
     A_d : numpy.ndarray, shape (K, 3, 3)
     B_d : numpy.ndarray, shape (K, 3, 2)
     """
-    v = np.atleast_1d(real_array(v_d, "v_d")).astype(float)
-    w = np.atleast_1d(real_array(w_d, "w_d")).astype(float)
-    if v.shape != w.shape or v.ndim != 1:
-        raise ValueError(f"v_d and w_d must be scalars or 1-D arrays of one shape; got "
-                         f"{v.shape} and {w.shape}")
+    v, w = speed_pairs(v_d, w_d, "v_d", "w_d")
     h = positive_number(h, "h")
     x = w * h
     c, s = np.cos(x), np.sin(x)
