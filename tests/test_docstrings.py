@@ -12,6 +12,7 @@ import dataclasses
 import doctest
 import importlib
 import inspect
+import pkgutil
 import re
 import warnings
 
@@ -21,11 +22,20 @@ numpydoc = pytest.importorskip("numpydoc.docscrape")
 
 import thesislib  # noqa: E402
 
-MODULES = [
-    "models", "geometry", "lie", "tracking", "examples", "feedback", "nlp", "ocp", "mpc", "stability",
-    "optimal", "lqr", "explicit", "pathfollow", "formation", "reorg", "plotting", "report", "sweep",
-    "studies", "peers", "lyapunov",
-]
+
+def _public_modules() -> list[str]:
+    """Every module of the package whose dotted path has no private part, found by walking it
+    (so that a module added or moved by a redesign is checked without editing this list)."""
+    found = []
+    for info in pkgutil.walk_packages(thesislib.__path__, prefix="thesislib."):
+        name = info.name.removeprefix("thesislib.")
+        if not any(part.startswith("_") for part in name.split(".")):
+            found.append(name)
+    return sorted(found)
+
+
+MODULES = [name for name in _public_modules()
+           if hasattr(importlib.import_module(f"thesislib.{name}"), "__all__")]
 
 def _documented(section) -> set[str]:
     names = set()

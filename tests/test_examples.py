@@ -3,7 +3,8 @@
 import numpy as np
 import pytest
 
-from thesislib import examples, geometry, models
+from thesislib import geometry, models
+from thesislib.book import examples
 
 
 def _constraint_residual(q):

@@ -3,7 +3,8 @@
 import numpy as np
 import pytest
 
-from thesislib import geometry, mpc, studies, sweep
+from thesislib import geometry, mpc, sweep
+from thesislib.book import studies
 from thesislib.feedback import TargetSet
 
 

@@ -3,7 +3,8 @@
 import numpy as np
 import pytest
 
-from thesislib import geometry, pathfollow, studies, sweep
+from thesislib import geometry, pathfollow, sweep
+from thesislib.book import studies
 from thesislib.geometry import Disc
 
 Q0 = np.array([0.55, 0.1, 0.0])

@@ -5,7 +5,8 @@ import dataclasses
 import numpy as np
 import pytest
 
-from thesislib import mpc, ocp, peers
+from thesislib import mpc, ocp
+from thesislib.book import peers
 from thesislib.feedback import TargetSet
 
 

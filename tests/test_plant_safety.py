@@ -16,7 +16,8 @@ import math
 import numpy as np
 import pytest
 
-from thesislib import formation, models, reorg, studies
+from thesislib import formation, models, reorg
+from thesislib.book import studies
 from thesislib.geometry import Disc
 from thesislib.mpc import (
     BoxTerminalSet,

@@ -5,8 +5,8 @@ import math
 import numpy as np
 import pytest
 
-from thesislib import report
-from thesislib.report import Ledger, Verdict
+from thesislib.book import report
+from thesislib.book.report import Ledger, Verdict
 
 
 def test_a_claim_that_holds_is_recorded_and_returned():

@@ -3,7 +3,8 @@
 import numpy as np
 import pytest
 
-from thesislib import models, mpc, studies
+from thesislib import models, mpc
+from thesislib.book import studies
 
 
 @pytest.fixture(scope="module")

@@ -84,7 +84,7 @@ class PrintedPage(SphinxPostTransform):
                 bundle.replace_self(note)
 
 
-#: The ledger tables' columns (thesislib.report.Ledger.table) and their shares of the page's
+#: The ledger tables' columns (thesislib.book.report.Ledger.table) and their shares of the page's
 #: width on paper: without widths Sphinx typesets a long table with columns that do not wrap,
 #: and the ledger's prose columns ran off the page.
 LEDGER_COLUMNS = ("key", "claim", "thesis", "where", "book", "check", "verdict")

@@ -22,9 +22,6 @@ tracking
 lyapunov
     Lyapunov's direct method computed: V' in SymPy, global certificates, level-set estimates of
     the region of attraction, and the bounds of Theorem 6 and Lemma 11 for tracking (Chapter 2).
-examples
-    The small worked examples of Chapter 2: parallel parking, the disk reconfiguration, the
-    discontinuous decision, the dog paradox, stability curves and flat-output planning.
 feedback, nlp, ocp, mpc, stability
     k_aux and bang-bang feedbacks, the NLP solvers (IPOPT, FATROP, SQP), direct methods
     (Chapter 5), the sampled-data MPC loop for any vehicle and its optimisers, the stabilising
@@ -40,11 +37,12 @@ formation
 reorg
     Optimal reorganisation of formations by dynamic programming (Chapter 8), and its execution
     by unicycles.
-studies, peers
-    The seeded studies of Chapter 9 (obstacles, noise, model errors, delays) and the thesis'
-    test problem stated in other tools (rockit, do-mpc, GEKKO, dymos, SciPy).
-plotting, report
-    One house style for every figure and glyphs for the vehicles; the claims ledger and tables.
+plotting
+    One house style for every figure and glyphs for the vehicles.
+book
+    The book's own tooling, which the modules above never import: the claims ledger
+    (``book.report``), Chapter 2's worked examples (``book.examples``), Chapter 9's studies
+    (``book.studies``) and the tool comparison (``book.peers``).
 """
 
 from .explicit import condensed_qp, solve_explicit, solve_online
@@ -82,7 +80,6 @@ from .ocp import DirectMethod, solve_direct
 from .pathfollow import Path, PathFollowingMPC, figure_eight, follow
 from .reorg import Obstacle, reorganize
 from .reorg import execute as execute_reorganization
-from .report import Ledger, Verdict
 
 __version__ = "0.2.0"
 
@@ -95,7 +92,6 @@ __all__ = [
     "HeadingTerminalSet",
     "KAuxParameters",
     "KinematicModel",
-    "Ledger",
     "MPCResult",
     "Obstacle",
     "Optimizer",
@@ -105,7 +101,6 @@ __all__ = [
     "SampledDataMPC",
     "StabilizingDesign",
     "TargetSet",
-    "Verdict",
     "car_curvature",
     "car_like",
     "care",

@@ -60,12 +60,12 @@ from dataclasses import dataclass, field
 import casadi as ca
 import numpy as np
 
-from . import sweep
-from ._validate import positive_integer, real_array, short
-from .feedback import k_aux
-from .models import rk4_step, unicycle
-from .mpc import Plan, SampledDataMPC
-from .ocp import TEST_PROBLEM_Q0, DirectMethod, running_cost, terminal_cost
+from .. import sweep
+from .._validate import positive_integer, real_array, short
+from ..feedback import k_aux
+from ..models import rk4_step, unicycle
+from ..mpc import Plan, SampledDataMPC
+from ..ocp import TEST_PROBLEM_Q0, DirectMethod, running_cost, terminal_cost
 
 __all__ = [
     "BOUND_TOLERANCE",

@@ -18,15 +18,15 @@ from dataclasses import dataclass
 import numpy as np
 from scipy.linalg import expm
 
-from ._validate import (
+from .._validate import (
     nonnegative_number,
     positive_integer,
     positive_number,
     real_array,
     real_number,
 )
-from .geometry import wrap_angle
-from .models import unicycle_exact
+from ..geometry import wrap_angle
+from ..models import unicycle_exact
 
 __all__ = [
     "Segment",

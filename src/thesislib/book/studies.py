@@ -23,13 +23,13 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from ._validate import nonnegative_integer, nonnegative_number, positive_number, real_array, short
-from .feedback import TargetSet, k_aux
-from .geometry import Disc, closest_point
-from .models import mismatched_unicycle, unicycle
-from .mpc import MPCResult, SampledDataMPC, run_mpc, stabilize
-from .ocp import running_cost
-from .pathfollow import Path, PathFollowingMPC, PathFollowingResult, figure_eight, follow
+from .._validate import nonnegative_integer, nonnegative_number, positive_number, real_array, short
+from ..feedback import TargetSet, k_aux
+from ..geometry import Disc, closest_point
+from ..models import mismatched_unicycle, unicycle
+from ..mpc import MPCResult, SampledDataMPC, run_mpc, stabilize
+from ..ocp import running_cost
+from ..pathfollow import Path, PathFollowingMPC, PathFollowingResult, figure_eight, follow
 
 __all__ = [
     "ObstacleScene",
