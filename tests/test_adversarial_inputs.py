@@ -19,7 +19,6 @@ from hypothesis import given
 from hypothesis import strategies as st
 
 from thesislib import (
-    examples,
     explicit,
     feedback,
     geometry,
@@ -32,9 +31,10 @@ from thesislib import (
     plotting,
     reorg,
     stability,
-    studies,
     tracking,
 )
+from thesislib.book import examples, studies
+from thesislib.obstacles import Disc, Rectangle
 
 x, y, z = sp.symbols("x y z", real=True)
 
@@ -124,7 +124,7 @@ def test_simulations_and_the_sampled_dog_refuse_a_step_count_that_would_look_lik
 
 def test_obstacle_path_is_not_straight_through_a_wall_1e_13_m_thick():
     """``reorg.obstacle_path`` returned ``straight=True`` through a wall 1e-13 m thick."""
-    wall = reorg.Obstacle(1.0, 1.0 + 1e-13, -1.0, 1.0)
+    wall = Rectangle(1.0, 1.0 + 1e-13, -1.0, 1.0)
     path = reorg.obstacle_path((0.0, 0.0), (2.0, 0.0), wall)
     assert not path.straight
     assert not reorg.motion_meets(path.pieces, (wall,))
@@ -133,7 +133,7 @@ def test_obstacle_path_is_not_straight_through_a_wall_1e_13_m_thick():
 def test_obstacle_path_is_not_straight_through_a_1_um_wall_on_a_2000_km_segment():
     """... and through a 1 um wall on a 2 000 km segment (a threshold on the fraction of the
     segment: 5e-13 of it)."""
-    wall = reorg.Obstacle(1e6, 1e6 + 1e-6, -1.0, 1.0)
+    wall = Rectangle(1e6, 1e6 + 1e-6, -1.0, 1.0)
     path = reorg.obstacle_path((0.0, 0.0), (2e6, 0.0), wall)
     assert not path.straight
     assert not reorg.motion_meets(path.pieces, (wall,))
@@ -141,7 +141,7 @@ def test_obstacle_path_is_not_straight_through_a_1_um_wall_on_a_2000_km_segment(
 
 def test_obstacle_path_that_touches_a_corner_goes_around():
     """The closed rectangle is the obstacle (as in ``Obstacle.meets``): a touch is a hit."""
-    block = reorg.Obstacle(1.0, 3.0, -3.0, 1.0)
+    block = Rectangle(1.0, 3.0, -3.0, 1.0)
     path = reorg.obstacle_path((0.0, 0.0), (2.0, 2.0), block)
     assert not path.straight
     assert not reorg.motion_meets(path.pieces, (block,))
@@ -251,7 +251,7 @@ def test_closest_point_refuses_a_nan_path_and_a_partly_nan_path():
 
 def test_disc_distance_refuses_nan():
     """``Disc.distance`` accepted NaN points and times."""
-    disc = geometry.Disc((0.0, 0.0), 1.0)
+    disc = Disc((0.0, 0.0), 1.0)
     with pytest.raises(ValueError, match="points must be finite"):
         disc.distance((np.nan, 0.0))
     with pytest.raises(ValueError, match="t must be finite"):
@@ -578,7 +578,7 @@ def test_reorganize_answers_at_every_scale_or_names_the_range(exponent):
 
 @given(st.floats(1e-300, 1.0), st.floats(-0.9, 0.9))
 def test_obstacle_path_never_crosses_a_wall_however_thin(width, height):
-    wall = reorg.Obstacle(0.0, width, -1.0, 1.0)
+    wall = Rectangle(0.0, width, -1.0, 1.0)
     path = reorg.obstacle_path((-1.0, height), (1.0 + width, -height), wall)
     assert not path.straight
     assert not reorg.motion_meets(path.pieces, (wall,))

@@ -15,6 +15,7 @@ from thesislib import feedback, geometry, lie, lqr, models, mpc, ocp, optimal, s
 from thesislib import formation as fm
 from thesislib import pathfollow as pf
 from thesislib import reorg as rg
+from thesislib.obstacles import Disc
 
 NEVER_NUMBERS = [None, np.nan, "a", 1j, [1, 2], True]
 DIAMOND = fm.Formation.diamond()
@@ -66,9 +67,9 @@ ENTRY_POINTS = {
     "closest_point samples": lambda v: geometry.closest_point(lambda s: np.vstack([s, s]), (0, 0),
                                                               (0, 1), samples=v),
     "k_aux": lambda v: feedback.k_aux(v),
-    "Disc center": lambda v: geometry.Disc(v, 1.0),
-    "Disc radius": lambda v: geometry.Disc((0, 0), v),
-    "Disc velocity": lambda v: geometry.Disc((0, 0), 1.0, velocity=v),
+    "Disc centre": lambda v: Disc(v, 1.0),
+    "Disc radius": lambda v: Disc((0, 0), v),
+    "Disc velocity": lambda v: Disc((0, 0), 1.0, velocity=v),
     "stabilize margin": lambda v: mpc.stabilize((0, 1, 0), 0.2, margin=v),
     "stabilizer obstacle_slots": lambda v: mpc.stabilizer(obstacle_slots=v),
     "mismatched_unicycle": lambda v: models.mismatched_unicycle(v),
@@ -87,7 +88,7 @@ ENTRY_POINTS = {
 #: Where one of the probe values is a valid argument (None for "not given", a list for an array).
 VALID = {"stabilize delta": [None], "stabilize margin": [None], "condensed_qp u_max": [None],
          "reorganize speeds": [[1, 2]], "set_bits": [[1, 2]], "wrap_angle": [[1, 2]],
-         "Disc center": [[1, 2]], "Disc velocity": [[1, 2]]}
+         "Disc centre": [[1, 2]], "Disc velocity": [[1, 2]]}
 
 
 @pytest.mark.parametrize("value", NEVER_NUMBERS, ids=repr)

@@ -6,6 +6,7 @@ import pytest
 from thesislib import geometry, mpc, sweep
 from thesislib.book import studies
 from thesislib.feedback import TargetSet
+from thesislib.obstacles import Disc, Rectangle
 
 
 @pytest.fixture(scope="module")
@@ -15,20 +16,20 @@ def optimizer():
 
 def test_disc_validates_its_arguments():
     with pytest.raises(ValueError, match="radius"):
-        geometry.Disc((0.0, 0.0), 0.0)
+        Disc((0.0, 0.0), 0.0)
     with pytest.raises(ValueError, match="radius"):
-        geometry.Disc((0.0, 0.0), -1.0)
+        Disc((0.0, 0.0), -1.0)
     with pytest.raises(ValueError, match="velocity"):
-        geometry.Disc((0.0, 0.0), 1.0, velocity=(1.0, 2.0, 3.0))
-    with pytest.raises(ValueError, match="center"):
-        geometry.Disc((np.nan, 0.0), 1.0)
+        Disc((0.0, 0.0), 1.0, velocity=(1.0, 2.0, 3.0))
+    with pytest.raises(ValueError, match="centre"):
+        Disc((np.nan, 0.0), 1.0)
 
 
 def test_moving_disc_prediction_is_exact_for_constant_velocity():
-    disc = geometry.Disc((1.0, -2.0), 0.5, velocity=(0.3, 0.4))
+    disc = Disc((1.0, -2.0), 0.5, velocity=(0.3, 0.4))
     t = np.linspace(0.0, 10.0, 11)
     expected = np.c_[1.0 + 0.3 * t, -2.0 + 0.4 * t]
-    np.testing.assert_allclose(disc.center_at(t), expected, rtol=0, atol=1e-14)
+    np.testing.assert_allclose(disc.centre_at(t), expected, rtol=0, atol=1e-14)
     # the constraint the MPC imposes is the same disc, evaluated where it will be
     point = np.array([2.0, 1.0])
     for time in (0.0, 3.7, 8.0):
@@ -37,7 +38,7 @@ def test_moving_disc_prediction_is_exact_for_constant_velocity():
 
 
 def test_closest_approach_against_dense_sampling():
-    disc = geometry.Disc((-3.0, 1.0), 0.4, velocity=(0.5, -0.1))
+    disc = Disc((-3.0, 1.0), 0.4, velocity=(0.5, -0.1))
     t = np.linspace(2.0, 9.0, 200_001)
     dense = disc.distance(np.tile([0.5, 0.2], (t.size, 1)), t).min()
     assert disc.closest_approach((0.5, 0.2), 2.0, 9.0) == pytest.approx(dense, abs=1e-8)
@@ -45,9 +46,9 @@ def test_closest_approach_against_dense_sampling():
 
 def test_obstacle_covering_start_or_goal_is_refused(optimizer):
     with pytest.raises(ValueError, match="obstacles: .* covers the start"):
-        mpc.stabilize([1.0, 1.0, 0.0], 2.0, obstacles=[geometry.Disc((1.0, 1.1), 0.3)],
+        mpc.stabilize([1.0, 1.0, 0.0], 2.0, obstacles=[Disc((1.0, 1.1), 0.3)],
                       optimizer=optimizer)
-    passing_goal = geometry.Disc((-3.0, 0.0), 0.2, velocity=(0.2, 0.0))   # at the goal at 15 s
+    passing_goal = Disc((-3.0, 0.0), 0.2, velocity=(0.2, 0.0))   # at the goal at 15 s
     with pytest.raises(ValueError, match="obstacles: .* of the goal"):
         mpc.stabilize([1.0, 1.0, 0.0], 20.0, obstacles=[passing_goal], optimizer=optimizer)
     with pytest.raises(ValueError, match="obstacles"):
@@ -55,17 +56,17 @@ def test_obstacle_covering_start_or_goal_is_refused(optimizer):
 
 
 def test_prebuilt_optimizer_must_have_room_and_speed_for_the_obstacles(optimizer):
-    discs = [geometry.Disc((0.5 + k, 3.0), 0.1) for k in range(4)]
+    discs = [Disc((0.5 + k, 3.0), 0.1) for k in range(4)]
     with pytest.raises(ValueError, match="obstacle slots"):
         mpc.stabilize([1.0, 1.0, 0.0], 2.0, obstacles=discs, optimizer=optimizer)
-    fast = geometry.Disc((3.0, 3.0), 0.1, velocity=(0.5, 0.0))
+    fast = Disc((3.0, 3.0), 0.1, velocity=(0.5, 0.0))
     with pytest.raises(ValueError, match="max_obstacle_speed"):
         mpc.stabilize([1.0, 1.0, 0.0], 2.0, obstacles=[fast], optimizer=optimizer)
 
 
 def test_obstacle_in_the_way_is_avoided_and_goal_reached(optimizer):
     free = mpc.stabilize([1.5, 1.5, np.pi], 20.0, optimizer=optimizer)
-    disc = geometry.Disc((0.75, 0.75), 0.25)
+    disc = Disc((0.75, 0.75), 0.25)
     # without the constraint the robot's path crosses the disc
     assert disc.distance(free.fine_q, free.fine_t).min() < 0
     run = mpc.stabilize([1.5, 1.5, np.pi], 20.0, obstacles=[disc], optimizer=optimizer)
@@ -92,7 +93,7 @@ def test_scene_generator_is_reproducible():
 
 
 def test_obstacle_parameters_layout():
-    discs = [geometry.Disc((1.0, 2.0), 0.5, velocity=(0.1, 0.2))]
+    discs = [Disc((1.0, 2.0), 0.5, velocity=(0.1, 0.2))]
     p = mpc.obstacle_parameters(discs, 2)
     np.testing.assert_allclose(p[:5], [1.0, 2.0, 0.1, 0.2, 0.5])
     assert p[9] == 0.0
@@ -120,7 +121,7 @@ def test_formation_keeps_clear_of_a_moving_disc():
     diamond = fm.Formation.diamond(spacing=1.0, margin=0.5)
     q0s = fm.scattered_placement(diamond, heading=0.1, spread=0.25, heading_spread=0.3, seed=1)
     goal = np.array([16.0, 4.0, 0.245])
-    crossing = geometry.Disc((8.0, -1.0), 0.5, velocity=(0.0, 0.3))
+    crossing = Disc((8.0, -1.0), 0.5, velocity=(0.0, 0.3))
     laws = fm.formation_laws(diamond)
     free = fm.simulate(diamond, q0s, goal, 25.0, laws=laws, check_online=False)
     # without the constraint a vehicle would run into the disc
@@ -131,4 +132,83 @@ def test_formation_keeps_clear_of_a_moving_disc():
     assert run.goal_error() < 0.06
     with pytest.raises(ValueError, match="covers the goal"):
         fm.simulate(diamond, q0s, goal, 25.0, laws=laws, check_online=False,
-                    obstacles=[geometry.Disc((16.0, -6.0), 0.5, velocity=(0.0, 0.5))])
+                    obstacles=[Disc((16.0, -6.0), 0.5, velocity=(0.0, 0.5))])
+
+
+# -- the obstacle protocol (thesislib.obstacles) against independent references ---------------
+
+def _sampled_segment_clearance(obstacle, a, b, t_start=0.0, t_end=0.0, samples=200_001):
+    s = np.linspace(0.0, 1.0, samples)
+    points = np.asarray(a) + s[:, None] * (np.asarray(b) - np.asarray(a))
+    return float(np.min(obstacle.distance(points, t_start + s * (t_end - t_start))))
+
+
+@pytest.mark.parametrize("case", range(40))
+def test_segment_clearance_is_the_minimum_over_the_segment(case):
+    """The exact clearance of a segment (moving disc, rectangle) is the dense-sampling minimum
+    within the sampling's resolution, and never above it."""
+    rng = np.random.default_rng(case)
+    a, b = rng.uniform(-3, 3, 2), rng.uniform(-3, 3, 2)
+    disc = Disc(rng.uniform(-2, 2, 2), rng.uniform(0.2, 1.5), velocity=rng.uniform(-1, 1, 2))
+    exact = disc.segment_clearance(a, b, 0.5, 2.5)
+    sampled = _sampled_segment_clearance(disc, a, b, 0.5, 2.5)
+    assert exact <= sampled + 1e-12
+    assert sampled - exact < 1e-6
+    x0, y0 = rng.uniform(-2, 1, 2)
+    box = Rectangle(x0, x0 + rng.uniform(0.1, 2), y0, y0 + rng.uniform(0.1, 2))
+    exact = box.segment_clearance(a, b)
+    sampled = _sampled_segment_clearance(box, a, b)
+    assert exact <= sampled + 1e-12
+    assert sampled - exact < 1e-4
+
+
+@pytest.mark.parametrize("case", range(40))
+def test_meets_agrees_with_the_sign_of_the_distance_along_the_piece(case):
+    """``meets`` (exact) agrees with dense samples of an arc or a line wherever the samples'
+    smallest distance is clearly away from zero."""
+    rng = np.random.default_rng(100 + case)
+    centre = rng.uniform(-1, 1, 2)
+    radius = rng.uniform(0.5, 3)
+    angle0, sweep = rng.uniform(-np.pi, np.pi), rng.uniform(-2 * np.pi, 2 * np.pi)
+    start = centre + radius * np.array([np.cos(angle0), np.sin(angle0)])
+    end = centre + radius * np.array([np.cos(angle0 + sweep), np.sin(angle0 + sweep)])
+    arc = geometry.Piece("arc", start, end, centre=centre, radius=radius, angle0=angle0,
+                         sweep=sweep)
+    points = arc.at(np.linspace(0.0, arc.length, 100_001))
+    for obstacle in (Disc(rng.uniform(-2, 2, 2), rng.uniform(0.2, 1.5)),
+                     Rectangle(-0.5, rng.uniform(0, 1), -0.5, rng.uniform(0, 1))):
+        smallest = float(np.min(obstacle.distance(points)))
+        if abs(smallest) > 1e-3:
+            assert obstacle.meets(arc) == (smallest < 0)
+
+
+def test_constraint_sign_matches_the_distance_in_numpy_and_casadi():
+    """``constraint(p, t, c) <= 0`` exactly when ``distance(p, t) >= c``, in NumPy and in CasADi."""
+    import casadi as ca
+    rng = np.random.default_rng(7)
+    shapes = (Disc((0.3, -0.2), 0.7, velocity=(0.2, 0.1)), Rectangle(-1.0, 0.5, -0.2, 0.9))
+    p_sym, t_sym = ca.SX.sym("p", 2), ca.SX.sym("t")
+    for obstacle in shapes:
+        g = ca.Function("g", [p_sym, t_sym], [obstacle.constraint(p_sym, t_sym, 0.25, ca)])
+        for _ in range(200):
+            p, t = rng.uniform(-2, 2, 2), rng.uniform(0, 2)
+            d = float(obstacle.distance(p, t))
+            if abs(d - 0.25) < 1e-9:
+                continue
+            value = obstacle.constraint(p, t, 0.25, np)
+            assert (value <= 0) == (d >= 0.25)
+            assert abs(float(g(p, t)) - value) < 1e-9
+
+
+def test_as_obstacles_checks_what_it_is_given():
+    from thesislib.obstacles import as_obstacles
+    moving = Disc((0.0, 0.0), 1.0, velocity=(1.0, 0.0))
+    assert as_obstacles(moving) == (moving,)
+    with pytest.raises(ValueError, match=r"obstacles\[0\] moves"):
+        as_obstacles([moving], static=True)
+    with pytest.raises(ValueError, match=r"obstacles\[1\] must be an obstacle"):
+        as_obstacles([moving, "wall"])
+    with pytest.raises(ValueError, match="must be a Rectangle here"):
+        as_obstacles([moving], kinds=(Rectangle,))
+    with pytest.raises(ValueError, match="bounding_box is decided for an obstacle at rest"):
+        moving.bounding_box()

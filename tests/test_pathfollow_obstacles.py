@@ -5,7 +5,7 @@ import pytest
 
 from thesislib import geometry, pathfollow, sweep
 from thesislib.book import studies
-from thesislib.geometry import Disc
+from thesislib.obstacles import Disc
 
 Q0 = np.array([0.55, 0.1, 0.0])
 T_RUN = 15.0
@@ -131,7 +131,7 @@ def test_path_scenes_are_seeded_and_put_the_discs_on_the_path(path):
         moving = [d for d in scene.obstacles if d.moving]
         assert len(static) == 1 and len(moving) == 1
         for disc in static:
-            near = geometry.closest_point(path.point, np.array(disc.center), path.tau_range)
+            near = geometry.closest_point(path.point, np.array(disc.centre), path.tau_range)
             assert near.distance <= 0.05 + 1e-6
         for disc in scene.obstacles:
             assert disc.distance(scene.q0[:2], 0.0) > 0.3

@@ -18,7 +18,6 @@ import pytest
 
 from thesislib import formation, models, reorg
 from thesislib.book import studies
-from thesislib.geometry import Disc
 from thesislib.mpc import (
     BoxTerminalSet,
     HeadingTerminalSet,
@@ -29,6 +28,7 @@ from thesislib.mpc import (
     stabilize,
     stabilizer,
 )
+from thesislib.obstacles import Disc
 
 # ---------------------------------------------------------------------------------------------
 # An independent verifier: the unicycle's exact arcs under the applied controls
@@ -62,7 +62,7 @@ def dense_clearance(run, discs, per_step: int = 40) -> float:
         poses = exact_arc(fine_q[j], v, w, tau)
         times = fine_t[j] + tau
         for disc in discs:
-            centres = np.asarray(disc.center) + np.outer(times, disc.velocity)
+            centres = np.asarray(disc.centre) + np.outer(times, disc.velocity)
             distance = np.hypot(*(poses[:, :2] - centres).T) - disc.radius
             worst = min(worst, float(distance.min()))
     return worst

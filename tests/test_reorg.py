@@ -9,6 +9,7 @@ from hypothesis import given, settings
 from hypothesis import strategies as st
 
 from thesislib import reorg
+from thesislib.obstacles import Rectangle
 
 TABLE_8_1 = [(35, 185), (183, 64), (348, 349), (30, 200)]
 TABLE_8_2 = [(95, 258), (294, 258), (195, 169), (195, 347)]
@@ -124,7 +125,7 @@ def test_bad_input_names_the_argument(kwargs, argument):
 
 
 def test_obstacle_path_goes_around_and_has_the_printed_arc_length():
-    block = reorg.Obstacle(40.0, 60.0, 40.0, 55.0)
+    block = Rectangle(40.0, 60.0, 40.0, 55.0)
     geo = reorg.obstacle_path((20.0, 30.0), (80.0, 70.0), block)
     motion = reorg.Motion(geo.pieces, 2.0)
     samples = motion.position(np.linspace(0, motion.duration, 5000))
@@ -140,7 +141,7 @@ def test_obstacle_path_goes_around_and_has_the_printed_arc_length():
 @settings(max_examples=25, deadline=None)
 @given(points, points, st.floats(0.5, 2.0))
 def test_closest_approach_with_arcs_agrees_with_dense_sampling(a, b, speed):
-    block = reorg.Obstacle(40.0, 60.0, 40.0, 55.0)
+    block = Rectangle(40.0, 60.0, 40.0, 55.0)
     pieces = reorg.obstacle_path((20.0, 30.0), (80.0, 70.0), block).pieces
     around = reorg.Motion(pieces, 1.0)
     other = reorg.Motion.straight(a, b, speed)
@@ -168,7 +169,7 @@ def test_branch_and_bound_equals_exhaustive_search_with_collisions(seed, n, k):
 
 
 def test_paths_around_obstacles_in_the_reorganisation():
-    block = reorg.Obstacle(40.0, 60.0, 40.0, 55.0)
+    block = Rectangle(40.0, 60.0, 40.0, 55.0)
     result = reorg.reorganize([(20.0, 30.0), (20.0, 80.0)], [(80.0, 70.0), (90.0, 20.0)],
                               obstacles=[block])
     for motion in result.paths:
@@ -195,8 +196,8 @@ thin = st.tuples(st.floats(-5, 5), st.floats(0.005, 0.2), st.floats(-5, 5), st.f
 @given(points, points, thin)
 def test_exact_obstacle_test_agrees_with_dense_sampling_on_thin_walls(a, b, wall):
     x0, width, y0, length, vertical = wall
-    obstacle = (reorg.Obstacle(x0, x0 + width, y0, y0 + length) if vertical
-                else reorg.Obstacle(x0, x0 + length, y0, y0 + width))
+    obstacle = (Rectangle(x0, x0 + width, y0, y0 + length) if vertical
+                else Rectangle(x0, x0 + length, y0, y0 + width))
     a, b = np.asarray(a) / 10, np.asarray(b) / 10
     pieces = reorg._path_pieces(a, b, (obstacle,))
     if pieces is None:            # no detour found: nothing to check
@@ -215,8 +216,8 @@ def test_exact_obstacle_test_agrees_with_dense_sampling_on_thin_walls(a, b, wall
 @given(points, st.floats(0.5, 30), st.floats(-math.pi, math.pi), st.floats(-6, 6), thin)
 def test_exact_arc_test_agrees_with_dense_sampling(centre, radius, angle0, sweep, wall):
     x0, width, y0, length, vertical = wall
-    obstacle = (reorg.Obstacle(x0, x0 + width, y0, y0 + length) if vertical
-                else reorg.Obstacle(x0, x0 + length, y0, y0 + width))
+    obstacle = (Rectangle(x0, x0 + width, y0, y0 + length) if vertical
+                else Rectangle(x0, x0 + length, y0, y0 + width))
     c = np.asarray(centre) / 10
     start = c + radius * np.array([math.cos(angle0), math.sin(angle0)])
     end = c + radius * np.array([math.cos(angle0 + sweep), math.sin(angle0 + sweep)])
@@ -228,7 +229,7 @@ def test_exact_arc_test_agrees_with_dense_sampling(centre, radius, angle0, sweep
 def test_a_long_flat_arc_cannot_cross_a_thin_wall_unseen():
     # the reproducer: 400 samples used to miss the wall; the exact test does not
     result = reorg.reorganize([[-0.38, 3.09]], [[4.36, -0.06]], obstacles=[(0.64, 1.14, 2.14, 2.17)])
-    wall = reorg.Obstacle(0.64, 1.14, 2.14, 2.17)
+    wall = Rectangle(0.64, 1.14, 2.14, 2.17)
     if result.feasible:
         assert not reorg.motion_meets(result.paths[0].pieces, [wall])
         assert dense_inside(result.paths[0].pieces, wall, 100_000) == 0
@@ -270,7 +271,7 @@ def test_branch_and_bound_at_its_node_limit_returns_a_feasible_not_optimal_answe
     (lambda: reorg.reorganize([[0, 0]], [[1, 1]], separation="1"), "separation"),
     (lambda: reorg.reorganize([[0, 0]], [[1, 1]], speeds=None), "speeds"),
     (lambda: reorg.reorganize([[0, 0]], [[1, 1]], max_states=0), "max_states"),
-    (lambda: reorg.Obstacle("a", 1, 0, 1), "x_min"),
+    (lambda: Rectangle("a", 1, 0, 1), "x_min"),
 ])
 def test_safety_review_reproducers(call, argument):
     with pytest.raises(ValueError, match=argument):
@@ -289,7 +290,7 @@ def _random_instance(seed, n, extra, k, with_obstacle):
     obstacles = []
     if with_obstacle:
         x, y = rng.uniform(20, 70, 2)
-        obstacles = [reorg.Obstacle(x, x + rng.uniform(2, 20), y, y + rng.uniform(2, 20))]
+        obstacles = [Rectangle(x, x + rng.uniform(2, 20), y, y + rng.uniform(2, 20))]
     return starts, targets, speeds, obstacles
 
 
@@ -374,7 +375,7 @@ def test_vectorised_clipping_equals_the_scalar_one(seed, axis_aligned):
     A, F = rng.integers(0, 10, (5, 2)).astype(float), rng.integers(0, 10, (6, 2)).astype(float)
     if axis_aligned:
         F[:, 0] = A[0, 0]           # vertical segments from the first start
-    obstacle = reorg.Obstacle(3.0, 6.0, 2.0, 5.0)
+    obstacle = Rectangle(3.0, 6.0, 2.0, 5.0)
     t0, t1, hit = reorg._clip_segments(A, F, obstacle)
     for i in range(len(A)):
         for j in range(len(F)):

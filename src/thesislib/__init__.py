@@ -49,7 +49,7 @@ from .explicit import condensed_qp, solve_explicit, solve_online
 from .feedback import KAuxParameters, TargetSet, k_aux, k_aux_law
 from .formation import Edge, Formation, formation_laws, transmitted_bytes
 from .formation import simulate as simulate_formation
-from .geometry import Disc, closest_point, rotation_matrix, wrap_angle
+from .geometry import closest_point, rotation_matrix, wrap_angle
 from .lqr import care, riccati_ode, sampled_data_lqr, zero_order_hold
 from .lyapunov import level_set_estimate, lie_derivative
 from .models import (
@@ -76,10 +76,11 @@ from .mpc import (
     stabilize,
     stabilizer,
 )
+from .obstacles import Disc, Obstacle, Rectangle, as_obstacles
 from .ocp import DirectMethod, solve_direct
 from .pathfollow import Path, PathFollowingMPC, figure_eight, follow
-from .reorg import Obstacle, reorganize
 from .reorg import execute as execute_reorganization
+from .reorg import reorganize
 
 __version__ = "0.2.0"
 
@@ -98,6 +99,7 @@ __all__ = [
     "Path",
     "PathFollowingMPC",
     "Plan",
+    "Rectangle",
     "SampledDataMPC",
     "StabilizingDesign",
     "TargetSet",
@@ -135,5 +137,6 @@ __all__ = [
     "wheel_speed_robot",
     "wrap_angle",
     "zero_order_hold",
+    "as_obstacles",
     "__version__",
 ]

@@ -46,11 +46,12 @@ from ._validate import (
 from ._validate import seed as seed_value
 from .explicit import CondensedQP, PiecewiseAffineLaw, condensed_qp, solve_explicit, solve_online
 from .feedback import KAuxParameters, TargetSet, k_aux_law
-from .geometry import Disc, rotation_matrix, wrap_angle
+from .geometry import rotation_matrix, wrap_angle
 from .lqr import zero_order_hold
 from .models import rk4_step, wheel_speed_robot
 from .mpc import DEFAULT_TP, HeadingTerminalSet, Plan, PlanFollower, Recorder, SampledDataMPC
 from .nlp import check_solver
+from .obstacles import Disc
 from .ocp import terminal_cost
 
 __all__ = [
@@ -877,7 +878,7 @@ class TrajectoryLayer:
         Final pose of the reference vehicle (world frame).
     design : TrajectoryLayerDesign, default TrajectoryLayerDesign()
     obstacles : sequence of CircularObstacle or Disc, default ()
-        Static discs, or :class:`~thesislib.geometry.Disc` objects moving at constant
+        Static discs, or :class:`~thesislib.obstacles.Disc` objects moving at constant
         velocity (predicted over the horizon: their constraints take the time of each
         predicted instant).
     slots : array_like, shape (S, 3), default ((0, 0, 0),)
@@ -1393,11 +1394,11 @@ def _check_trajectory_layer(layer, goal, design, obstacles, formation) -> Trajec
 
 def _check_obstacle_types(obstacles) -> None:
     if any(not isinstance(o, CircularObstacle | Disc) for o in obstacles):
-        raise ValueError("obstacles must be CircularObstacle or geometry.Disc objects")
+        raise ValueError("obstacles must be CircularObstacle or obstacles.Disc objects")
 
 
 def _centre(obstacle) -> tuple:
-    return obstacle.center if isinstance(obstacle, Disc) else obstacle.centre
+    return obstacle.centre if isinstance(obstacle, Disc) else obstacle.centre
 
 
 def _moving(obstacle) -> bool:
@@ -1482,7 +1483,7 @@ def simulate(formation: Formation, q0s, goal, t_final: float, *,
         ``trajectory.delta`` must be a multiple of ``formation_layer.h``.  Default: the
         designs of the prebuilt ``trajectory_layer`` and ``laws``, or the book's defaults.
     obstacles : sequence of CircularObstacle or Disc
-        Static discs, or :class:`~thesislib.geometry.Disc` objects at constant velocity.  Kept
+        Static discs, or :class:`~thesislib.obstacles.Disc` objects at constant velocity.  Kept
         clear of by the trajectory layer: state constraints on the desired place of every
         vehicle (:func:`formation_slots`); what counts in the end is the vehicles' measured
         distance to the obstacles, :meth:`FormationRun.obstacle_distance`.

@@ -1,7 +1,10 @@
-"""Plane geometry: angle wrapping, headings, rotations and closest points of paths."""
+"""Plane geometry: angle wrapping (one convention for NumPy, CasADi and SymPy), headings,
+rotations, closest points of paths, and the lines and arcs paths are made of with their exact
+distances to a point."""
 
 from __future__ import annotations
 
+import functools
 import math
 from collections.abc import Callable
 from dataclasses import dataclass
@@ -9,7 +12,7 @@ from dataclasses import dataclass
 import numpy as np
 from scipy.optimize import minimize_scalar
 
-from ._validate import positive_integer, real_array, real_number
+from ._validate import positive_integer, real_array, real_number, short
 
 __all__ = [
     "wrap_angle",
@@ -18,25 +21,51 @@ __all__ = [
     "rotate",
     "ClosestPoint",
     "closest_point",
-    "Disc",
+    "Piece",
+    "point_segment_distance",
+    "point_arc_distance",
+    "on_arc",
 ]
 
 
-def wrap_angle(angle):
-    """Wrap angles to the half-open interval ``(-pi, pi]``.
+def wrap_angle(angle, ops=np):
+    """Wrap angles to the half-open interval ``(-pi, pi]``: the one angle wrap of the library.
 
-    ``wrap_angle(pi) == pi`` and ``wrap_angle(-pi) == pi``; works elementwise on arrays.
+    ``wrap_angle(pi) == pi`` and ``wrap_angle(-pi) == pi``; works elementwise on arrays.  With
+    ``ops`` CasADi or SymPy (or a CasADi/SymPy expression as ``angle``) the wrap is
+    ``atan2(sin, cos)``, which is smooth away from ``+-pi`` and equals the numeric wrap except
+    exactly at ``-pi`` (where ``atan2`` gives ``-pi``).
 
     Parameters
     ----------
-    angle : float or array_like
+    angle : float, array_like, casadi.SX/MX/DM or sympy.Expr
         Angles (rad).
+    ops : module, default numpy
+        ``numpy`` (or ``math``) for numbers, ``casadi`` or ``sympy`` for expressions.
 
     Returns
     -------
-    float or numpy.ndarray
+    float, numpy.ndarray or expression
         The wrapped angles, of the shape of ``angle``.
+
+    Raises
+    ------
+    ValueError
+        If a numeric ``angle`` holds NaN, infinity or a non-number.
+
+    Examples
+    --------
+    >>> wrap_angle(3 * math.pi / 2)
+    -1.5707963267948966
+    >>> import casadi
+    >>> round(float(wrap_angle(casadi.DM(3 * math.pi / 2), casadi)), 12)
+    -1.570796326795
     """
+    if ops is not np and ops is not math:
+        return ops.atan2(ops.sin(angle), ops.cos(angle))
+    if _symbolic(angle):
+        module = _module_of(angle)
+        return module.atan2(module.sin(angle), module.cos(angle))
     if type(angle) is float and math.isfinite(angle):
         # one number (the closed loops' case): the same arithmetic without NumPy's overhead
         # (Python's float % rounds as np.mod does: fmod, then the divisor's sign)
@@ -48,6 +77,20 @@ def wrap_angle(angle):
     # to -pi, outside (-pi, pi]: that is pi
     wrapped = np.where(wrapped <= -np.pi, np.pi, wrapped)
     return wrapped if wrapped.ndim else float(wrapped)
+
+
+def _symbolic(value) -> bool:
+    """Whether ``value`` is a CasADi or SymPy expression (not a number or a NumPy array)."""
+    module = type(value).__module__ or ""
+    return module.startswith("casadi") or module.startswith("sympy")
+
+
+def _module_of(value):
+    if (type(value).__module__ or "").startswith("casadi"):
+        import casadi
+        return casadi
+    import sympy
+    return sympy
 
 
 def heading_to(origin, target):
@@ -202,144 +245,137 @@ def closest_point(
 
 
 @dataclass(frozen=True)
-class Disc:
-    """A disc obstacle, at rest or moving at a constant velocity.
+class Piece:
+    """A line ``start -> end`` or a circular arc of a path.
 
-    Its centre at time ``t`` is ``center + velocity * t``.
+    Attributes
+    ----------
+    kind : {"line", "arc"}
+    start, end : numpy.ndarray, shape (2,)
+        End points.
+    centre : numpy.ndarray, shape (2,), optional
+        Centre of an arc.
+    radius : float
+        Radius of an arc (m).
+    angle0 : float
+        Angle of ``start`` seen from the centre (rad).
+    sweep : float
+        Signed angle the arc sweeps (rad, positive anticlockwise).
+    """
+
+    kind: str
+    start: np.ndarray
+    end: np.ndarray
+    centre: np.ndarray | None = None
+    radius: float = 0.0
+    angle0: float = 0.0
+    sweep: float = 0.0
+
+    def __post_init__(self):
+        if self.kind not in ("line", "arc"):
+            raise ValueError(f"kind must be 'line' or 'arc'; got {short(self.kind)}")
+        if self.kind == "arc" and (self.centre is None or not self.radius > 0):
+            raise ValueError("an arc needs a centre and a positive radius")
+
+    @functools.cached_property
+    def length(self) -> float:
+        """Length of the piece (m)."""
+        if self.kind == "line":
+            return float(np.linalg.norm(self.end - self.start))
+        return abs(self.sweep) * self.radius
+
+    def at(self, s) -> np.ndarray:
+        """Points at arc lengths from the start of the piece.
+
+        Parameters
+        ----------
+        s : array_like, shape (K,)
+            Arc lengths (m), in ``[0, length]``.
+
+        Returns
+        -------
+        numpy.ndarray, shape (K, 2)
+        """
+        s = np.atleast_1d(np.asarray(s, dtype=float))
+        L = self.length
+        if L == 0:
+            return np.tile(self.start, (len(s), 1))
+        f = np.clip(s / L, 0.0, 1.0)
+        if self.kind == "line":
+            return self.start + f[:, None] * (self.end - self.start)
+        assert self.centre is not None
+        angle = self.angle0 + f * self.sweep
+        return self.centre + self.radius * np.column_stack([np.cos(angle), np.sin(angle)])
+
+
+def on_arc(angle: float, start: float, sweep: float, tolerance: float = 1e-12) -> bool:
+    """Whether the direction ``angle`` lies on the arc from ``start`` sweeping ``sweep``.
 
     Parameters
     ----------
-    center : (float, float)
-        Centre (m) at ``t = 0``.
-    radius : float
-        Radius (m), positive.
-    velocity : (float, float), default (0, 0)
-        Constant velocity (m/s) of the centre.
+    angle : float
+        The direction (rad), seen from the arc's centre.
+    start : float
+        The direction of the arc's start (rad).
+    sweep : float
+        The signed angle the arc sweeps (rad, positive anticlockwise).
+    tolerance : float, default 1e-12
+        Slack (rad) at both ends.
 
-    Raises
-    ------
-    ValueError
-        For a non-positive radius or a centre or velocity that is not two finite numbers.
-
-    Examples
-    --------
-    >>> disc = Disc((1.0, 0.0), 0.5, velocity=(0.0, 1.0))
-    >>> disc.center_at(2.0).tolist()
-    [1.0, 2.0]
-    >>> float(disc.distance((1.0, 0.0), t=0.0))
-    -0.5
+    Returns
+    -------
+    bool
     """
+    turn = (angle - start) % (2 * math.pi) if sweep >= 0 else (start - angle) % (2 * math.pi)
+    return turn <= abs(sweep) + tolerance or turn >= 2 * math.pi - tolerance
 
-    center: tuple
-    radius: float
-    velocity: tuple = (0.0, 0.0)
 
-    def __post_init__(self):
-        object.__setattr__(self, "center", tuple(float(v) for v in _point(self.center, "center")))
-        object.__setattr__(self, "velocity",
-                           tuple(float(v) for v in _point(self.velocity, "velocity")))
-        radius = real_number(self.radius, "radius")
-        if radius <= 0:
-            raise ValueError(f"radius must be positive; got {self.radius!r}")
-        object.__setattr__(self, "radius", radius)
+def point_segment_distance(point, a, b) -> float:
+    """Distance from a point to the segment ``[a, b]``, exactly (the clipped projection).
 
-    @property
-    def moving(self) -> bool:
-        """Whether the velocity is not zero."""
-        return self.velocity != (0.0, 0.0)
+    Parameters
+    ----------
+    point, a, b : array_like, shape (2,)
 
-    @property
-    def speed(self) -> float:
-        """The centre's speed (m/s)."""
-        return float(np.hypot(*self.velocity))
+    Returns
+    -------
+    float
+    """
+    p, a, b = (np.asarray(v, dtype=float) for v in (point, a, b))
+    d = b - a
+    length2 = float(d @ d)
+    s = 0.0 if length2 == 0.0 else float(np.clip((p - a) @ d / length2, 0.0, 1.0))
+    return float(np.hypot(*(a + s * d - p)))
 
-    def center_at(self, t=0.0):
-        """The centre at time(s) ``t``.
 
-        Parameters
-        ----------
-        t : float or array_like, shape (K,), default 0.0
-            Time (s); a static disc's centre is the same at every time.
+def point_arc_distance(point, piece: Piece) -> float:
+    """Distance from a point to a line or an arc of a path, exactly.
 
-        Returns
-        -------
-        numpy.ndarray, shape (2,) or (K, 2)
-        """
-        t = np.asarray(t, dtype=float)
-        return np.asarray(self.center) + t[..., None] * np.asarray(self.velocity)
+    For an arc, the nearest point of the whole circle is on the ray from the centre through the
+    point; if that direction lies on the arc the distance is ``| |point - centre| - radius |``,
+    otherwise the nearer end is the nearest point.
 
-    def distance(self, points, t=0.0) -> np.ndarray:
-        """Distance from points to the disc's boundary at time(s) ``t`` (negative inside).
+    Parameters
+    ----------
+    point : array_like, shape (2,)
+    piece : Piece
 
-        Parameters
-        ----------
-        points : array_like, shape (..., 2) or (..., n)
-            Points; only the first two coordinates are used (a pose's position).
-        t : float or array_like broadcasting against ``points[..., 0]``
-            Time (s) of each point.
-
-        Returns
-        -------
-        numpy.ndarray, shape (...)
-
-        Raises
-        ------
-        ValueError
-            If ``points`` or ``t`` holds NaN, infinity or a non-number, or ``points`` has
-            fewer than two coordinates.
-        """
-        p = real_array(points, "points")
-        if p.ndim == 0 or p.shape[-1] < 2:
-            raise ValueError(f"points must have shape (..., 2) or (..., n >= 2); got {p.shape}")
-        t = real_array(t, "t")
-        return np.linalg.norm(p[..., :2] - self.center_at(t), axis=-1) - self.radius
-
-    def closest_approach(self, point, t_start: float, t_end: float) -> float:
-        """Smallest distance from a fixed point to the disc's boundary over a time interval.
-
-        Exact: the squared distance to the centre is a quadratic in ``t``.
-
-        Parameters
-        ----------
-        point : (float, float)
-        t_start, t_end : float
-            The interval (s), ``t_start <= t_end``.
-
-        Returns
-        -------
-        float
-            Negative when the disc covers the point at some time of the interval.
-        """
-        p = _point(point, "point")
-        t_start, t_end = real_number(t_start, "t_start"), real_number(t_end, "t_end")
-        if t_end < t_start:
-            raise ValueError(f"t_end={t_end} must not be before t_start={t_start}")
-        offset = np.asarray(self.center) - p
-        v = np.asarray(self.velocity)
-        speed2 = float(v @ v)
-        t_star = t_start if speed2 == 0 else float(np.clip(-(offset @ v) / speed2, t_start, t_end))
-        return float(np.linalg.norm(offset + t_star * v) - self.radius)
-
-    def constraint(self, position, t, clearance: float, ops=np):
-        """``(radius + clearance)^2 - |position - center(t)|^2``, which is ``<= 0`` outside.
-
-        Parameters
-        ----------
-        position : array_like or casadi expression, shape (2,)
-        t : float or casadi expression
-            Time (s).
-        clearance : float
-            Distance (m) to keep from the boundary.
-        ops : module, default numpy
-            ``numpy`` or ``casadi``.
-
-        Returns
-        -------
-        float or casadi expression
-        """
-        dx = position[0] - (self.center[0] + self.velocity[0] * t)
-        dy = position[1] - (self.center[1] + self.velocity[1] * t)
-        return (self.radius + clearance) ** 2 - dx**2 - dy**2
+    Returns
+    -------
+    float
+    """
+    p = np.asarray(point, dtype=float)
+    if piece.kind == "line":
+        return point_segment_distance(p, piece.start, piece.end)
+    assert piece.centre is not None  # every arc has one (Piece.__post_init__)
+    offset = p - piece.centre
+    to_centre = float(np.hypot(*offset))
+    ends = min(float(np.hypot(*(p - piece.start))), float(np.hypot(*(p - piece.end))))
+    if to_centre == 0.0:
+        return float(piece.radius)
+    if on_arc(math.atan2(offset[1], offset[0]), piece.angle0, piece.sweep):
+        return min(abs(to_centre - piece.radius), ends)
+    return ends
 
 
 def _point(value, name: str) -> np.ndarray:

@@ -39,6 +39,7 @@ __all__ = [
     "unicycle_exact",
     "simulate_feedback",
     "rk4_step",
+    "cost_interval",
 ]
 
 RightHandSide = Callable[..., list]
@@ -503,6 +504,74 @@ def rk4_step(rhs, x, h):
     k3 = rhs(x + h / 2 * k2)
     k4 = rhs(x + h * k3)
     return x + h / 6 * (k1 + 2 * k2 + 2 * k3 + k4)
+
+
+def cost_interval(model: KinematicModel, running_cost, h, substeps: int = 1, *,
+                  every_substep: bool = False, name: str = "interval") -> ca.Function:
+    """One sampling interval of ``[q; z]' = [f(q, u); L(q, u)]`` with the control held, by
+    ``substeps`` steps of :func:`rk4_step`: the one integrator of a state and its running cost.
+
+    Every part of the library that predicts or simulates a cost (the MPC's transcription, its
+    plant, the direct methods, the continuous cost of a control sequence) integrates with this
+    function, so the same arithmetic gives the same numbers.
+
+    Parameters
+    ----------
+    model : KinematicModel
+        The vehicle: ``f`` is ``model.f_casadi``.
+    running_cost : callable or None
+        ``running_cost(q, u, ops)``, the integrand ``L``; None integrates ``0``.
+    h : float
+        The interval's length (s), split into ``substeps`` equal steps.
+    substeps : int, default 1
+        RK4 steps per interval.
+    every_substep : bool, default False
+        Return the states after every step (an ``n x substeps`` matrix) instead of the last.
+    name : str, default "interval"
+        The CasADi function's name.
+
+    Returns
+    -------
+    casadi.Function
+        ``(q, u) -> (q_next, integral of L)``, in SX; with ``every_substep`` the first output
+        holds the state after each step.
+
+    Raises
+    ------
+    ValueError
+        If ``h`` is not a positive number, ``substeps`` not a positive integer, or
+        ``running_cost`` neither callable nor None.
+
+    Examples
+    --------
+    >>> step = cost_interval(unicycle, lambda q, u, ops: q[0] ** 2, 0.1, substeps=4)
+    >>> q_next, cost = step([1.0, 0.0, 0.0], [1.0, 0.0])
+    >>> round(float(q_next[0]), 12), round(float(cost), 6)
+    (1.1, 0.110333)
+    """
+    if not isinstance(model, KinematicModel):
+        raise ValueError(f"model must be a KinematicModel; got {model!r}")
+    h = positive_number(h, "h")
+    substeps = positive_integer(substeps, "substeps")
+    if running_cost is not None and not callable(running_cost):
+        raise ValueError(f"running_cost must be callable as running_cost(q, u, ops) or None; "
+                         f"got {running_cost!r}")
+    n, m = model.n, model.m
+    q = ca.SX.sym("q", n)
+    u = ca.SX.sym("u", m)
+
+    def rhs(state):
+        integrand = 0 if running_cost is None else running_cost(state[:n], u, ca)
+        return ca.vertcat(model.f_casadi(state[:n], u), integrand)
+
+    state = ca.vertcat(q, 0)
+    states = []
+    step = h / substeps
+    for _ in range(substeps):
+        state = rk4_step(rhs, state, step)
+        states.append(state[:n])
+    first = ca.horzcat(*states) if every_substep else state[:n]
+    return ca.Function(name, [q, u], [first, state[n]])
 
 
 @dataclass(frozen=True)

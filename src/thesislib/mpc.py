@@ -65,9 +65,10 @@ from .feedback import (
     k_aux_law,
     k_aux_scalar,
 )
-from .geometry import Disc, wrap_angle
+from .geometry import wrap_angle
 from .models import KinematicModel, rk4_step, unicycle
 from .nlp import NLPConstraints, NLPSolver, _BoundBuffer, can_compile, check_solver
+from .obstacles import Disc
 from .ocp import running_cost as thesis_running_cost
 from .ocp import terminal_cost
 
@@ -2164,7 +2165,7 @@ def stabilize(q0, t_final: float = 20.0, delta: float | None = None, Tp: float |
         them *or* a prebuilt ``optimizer``: beside an ``optimizer`` an option is accepted only
         if it equals what the optimiser was built with, and otherwise refused.
     obstacles : sequence of Disc, optional
-        Disc obstacles (:class:`~thesislib.geometry.Disc`), at rest or moving at constant
+        Disc obstacles (:class:`~thesislib.obstacles.Disc`), at rest or moving at constant
         velocity, known to the controller.  Without an ``optimizer`` one is built with a slot
         for each; a prebuilt ``optimizer`` must have enough ``obstacle_slots`` and a
         ``max_obstacle_speed`` at least the fastest disc's (else the margin would not cover
@@ -2279,7 +2280,7 @@ def obstacle_parameters(obstacles, slots: int) -> np.ndarray:
     slots = nonnegative_integer(slots, "slots")
     if len(discs) > slots:
         raise ValueError(f"slots={slots} is fewer than the {len(discs)} obstacles")
-    rows = [(*d.center, *d.velocity, d.radius) for d in discs]
+    rows = [(*d.centre, *d.velocity, d.radius) for d in discs]
     rows += [(_FAR, _FAR, 0.0, 0.0, 0.0)] * (slots - len(discs))
     return np.array(rows, dtype=float).ravel()
 
@@ -2299,17 +2300,17 @@ class _SceneOptimizer:
 
 
 def _discs(obstacles) -> tuple:
-    """The obstacles as a tuple of :class:`~thesislib.geometry.Disc`, or a ValueError."""
+    """The obstacles as a tuple of :class:`~thesislib.obstacles.Disc`, or a ValueError."""
     if isinstance(obstacles, Disc):
         obstacles = (obstacles,)
     try:
         discs = tuple(obstacles)
     except TypeError:
-        raise ValueError(f"obstacles must be a sequence of geometry.Disc; got {short(obstacles)}"
+        raise ValueError(f"obstacles must be a sequence of obstacles.Disc; got {short(obstacles)}"
                          ) from None
     for disc in discs:
         if not isinstance(disc, Disc):
-            raise ValueError(f"obstacles must be geometry.Disc objects; got {short(disc)}")
+            raise ValueError(f"obstacles must be obstacles.Disc objects; got {short(disc)}")
     return discs
 
 
@@ -2365,7 +2366,7 @@ def stabilizer(delta: float = 0.1, Tp: float = DEFAULT_TP, Tc: float | None = No
         Compile the problem's functions (``None``: when a C compiler is found), see
         :class:`SampledDataMPC`.
     obstacle_slots : int, default 0
-        How many disc obstacles (:class:`~thesislib.geometry.Disc`) the problem has room for.
+        How many disc obstacles (:class:`~thesislib.obstacles.Disc`) the problem has room for.
     max_obstacle_speed : float, default 0
         The fastest disc (m/s) the margin is sized for.
     margin : float, optional

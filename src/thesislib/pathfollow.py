@@ -54,10 +54,11 @@ from ._validate import (
     steps_of,
 )
 from ._validate import seed as seed_value
-from .geometry import Disc, closest_point, wrap_angle
+from .geometry import closest_point, wrap_angle
 from .lqr import _stabilisable, care, check_lq
 from .models import rk4_step, unicycle
 from .mpc import Recorder, _discs
+from .obstacles import Disc
 from .tracking import discretized_error_model, linearized_error_model, tracking_error
 
 __all__ = [
@@ -755,7 +756,7 @@ class PathFollowingMPC:
         float
         """
         if not isinstance(disc, Disc):
-            raise ValueError(f"disc must be a geometry.Disc; got {short(disc)}")
+            raise ValueError(f"disc must be a obstacles.Disc; got {short(disc)}")
         return (self.v_max + disc.speed) * self.delta / 2 + self.obstacle_margin
 
     def obstacle_rows(self, e0, reference, Sx, Su, discs, t: float, U_guess=None,
@@ -836,7 +837,7 @@ class PathFollowingMPC:
         along = np.column_stack([np.cos(reference[1:, 2]), np.sin(reference[1:, 2])])
         aside = np.column_stack([-along[:, 1], along[:, 0]])
         for disc in discs:
-            offset = p_hat - disc.center_at(times)
+            offset = p_hat - disc.centre_at(times)
             ahead, lateral = np.sum(offset * along, axis=1), np.sum(offset * aside, axis=1)
             side = np.where(lateral < 0, -1.0, 1.0)
             reach = disc.radius + self.disc_margin(disc)
@@ -1042,7 +1043,7 @@ class PathFollowingMPC:
             Start the reference here instead of at the closest point (e.g. the ``tau0`` that
             :class:`WholePathProblem` chooses, for the first step).
         obstacles : sequence of Disc, default ()
-            Disc obstacles (:class:`~thesislib.geometry.Disc`), static or at constant velocity.
+            Disc obstacles (:class:`~thesislib.obstacles.Disc`), static or at constant velocity.
         t : float, default 0.0
             The current time (s), where the moving discs are.
 
@@ -1179,7 +1180,7 @@ def follow(path: Path, q0, t_final: float, seed: int = 0, noise: NoiseModel | No
         The reference's starting parameter at the first step (default: the closest point);
         later steps take the closest point near the previous one, as always.
     obstacles : sequence of Disc, optional
-        Disc obstacles (:class:`~thesislib.geometry.Disc`), at rest or moving at constant
+        Disc obstacles (:class:`~thesislib.obstacles.Disc`), at rest or moving at constant
         velocity, known to the controller; coerced and checked as by
         :func:`thesislib.mpc.stabilize`.  Needs a controller at constant speed (no
         ``speed_bounds``).

@@ -487,7 +487,7 @@ def plot_reorganization(ax, result, starts, targets, separation=None, obstacles=
     starts, targets : array_like, shape (N, 2) and (M, 2)
     separation : float, optional
         The separation the solution was asked to keep.
-    obstacles : sequence of thesislib.reorg.Obstacle, default ()
+    obstacles : sequence of thesislib.obstacles.Rectangle, default ()
     start_labels, target_labels : sequence of str, optional
         Labels; default the 0-based indices.
     mark_closest : bool, default True

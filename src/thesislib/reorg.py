@@ -45,10 +45,10 @@ from ._validate import (
     positive_integer,
     positive_number,
     real_array,
-    real_number,
     short,
 )
-from .geometry import wrap_angle
+from .geometry import Piece, wrap_angle
+from .obstacles import Obstacle, Rectangle, as_obstacles
 
 __all__ = [
     "set_bits",
@@ -56,8 +56,6 @@ __all__ = [
     "encode_sequence",
     "decode_sequence",
     "split_sequence",
-    "Obstacle",
-    "Piece",
     "Motion",
     "closest_approach",
     "motion_meets",
@@ -221,190 +219,6 @@ def _base(base) -> int:
 # ---------------------------------------------------------------------------------------------
 # Motions and exact closest approach
 # ---------------------------------------------------------------------------------------------
-
-
-@dataclass(frozen=True)
-class Obstacle:
-    """An axis-aligned rectangular obstacle ``[x_min, x_max] x [y_min, y_max]`` (Section 8.3.3).
-
-    Attributes
-    ----------
-    x_min, x_max, y_min, y_max : float
-        The sides (m); ``x_min < x_max`` and ``y_min < y_max``.
-    """
-
-    x_min: float
-    x_max: float
-    y_min: float
-    y_max: float
-
-    def __post_init__(self):
-        for name in ("x_min", "x_max", "y_min", "y_max"):
-            object.__setattr__(self, name, real_number(getattr(self, name), name))
-        values = (self.x_min, self.x_max, self.y_min, self.y_max)
-        if self.x_min >= self.x_max or self.y_min >= self.y_max:
-            raise ValueError(f"obstacle minimum must be below its maximum; got {values}")
-
-    @property
-    def vertices(self) -> np.ndarray:
-        """Q1, Q2 (top left, top right), Q3, Q4 (bottom right, bottom left)."""
-        return np.array([[self.x_min, self.y_max], [self.x_max, self.y_max],
-                         [self.x_max, self.y_min], [self.x_min, self.y_min]])
-
-    def contains(self, points, margin: float = 0.0) -> np.ndarray:
-        """Whether points lie in the rectangle grown by ``margin``.
-
-        Parameters
-        ----------
-        points : array_like, shape (2,) or (K, 2)
-        margin : float, default 0.0
-            Growth of every side (m).
-
-        Returns
-        -------
-        numpy.ndarray of bool, shape (K,)
-        """
-        p = np.atleast_2d(points)
-        return ((p[:, 0] >= self.x_min - margin) & (p[:, 0] <= self.x_max + margin)
-                & (p[:, 1] >= self.y_min - margin) & (p[:, 1] <= self.y_max + margin))
-
-    def meets(self, piece: Piece) -> bool:
-        """Whether a line or arc has a point in the closed rectangle, decided exactly.
-
-        A segment meets the rectangle when Liang-Barsky clipping leaves a non-empty part of it
-        (a touching segment counts).  An arc meets it when one of its ends lies in the
-        rectangle or when it crosses one of the four edges: the crossings of the circle with an
-        edge's line have a closed form, and each is kept if it lies on the edge and within the
-        arc's angular range.  No sampling is involved, so a thin wall cannot slip between
-        samples.
-
-        Parameters
-        ----------
-        piece : Piece
-
-        Returns
-        -------
-        bool
-        """
-        if piece.kind == "line":
-            return self.segment_intersection(piece.start, piece.end) is not None
-        if np.any(self.contains(np.array([piece.start, piece.end]))):
-            return True
-        assert piece.centre is not None  # every arc has one (Piece.__post_init__)
-        cx, cy = (float(v) for v in piece.centre)
-        r = float(piece.radius)
-        for axis, value, low, high in ((0, self.x_min, self.y_min, self.y_max),
-                                       (0, self.x_max, self.y_min, self.y_max),
-                                       (1, self.y_min, self.x_min, self.x_max),
-                                       (1, self.y_max, self.x_min, self.x_max)):
-            offset = value - (cx if axis == 0 else cy)
-            if abs(offset) > r:
-                continue
-            half = math.sqrt(max(r * r - offset * offset, 0.0))
-            centre_other = cy if axis == 0 else cx
-            for other in (centre_other - half, centre_other + half):
-                if not low <= other <= high:
-                    continue
-                px, py = (value, other) if axis == 0 else (other, value)
-                if _on_arc(math.atan2(py - cy, px - cx), piece.angle0, piece.sweep):
-                    return True
-        return False
-
-    def segment_intersection(self, a, b):
-        """The part of the segment ``a -> b`` inside the rectangle (Liang-Barsky clipping).
-
-        Parameters
-        ----------
-        a, b : array_like, shape (2,)
-            End points.
-
-        Returns
-        -------
-        (float, float) or None
-            ``(t0, t1)``, fractions of ``a -> b``; None if the segment misses the rectangle.
-        """
-        a, b = np.asarray(a, dtype=float), np.asarray(b, dtype=float)
-        d = b - a
-        t0, t1 = 0.0, 1.0
-        for p, q in ((-d[0], a[0] - self.x_min), (d[0], self.x_max - a[0]),
-                     (-d[1], a[1] - self.y_min), (d[1], self.y_max - a[1])):
-            if p == 0:
-                if q < 0:
-                    return None
-                continue
-            with np.errstate(over="ignore"):      # a denormal direction gives +-inf: fine
-                r = q / p
-            if p < 0:
-                t0 = max(t0, r)
-            else:
-                t1 = min(t1, r)
-            if t0 > t1:
-                return None
-        return t0, t1
-
-
-@dataclass(frozen=True)
-class Piece:
-    """A line ``start -> end`` or a circular arc of a path.
-
-    Attributes
-    ----------
-    kind : {"line", "arc"}
-    start, end : numpy.ndarray, shape (2,)
-        End points.
-    centre : numpy.ndarray, shape (2,), optional
-        Centre of an arc.
-    radius : float
-        Radius of an arc (m).
-    angle0 : float
-        Angle of ``start`` seen from the centre (rad).
-    sweep : float
-        Signed angle the arc sweeps (rad, positive anticlockwise).
-    """
-
-    kind: str
-    start: np.ndarray
-    end: np.ndarray
-    centre: np.ndarray | None = None
-    radius: float = 0.0
-    angle0: float = 0.0
-    sweep: float = 0.0
-
-    def __post_init__(self):
-        if self.kind not in ("line", "arc"):
-            raise ValueError(f"kind must be 'line' or 'arc'; got {short(self.kind)}")
-        if self.kind == "arc" and (self.centre is None or not self.radius > 0):
-            raise ValueError("an arc needs a centre and a positive radius")
-
-    @functools.cached_property
-    def length(self) -> float:
-        """Length of the piece (m)."""
-        if self.kind == "line":
-            return float(np.linalg.norm(self.end - self.start))
-        return abs(self.sweep) * self.radius
-
-    def at(self, s) -> np.ndarray:
-        """Points at arc lengths from the start of the piece.
-
-        Parameters
-        ----------
-        s : array_like, shape (K,)
-            Arc lengths (m), in ``[0, length]``.
-
-        Returns
-        -------
-        numpy.ndarray, shape (K, 2)
-        """
-        s = np.atleast_1d(np.asarray(s, dtype=float))
-        L = self.length
-        if L == 0:
-            return np.tile(self.start, (len(s), 1))
-        f = np.clip(s / L, 0.0, 1.0)
-        if self.kind == "line":
-            return self.start + f[:, None] * (self.end - self.start)
-        assert self.centre is not None
-        angle = self.angle0 + f * self.sweep
-        return self.centre + self.radius * np.column_stack([np.cos(angle), np.sin(angle)])
 
 
 @dataclass(frozen=True)
@@ -653,7 +467,7 @@ class ObstaclePath:
         return float(sum(p.length for p in self.pieces))
 
 
-def obstacle_path(a, b, obstacle: Obstacle, push: float | None = None) -> ObstaclePath:
+def obstacle_path(a, b, obstacle: Rectangle, push: float | None = None) -> ObstaclePath:
     """The obstacle-avoiding path of Section 8.3.3 (Figures 8.9-8.10).
 
     If ``[A, B]`` misses the closed obstacle the path is straight (decided exactly: a segment
@@ -691,7 +505,9 @@ def obstacle_path(a, b, obstacle: Obstacle, push: float | None = None) -> Obstac
     _representable(b, "b", tiny=False)
     _representable([math.hypot(*(b - a))], "the distance from a to b", huge=False)
     if not isinstance(obstacle, Obstacle):
-        raise ValueError(f"obstacle must be an Obstacle; got {short(obstacle)}")
+        raise ValueError(f"obstacle must be one obstacle (thesislib.obstacles.Rectangle); got "
+                         f"{short(obstacle)}")
+    obstacle = _obstacles((obstacle,))[0]
     if push is not None:
         push = positive_number(push, "push")
     hit = obstacle.segment_intersection(a, b)
@@ -729,12 +545,6 @@ def obstacle_path(a, b, obstacle: Obstacle, push: float | None = None) -> Obstac
                                     r=r, push=lam, alpha=angle_q, beta=beta, vertex_rank=rank,
                                     hit=(a + hit[0] * (b - a), a + hit[1] * (b - a)))
     raise ValueError("no vertex and push of Q up to 10 keep the path outside the obstacle")
-
-
-def _on_arc(angle: float, start: float, sweep: float, tolerance: float = 1e-12) -> bool:
-    """Whether the direction ``angle`` lies on the arc from ``start`` sweeping ``sweep``."""
-    turn = (angle - start) % (2 * math.pi) if sweep >= 0 else (start - angle) % (2 * math.pi)
-    return turn <= abs(sweep) + tolerance or turn >= 2 * math.pi - tolerance
 
 
 def motion_meets(pieces, obstacles) -> bool:
@@ -933,27 +743,9 @@ def _representable(values, name: str, tiny: bool = True, huge: bool = True) -> N
                          f"underflow); got {outside[0]:g}: change the unit of length")
 
 
-def _obstacles(obstacles) -> tuple:
-    """A tuple of Obstacle from Obstacle objects or (x_min, x_max, y_min, y_max) 4-tuples."""
-    if isinstance(obstacles, Obstacle):
-        obstacles = (obstacles,)
-    try:
-        items = tuple(obstacles)
-    except TypeError:
-        raise ValueError(f"obstacles must be a sequence of Obstacle (or 4-tuples); got "
-                         f"{short(obstacles)}") from None
-    result = []
-    for k, o in enumerate(items):
-        if isinstance(o, Obstacle):
-            result.append(o)
-            continue
-        try:
-            bounds = real_array(o, f"obstacles[{k}]", shape=(4,))
-        except ValueError:
-            raise ValueError(f"obstacles[{k}] must be an Obstacle or (x_min, x_max, y_min, "
-                             f"y_max); got {short(o)} (wrap a single rectangle in a list)") from None
-        result.append(Obstacle(*bounds.tolist()))
-    return tuple(result)
+def _obstacles(obstacles) -> tuple[Rectangle, ...]:
+    """The obstacles at rest of a reorganisation (4-tuples read as rectangles)."""
+    return as_obstacles(obstacles, static=True, kinds=(Rectangle,), rectangles_from_tuples=True)
 
 
 class _Instance:
@@ -1055,7 +847,7 @@ _CONFLICT_TABLE_MOVES = 2000
 _LAZY_ROUNDS = 8
 
 
-def _clip_segments(A, F, obstacle: Obstacle):
+def _clip_segments(A, F, obstacle: Rectangle):
     """Liang-Barsky clipping of every segment ``A[i] -> F[j]`` against one rectangle.
 
     The same arithmetic as :meth:`Obstacle.segment_intersection`, for all pairs at once.
@@ -1380,7 +1172,7 @@ def random_instance(seed, n_vehicles: int, n_targets: int | None = None, side: f
         for _ in range(1000):
             w, h = rng.uniform(low, high, 2)
             x, y = rng.uniform(0.0, side - w), rng.uniform(0.0, side - h)
-            candidate = Obstacle(x, x + w, y, y + h)
+            candidate = Rectangle(x, x + w, y, y + h)
             if not np.any(candidate.contains(points, margin=spacing / 2)):
                 obstacles.append(candidate)
                 break

@@ -25,9 +25,10 @@ import numpy as np
 
 from .._validate import nonnegative_integer, nonnegative_number, positive_number, real_array, short
 from ..feedback import TargetSet, k_aux
-from ..geometry import Disc, closest_point
+from ..geometry import closest_point
 from ..models import mismatched_unicycle, unicycle
 from ..mpc import MPCResult, SampledDataMPC, run_mpc, stabilize
+from ..obstacles import Disc
 from ..ocp import running_cost
 from ..pathfollow import Path, PathFollowingMPC, PathFollowingResult, figure_eight, follow
 
