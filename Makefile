@@ -11,7 +11,7 @@ STAMP  := $(VENV)/.installed
 unexport MPLBACKEND
 
 .PHONY: help venv install book pdf tex test test-unit test-notebooks test-book test-pdf \
-	install-check lab bench lint clean
+	install-check lab bench lint import-graph clean
 
 help:
 	@echo "make book            build the HTML book into _build/html, executing the notebooks"
@@ -27,6 +27,8 @@ help:
 	@echo "make lab             open the notebooks in JupyterLab with the project's kernel"
 	@echo "make bench           run the benchmarks under benchmarks/"
 	@echo "make lint            ruff over src, tests, benchmarks and notebooks; mypy over src"
+	@echo "make import-graph    print the imports of src/thesislib and draw them,"
+	@echo "                     _build/import_graph.svg (tests/test_import_graph.py checks them)"
 	@echo "make clean           remove the build, caches and .venv"
 
 $(BIN)/python:
@@ -134,6 +136,9 @@ lint: $(STAMP)
 	$(BIN)/ruff check src tests benchmarks notebooks
 	$(BIN)/ruff format --check notebooks
 	$(BIN)/mypy
+
+import-graph: $(STAMP)
+	$(BIN)/python tests/import_graph.py --svg _build/import_graph.svg
 
 clean:
 	rm -rf _build .pytest_cache .hypothesis $(VENV)
