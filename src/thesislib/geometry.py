@@ -134,6 +134,11 @@ def rotation_matrix(theta: float) -> np.ndarray:
     -------
     numpy.ndarray, shape (2, 2)
         ``[[cos, -sin], [sin, cos]]``.
+
+    Raises
+    ------
+    ValueError
+        If ``theta`` is not a finite real number.
     """
     theta = real_number(theta, "theta")
     c, s = np.cos(theta), np.sin(theta)
@@ -156,6 +161,12 @@ def rotate(points, theta: float, centre=(0.0, 0.0)) -> np.ndarray:
     -------
     numpy.ndarray
         The rotated points, of the shape of ``points``.
+
+    Raises
+    ------
+    ValueError
+        If ``points`` is not an array of finite numbers of shape (2,) or (K, 2), ``centre`` not
+        two finite numbers or ``theta`` not a finite real number.
     """
     points = real_array(points, "points")
     if points.ndim not in (1, 2) or points.shape[-1] != 2:
@@ -261,6 +272,12 @@ class Piece:
         Angle of ``start`` seen from the centre (rad).
     sweep : float
         Signed angle the arc sweeps (rad, positive anticlockwise).
+
+    Raises
+    ------
+    ValueError
+        If ``kind`` is neither ``"line"`` nor ``"arc"``, or an arc has no centre or a radius
+        that is not positive.
     """
 
     kind: str

@@ -116,6 +116,12 @@ def lie_bracket(f, g, q) -> sp.Matrix:
     Returns
     -------
     sympy.Matrix, shape (n, 1)
+
+    Raises
+    ------
+    ValueError
+        If ``q`` is not a non-empty sequence of distinct SymPy symbols, or ``f`` or ``g`` is not a
+        SymPy column Matrix of shape (n, 1).
     """
     coordinates = _coordinates(q)
     n = len(coordinates)
@@ -154,7 +160,10 @@ def generic_rank(fields, q, samples: int = 6, seed: int = 0, box: float = 1.3) -
     Raises
     ------
     ValueError
-        If no sampled point gives finite values (the fields are undefined on the whole box).
+        If ``q`` is not a non-empty sequence of distinct SymPy symbols, ``fields`` is not a
+        non-empty list of SymPy columns of shape (n, 1), ``samples`` is not a positive integer
+        or ``box`` not a positive number, or if no sampled point gives finite values (the
+        fields are undefined on the whole box).
     """
     coordinates = _coordinates(q)
     fields = _fields(fields, len(coordinates))
@@ -239,6 +248,13 @@ def rank_at(fields, q, point) -> int:
     -------
     int
         The rank of the matrix of fields evaluated exactly at ``point``.
+
+    Raises
+    ------
+    ValueError
+        If ``q`` is not a non-empty sequence of distinct SymPy symbols, ``fields`` is not a
+        non-empty list of SymPy columns of shape (n, 1), or ``point`` is neither a dict nor a
+        sequence of exactly ``n`` values.
     """
     coordinates = _coordinates(q)
     fields = _fields(fields, len(coordinates))
@@ -267,7 +283,7 @@ def accessibility_distribution(fields, q, max_degree: int = 10):
     fields : sequence of sympy.Matrix, shape (n, 1)
         The drift and control fields ``h, g_1, ..., g_m`` of (2.12) (no drift for (2.14)).
     q : sequence of n distinct sympy.Symbol
-    max_degree : int
+    max_degree : int, default 10
         Safety bound on the number of levels.
 
     Returns
@@ -362,6 +378,12 @@ def controllability_matrix(A, B):
     -------
     numpy.ndarray or sympy.Matrix, shape (n, n m)
         Of the type of ``A``.
+
+    Raises
+    ------
+    ValueError
+        If numerical ``A`` or ``B`` holds anything but finite real numbers or is not a matrix, ``A``
+        is not square, or ``B`` does not have the rows of ``A``.
     """
     symbolic = isinstance(A, sp.MatrixBase) or isinstance(B, sp.MatrixBase)
     if symbolic:
@@ -398,6 +420,12 @@ def kalman_rank(A, B) -> int:
     -------
     int
         The rank; ``(A, B)`` is controllable exactly when it is ``n``.
+
+    Raises
+    ------
+    ValueError
+        As :func:`controllability_matrix` does; and if symbolic matrices with free symbols are not
+        finite at any sampled value of those symbols.
     """
     C = controllability_matrix(A, B)
     if isinstance(C, sp.MatrixBase):
@@ -445,6 +473,12 @@ def pfaffian_obstruction(a, q) -> list:
     -------
     list of sympy.Expr
         The simplified left-hand sides, one per triple (an empty list when ``n < 3``).
+
+    Raises
+    ------
+    ValueError
+        If ``q`` is not a non-empty sequence of distinct SymPy symbols, or ``a`` is not ``n`` SymPy
+        expressions (a column, a row or a list).
     """
     coordinates = _coordinates(q)
     a = _covector(a, len(coordinates))
@@ -474,6 +508,12 @@ def pfaffian_integrable(a, q) -> bool:
     -------
     bool
         True when every Frobenius obstruction (:func:`pfaffian_obstruction`) vanishes.
+
+    Raises
+    ------
+    ValueError
+        If ``q`` is not a non-empty sequence of distinct SymPy symbols, or ``a`` is not ``n`` SymPy
+        expressions (a column, a row or a list).
     """
     return all(term == 0 for term in pfaffian_obstruction(a, q))
 
@@ -497,6 +537,12 @@ def holonomy_conditions(a, q, gamma=None) -> list[sp.Eq]:
     -------
     list of sympy.Eq
         One equation per pair ``j < k``.
+
+    Raises
+    ------
+    ValueError
+        If ``q`` is not a non-empty sequence of distinct SymPy symbols, or ``a`` is not ``n`` SymPy
+        expressions (a column, a row or a list).
     """
     coordinates = _coordinates(q)
     a = _covector(a, len(coordinates))
@@ -524,6 +570,12 @@ def exact_potential(omega, q):
     -------
     sympy.Expr or None
         The potential, or ``None`` if ``omega`` is not exact.
+
+    Raises
+    ------
+    ValueError
+        If ``q`` is not a non-empty sequence of distinct SymPy symbols, or ``omega`` is not ``n``
+        SymPy expressions (a column, a row or a list).
     """
     coordinates = _coordinates(q)
     omega = _covector(omega, len(coordinates), "omega")
@@ -592,6 +644,12 @@ def constraint_fields(A, q) -> list[sp.Matrix]:
     -------
     list of sympy.Matrix
         The admissible velocity fields, each an ``(n, 1)`` column.
+
+    Raises
+    ------
+    ValueError
+        If ``q`` is not a non-empty sequence of distinct SymPy symbols, or ``A`` does not have ``n``
+        columns.
     """
     coordinates = _coordinates(q)
     A = sp.Matrix(A)
@@ -618,6 +676,12 @@ def integrable_combinations(A, q) -> list[sp.Matrix]:
     -------
     list of sympy.Matrix
         Each combination ``lambda`` found, a ``(k, 1)`` column.
+
+    Raises
+    ------
+    ValueError
+        If ``q`` is not a non-empty sequence of distinct SymPy symbols, or ``A`` does not have ``n``
+        columns.
     """
     coordinates = _coordinates(q)
     A = sp.Matrix(A)
@@ -696,6 +760,13 @@ def classify_constraints(A, q, fields=None) -> ConstraintClassification:
     Returns
     -------
     ConstraintClassification
+
+    Raises
+    ------
+    ValueError
+        If ``q`` is not a non-empty sequence of distinct SymPy symbols, ``A`` does not have ``n``
+        columns, ``fields`` (when given) is not a non-empty list of SymPy columns of shape (n, 1),
+        or the fields are not finite anywhere on the sampling box of :func:`generic_rank`.
     """
     coordinates = _coordinates(q)
     n = len(coordinates)

@@ -1,9 +1,11 @@
 """Kinematic vehicle models of the thesis, each written once.
 
 A model's right-hand side is one Python function ``rhs(q, u, ops, **parameters)`` that uses
-only ``ops.cos``, ``ops.sin`` and ``ops.tan``.  Handing it the ``numpy``, ``casadi`` or
-``sympy`` module gives the NumPy, CasADi and SymPy forms of the same definition, so the
-simulator, the optimisers and the symbolic analysis cannot drift apart.
+arithmetic and the functions of ``ops`` that NumPy, CasADi and SymPy share (the table in
+:class:`KinematicModel`; the models of the thesis need only ``ops.cos``, ``ops.sin`` and
+``ops.tan``).  Handing it the ``numpy``, ``casadi`` or ``sympy`` module gives the NumPy,
+CasADi and SymPy forms of the same definition, so the simulator, the optimisers and the
+symbolic analysis cannot drift apart.
 
 Model conventions
 -----------------
@@ -56,13 +58,14 @@ class KinematicModel:
     state_names, control_names : tuple of str
         Names of the components of ``q`` and ``u`` (also used as SymPy symbol names).
     rhs : callable
-        ``rhs(q, u, ops, **parameters) -> list`` of the ``n`` components of ``f``; ``ops`` is a
-        module that provides ``cos``, ``sin`` and ``tan``.
-    parameters : tuple of (str, float)
+        ``rhs(q, u, ops, **parameters) -> list`` of the ``n`` components of ``f``; ``ops`` is
+        the module ``numpy``, ``casadi`` or ``sympy``, and ``rhs`` may call the functions of
+        ``ops`` that all three provide (see the table below).
+    parameters : tuple of (str, float), default ()
         Fixed model parameters passed to ``rhs`` as keyword arguments.
-    equation : str
+    equation : str, default ""
         The thesis equation the model implements, e.g. ``"(2.17)"``.
-    angles : tuple of int
+    angles : tuple of int, default ()
         Indices of the states that are angles (headings), which :meth:`wrap` maps to
         ``(-pi, pi]``: a heading of ``theta + 2 pi`` is the same configuration, and a loop
         that measures it must not see a cost of ``(theta + 2 pi)^2``.
@@ -74,6 +77,51 @@ class KinematicModel:
         state shares a name with a control, ``rhs`` is not callable or ``angles`` holds a
         boolean or a number that is not a state index.  An ``rhs`` that returns a number of
         components other than ``n`` is refused where it is first evaluated.
+
+    Notes
+    -----
+    The functions of ``ops`` that a right-hand side (and a cost ``L(q, u, ops)``, a terminal
+    cost or a constraint) may use, each under the same name in the three modules; the test
+    ``tests/test_ops.py`` checks that each exists and agrees with :mod:`math` on all three:
+
+    ==========================================  =====  ======  =====
+    ``ops.``                                    NumPy  CasADi  SymPy
+    ==========================================  =====  ======  =====
+    ``sin``, ``cos``, ``tan``                   yes    yes     yes
+    ``asin``, ``acos``, ``atan``, ``atan2``     yes    yes     yes
+    ``sinh``, ``cosh``, ``tanh``                yes    yes     yes
+    ``exp``, ``log``, ``sqrt``                  yes    yes     yes
+    ``pi`` (a number)                           yes    yes     yes
+    ``fmax``, ``fmin``, ``fabs``                yes    yes     no
+    ==========================================  =====  ======  =====
+
+    Arithmetic (``+ - * / **``) and the built-in ``abs`` work on all three.  ``asin``,
+    ``acos``, ``atan`` and ``atan2`` are NumPy's names from NumPy 2.0 on (``arcsin`` and so
+    on before).  ``fmax``, ``fmin`` and ``fabs`` have no SymPy namesake (SymPy spells them
+    ``Max``, ``Min``, ``Abs``): the library evaluates costs, terminal costs and constraints
+    with NumPy and CasADi only, so they may use them, but a model's ``rhs``, which
+    :meth:`f_sympy` evaluates with SymPy, may not.  A right-hand side must not branch on a
+    state or a control (a CasADi or SymPy symbol has no truth value): write ``fmax``/``fmin``
+    in a cost, a smooth expression in a model.
+
+    Examples
+    --------
+    A kinematic bicycle, its wheelbase a parameter, written once for the three back-ends:
+
+    >>> def bicycle(q, u, ops, wheelbase):
+    ...     x, y, theta = q
+    ...     v, steering = u
+    ...     return [v * ops.cos(theta), v * ops.sin(theta), v * ops.tan(steering) / wheelbase]
+    >>> model = KinematicModel("bicycle", ("x", "y", "theta"), ("v", "steering"), bicycle,
+    ...                        parameters=(("wheelbase", 2.0),), angles=(2,))
+    >>> model.f([0.0, 0.0, 0.0], [1.0, math.pi / 4]).round(12).tolist()
+    [1.0, 0.0, 0.5]
+    >>> list(model.f_sympy())
+    [v*cos(theta), v*sin(theta), v*tan(steering)/2]
+    >>> model.casadi_function()([0.0, 0.0, 0.0], [1.0, math.pi / 4])
+    DM([1, 0, 0.5])
+    >>> model.wrap([0.0, 0.0, 3 * math.pi / 2]).round(6).tolist()
+    [0.0, 0.0, -1.570796]
     """
 
     name: str
@@ -162,6 +210,12 @@ class KinematicModel:
         Returns
         -------
         numpy.ndarray, shape (n,) or (n, K)
+
+        Raises
+        ------
+        ValueError
+            If ``q`` is not of shape (n,) or (n, K) of finite numbers or ``u`` not of shape (m,) or
+            (m, K), or ``rhs`` returns a number of components other than ``n``.
         """
         q = _as_finite(q, "q", self.n)
         u = _as_finite(u, "u", self.m)
@@ -180,6 +234,11 @@ class KinematicModel:
         Returns
         -------
         casadi.MX or casadi.SX or casadi.DM, shape (n, 1)
+
+        Raises
+        ------
+        ValueError
+            If ``rhs`` returns a number of components other than ``n``.
         """
         q_parts = [q[i] for i in range(self.n)]
         u_parts = [u[j] for j in range(self.m)]
@@ -221,6 +280,11 @@ class KinematicModel:
         Returns
         -------
         sympy.Matrix, shape (n, 1)
+
+        Raises
+        ------
+        ValueError
+            If ``rhs`` returns a number of components other than ``n``.
         """
         q_default, u_default = self.symbols()
         q = q_default if q is None else sp.Matrix(q)
@@ -607,6 +671,11 @@ class Trajectory:
         -------
         float
             The time (s); ``inf`` if the trajectory does not end inside ``target``.
+
+        Raises
+        ------
+        ValueError
+            If ``target`` has no ``contains`` method.
         """
         if not callable(getattr(target, "contains", None)):
             raise ValueError("target must have a contains(q) method")
