@@ -271,6 +271,12 @@ def solve_online(qp: CondensedQP, q0) -> OnlineSolution:
     -------
     OnlineSolution
         ``success`` is False if the QP is infeasible at ``q0``.
+
+    Raises
+    ------
+    ValueError
+        If ``qp`` is not a :class:`CondensedQP` or ``q0`` not ``n`` finite numbers.  An infeasible
+        QP is not an error: ``success`` is False.
     """
     if not isinstance(qp, CondensedQP):
         raise ValueError(f"qp must be a CondensedQP (from condensed_qp); got {short(qp)}")
@@ -351,6 +357,11 @@ class PiecewiseAffineLaw:
         E : numpy.ndarray, shape (rows, n)
         f : numpy.ndarray, shape (rows,)
             The region is ``{q : E q <= f}``.
+
+        Raises
+        ------
+        ValueError
+            If ``k`` is not an integer in ``0..region_count - 1``.
         """
         k = self._index(k, "k")
         stop = self.starts[k + 1] if k + 1 < len(self.starts) else len(self.bounds)
@@ -422,6 +433,11 @@ class PiecewiseAffineLaw:
         -------
         int
             ``-1`` outside the partition.
+
+        Raises
+        ------
+        ValueError
+            If ``q`` is not ``n`` finite numbers, or ``hint`` (when given) not a region index.
         """
         q = real_array(q, "q", shape=(self.inequalities.shape[1],))
         if hint is not None:
@@ -523,6 +539,11 @@ class PiecewiseAffineLaw:
         Returns
         -------
         PiecewiseAffineLaw
+
+        Raises
+        ------
+        ValueError
+            If ``fixed`` is empty or holds an index that is not an integer in ``0..n - 1``.
         """
         if not fixed:
             raise ValueError("fixed must name at least one parameter index")
@@ -590,8 +611,26 @@ def solve_explicit(qp: CondensedQP, parameter_min, parameter_max,
     Raises
     ------
     ValueError
-        For a bad box or algorithm, and when the constraints leave no feasible parameter in the
-        box (an infeasible box, forbidden zone or bound), said as "infeasible".
+        If ``qp`` is not a :class:`CondensedQP`; for a bad box (not ``n`` finite entries, or one
+        lower bound not below its upper) or an algorithm PPOPT does not know; and when the
+        constraints leave no feasible parameter in the box (an infeasible box, forbidden zone or
+        bound), said as "infeasible".
+
+    Examples
+    --------
+    The double integrator sampled at 0.1 s, three steps, ``|u| <= 1``, over the box
+    ``[-3, 3]^2`` of initial states; the law agrees with the online QP:
+
+    >>> A, B = [[1.0, 0.1], [0.0, 1.0]], [[0.005], [0.1]]
+    >>> qp = condensed_qp(A, B, np.eye(2), [[0.1]], N=3, u_min=[-1.0], u_max=[1.0])
+    >>> law = solve_explicit(qp, [-3.0, -3.0], [3.0, 3.0])
+    >>> law.region_count
+    7
+    >>> q0 = np.array([2.5, 1.0])
+    >>> law.control(q0)             # the bound is active here
+    array([-1.])
+    >>> bool(np.allclose(law.evaluate(q0), solve_online(qp, q0).U, atol=1e-9))
+    True
     """
     from ppopt.mp_solvers.solve_mpqp import mpqp_algorithm, solve_mpqp
     from ppopt.mpqp_program import MPQP_Program

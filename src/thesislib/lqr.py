@@ -122,7 +122,7 @@ def riccati_ode(A, B, Q, R, M, T: float, t_eval=None, rtol: float = 1e-10, atol:
         Horizon (s).
     t_eval : array_like, optional
         Times in ``[0, T]`` at which to return ``P``; by default the solver's own steps.
-    rtol, atol : float
+    rtol, atol : float, default 1e-10 and 1e-12
         Tolerances of ``scipy.integrate.solve_ivp``.
 
     Returns
@@ -131,6 +131,15 @@ def riccati_ode(A, B, Q, R, M, T: float, t_eval=None, rtol: float = 1e-10, atol:
         Increasing times.
     P : numpy.ndarray, shape (K, n, n)
         ``P[k] = P(t[k])``, symmetrised.
+
+    Raises
+    ------
+    ValueError
+        If ``A``, ``B``, ``Q``, ``R`` fail :func:`check_lq`, ``M`` is not a symmetric positive
+        semidefinite ``n x n`` matrix of finite numbers, ``T`` is not positive or ``t_eval`` has a
+        time outside ``[0, T]``.
+    RuntimeError
+        If ``scipy.integrate.solve_ivp`` fails (its message is included).
     """
     A, B, Q, R = check_lq(A, B, Q, R)
     M = np.atleast_2d(real_array(M, "M", finite=False))
@@ -379,6 +388,11 @@ def sampled_data_matrices(A, B, Q, R, h: float) -> SampledDataLQ:
     Returns
     -------
     SampledDataLQ
+
+    Raises
+    ------
+    ValueError
+        If ``A``, ``B``, ``Q``, ``R`` fail :func:`check_lq` or ``h`` is not a positive number.
     """
     A, B, Q, R = check_lq(A, B, Q, R)
     h = positive_number(h, "h")

@@ -506,6 +506,9 @@ def attraction_test(f, states, starts, t_final: float, escape_radius: float,
         If ``f`` has not one component per state or depends on other symbols, ``starts`` is
         not of shape (K, n) with finite entries or starts outside ``escape_radius``, or a number
         is not positive.
+    RuntimeError
+        If ``scipy.integrate.solve_ivp`` fails from a start (the start and its message are
+        included).
     """
     q = _states(states)
     components = [_expression(c, "f") for c in f]

@@ -127,6 +127,14 @@ def min_time_double_integrator(q0: float, v0: float, qf: float, u_max: float = 1
     Returns
     -------
     BangBangSolution
+
+    Raises
+    ------
+    ValueError
+        If ``q0``, ``v0`` or ``qf`` is not a finite real number, or ``u_max`` not a positive one.
+    RuntimeError
+        Never for such arguments (one of the two bang-bang arcs always reaches the target); it
+        guards the construction.
     """
     _check(q0, v0, qf, (("u_max", u_max),))
     u_max = positive_number(u_max, "u_max")
@@ -226,6 +234,11 @@ def min_energy_double_integrator(q0: float, v0: float, qf: float, T: float) -> M
     Returns
     -------
     MinEnergySolution
+
+    Raises
+    ------
+    ValueError
+        If ``q0``, ``v0`` or ``qf`` is not a finite real number, or ``T`` not a positive one.
     """
     _check(q0, v0, qf, (("T", T),))
     T = positive_number(T, "T")
@@ -294,6 +307,15 @@ def double_integrator_direct(kind: str, q0: float, v0: float, qf: float, u_max: 
     Returns
     -------
     DirectSolution
+
+    Raises
+    ------
+    ValueError
+        If ``kind`` is neither ``"min_time"`` nor ``"min_energy"``, ``q0``, ``v0``, ``qf`` or
+        ``u_max`` is not a finite real number (for ``"min_time"``, a non-positive ``u_max``
+        too: its guess is :func:`min_time_double_integrator`), ``N`` not a positive integer, or
+        ``T`` (required by ``"min_energy"``) missing or not positive.  A solve that IPOPT does
+        not finish is not an error: it is reported by ``success`` and ``status``.
     """
     if kind not in ("min_time", "min_energy"):
         raise ValueError(f"kind must be 'min_time' or 'min_energy'; got {kind!r}")
@@ -590,6 +612,12 @@ def min_time_value(q, v, qf: float = 0.0, u_max: float = 1.0):
     -------
     numpy.ndarray
         The minimum time (s), of the broadcast shape.
+
+    Raises
+    ------
+    ValueError
+        If ``q`` or ``v`` holds a non-finite or non-real entry, ``qf`` is not a finite real number,
+        ``u_max`` not a positive one, or ``q`` and ``v`` do not broadcast.
     """
     q = np.asarray(real_array(q, "q", ndim=None), dtype=float)
     v = np.asarray(real_array(v, "v", ndim=None), dtype=float)

@@ -51,6 +51,11 @@ def case_generators(seed: int, count: int) -> list[np.random.Generator]:
     -------
     list of numpy.random.Generator
         Generator ``k`` depends only on ``seed`` and ``k``.
+
+    Raises
+    ------
+    ValueError
+        If ``seed`` or ``count`` is not a non-negative integer.
     """
     children = np.random.SeedSequence(nonnegative_integer(seed, "seed")).spawn(
         nonnegative_integer(count, "count"))
@@ -166,8 +171,23 @@ def map(func: Callable, cases: Iterable, *, seed: int | None = None, n_jobs: int
     ------
     ValueError
         If ``func`` or ``setup`` is not callable, ``n_jobs`` is not a positive integer, both
-        ``n_jobs`` and ``client`` are given, or ``progress`` is not True, False or None (or
-        ``THESISLIB_PROGRESS`` is set to something else than 1 or 0).
+        ``n_jobs`` and ``client`` are given, ``client`` is neither a Dask client nor an address,
+        ``seed`` is not a non-negative integer, or ``progress`` is not True, False or None (or
+        ``THESISLIB_PROGRESS`` is set to something else than 1 or 0).  What ``func`` or
+        ``setup`` raises in a case is raised here.
+
+    Examples
+    --------
+    Twenty seeded starts of a random walk, each case with its own generator (the same draws
+    on any number of workers), and a ``setup`` built once per worker:
+
+    >>> walk = lambda steps, rng: float(rng.normal(size=steps).sum())
+    >>> ends = map(walk, [100] * 20, seed=3, n_jobs=1)
+    >>> len(ends), ends == map(walk, [100] * 20, seed=3, n_jobs=1)
+    (20, True)
+    >>> map(lambda table, case: table[case], ["a", "c"], setup=lambda: {"a": 1, "c": 3},
+    ...     n_jobs=1)
+    [1, 3]
     """
     if not callable(func):
         raise ValueError(f"func must be callable; got {short(func)}")
