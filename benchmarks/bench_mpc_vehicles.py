@@ -25,7 +25,7 @@ import warnings
 import casadi as ca
 import numpy as np
 
-from thesislib import feedback, formation, models, mpc, nlp, ocp, pathfollow
+from thesislib import feedback, formation, models, mpc, nlp, ocp, pathfollow, unicycle_mpc
 
 warnings.filterwarnings("ignore", module="do_mpc")
 # do-mpc's setup calls NumPy on CasADi values, which CasADi 3.8 warns about once.
@@ -74,10 +74,10 @@ figures = {}
 variants = [(solver, None) for solver in nlp.SOLVERS] + [("fatrop", False)] * COMPILED
 for solver, jit in variants:
     start = time.perf_counter()
-    optimizer = mpc.stabilizer(solver=solver, jit=jit)
+    optimizer = unicycle_mpc.stabilizer(solver=solver, jit=jit)
     build = time.perf_counter() - start
     start = time.perf_counter()
-    mpc.stabilizer(solver=solver, jit=jit)
+    unicycle_mpc.stabilizer(solver=solver, jit=jit)
     rebuild = time.perf_counter() - start
     steps = timed(optimizer)
     start = time.perf_counter()
@@ -101,11 +101,11 @@ if do_mpc is not None:
     model = do_mpc.model.Model("discrete")
     x = model.set_variable("_x", "q", shape=(3, 1))
     u = model.set_variable("_u", "u", shape=(2, 1))
-    step = mpc.stabilizer().interval            # the same RK4 interval of (6.1) as the library
+    step = unicycle_mpc.stabilizer().interval            # the same RK4 interval of (6.1) as the library
     model.set_rhs("q", step(x, u)[0])
     model.setup()
     controller = do_mpc.controller.MPC(model)
-    controller.settings.n_horizon = int(round(mpc.DEFAULT_TP / DELTA))
+    controller.settings.n_horizon = int(round(unicycle_mpc.DEFAULT_TP / DELTA))
     controller.settings.t_step = DELTA
     controller.settings.store_full_solution = False
     controller.settings.supress_ipopt_output()
@@ -113,7 +113,7 @@ if do_mpc is not None:
     # do-mpc sums its stage cost at the sampling instants (the library integrates L over each
     # interval) and has no terminal constraint, so S (6.6) is missing from its problem.
     controller.set_objective(lterm=DELTA * ocp.running_cost(q_sym),
-                             mterm=mpc.THESIS_DESIGN.terminal_cost(q_sym, ca, 1e-10))
+                             mterm=unicycle_mpc.THESIS_DESIGN.terminal_cost(q_sym, ca, 1e-10))
     controller.set_rterm(u=0.0)
     controller.bounds["lower", "_u", "u"] = -1.0
     controller.bounds["upper", "_u", "u"] = 1.0
@@ -136,9 +136,9 @@ if do_mpc is not None:
                              entry, cost)
 
 # A plain CasADi script: the same stage-wise NLP written out by hand, IPOPT, no library.
-design = mpc.THESIS_DESIGN
-N = int(round(mpc.DEFAULT_TP / DELTA))
-step = mpc.stabilizer().interval
+design = unicycle_mpc.THESIS_DESIGN
+N = int(round(unicycle_mpc.DEFAULT_TP / DELTA))
+step = unicycle_mpc.stabilizer().interval
 X = [ca.SX.sym(f"x{k}", 3) for k in range(N + 1)]
 U = [ca.SX.sym(f"u{k}", 2) for k in range(N)]
 p = ca.SX.sym("p", 3)
@@ -188,7 +188,7 @@ print(f"  same closed loop as IPOPT: cost within {100 * same[0]:.2f} % (toleranc
 
 # -- 2. where the time goes ------------------------------------------------------------------
 print(f"2. one step of the default solver ({default_name}), averaged over steps 1-39 of the run")
-stats_optimizer = mpc.stabilizer()
+stats_optimizer = unicycle_mpc.stabilizer()
 plans = [stats_optimizer.solve(0.0, Q0)]
 for q in default_run.q[1:40]:
     plans.append(stats_optimizer.solve(0.0, q, plans[-1]))

@@ -25,13 +25,13 @@ from thesislib import (
     lie,
     lqr,
     models,
-    mpc,
     nlp,
     ocp,
     plotting,
     reorg,
     stability,
     tracking,
+    unicycle_mpc,
 )
 from thesislib.book import examples, studies
 from thesislib.obstacles import Disc, Rectangle
@@ -70,7 +70,7 @@ def test_reach_time_with_a_dt_that_stops_t_from_growing_is_refused():
 def test_sample_terminal_set_rejection_loop_has_a_draw_limit():
     """``sample_terminal_set(5, design=StabilizingDesign(target=TargetSet(radius=10.0,
     heading=4.0)), radius_max=3.0)`` hung: Sigma covers every drawn state, none is accepted."""
-    design = mpc.StabilizingDesign(target=feedback.TargetSet(radius=10.0, heading=4.0))
+    design = unicycle_mpc.StabilizingDesign(target=feedback.TargetSet(radius=10.0, heading=4.0))
     with pytest.raises(ValueError, match=r"5000 draws found 0 of the count=5 states"):
         stability.sample_terminal_set(5, design=design, radius_max=3.0)
     states = stability.sample_terminal_set(5)          # the thesis' design: S outside Sigma
@@ -82,7 +82,7 @@ def test_boundary_states_rejection_loop_has_a_draw_limit():
     assert stability.boundary_states(4).shape == (4, 3)
     # with a zero heading tolerance S is (almost) never hit by the boundary family: the draws
     # still end, with an answer or with the message
-    design = mpc.StabilizingDesign(heading_tolerance=1e-300)
+    design = unicycle_mpc.StabilizingDesign(heading_tolerance=1e-300)
     try:
         states = stability.boundary_states(3, design=design)
     except ValueError as error:

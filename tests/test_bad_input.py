@@ -11,7 +11,19 @@ import pytest
 import sympy as sp
 
 from thesislib import explicit as ex
-from thesislib import feedback, geometry, lie, lqr, models, mpc, ocp, optimal, stability, tracking
+from thesislib import (
+    feedback,
+    geometry,
+    lie,
+    lqr,
+    models,
+    mpc,
+    ocp,
+    optimal,
+    stability,
+    tracking,
+    unicycle_mpc,
+)
 from thesislib import formation as fm
 from thesislib import pathfollow as pf
 from thesislib import reorg as rg
@@ -22,16 +34,16 @@ DIAMOND = fm.Formation.diamond()
 x, y, t = sp.symbols("x y t", real=True)
 
 ENTRY_POINTS = {
-    "stabilize q0": lambda v: mpc.stabilize(v, 0.2),
-    "stabilize t_final": lambda v: mpc.stabilize((0, 1, 0), v),
-    "stabilize delta": lambda v: mpc.stabilize((0, 1, 0), 0.2, delta=v),
+    "stabilize q0": lambda v: unicycle_mpc.stabilize(v, 0.2),
+    "stabilize t_final": lambda v: unicycle_mpc.stabilize((0, 1, 0), v),
+    "stabilize delta": lambda v: unicycle_mpc.stabilize((0, 1, 0), 0.2, delta=v),
     "SampledDataMPC Tp": lambda v: mpc.SampledDataMPC(models.unicycle, ocp.running_cost,
                                                       delta=0.1, Tp=v),
     "SampledDataMPC delta": lambda v: mpc.SampledDataMPC(models.unicycle, ocp.running_cost,
                                                          delta=v, Tp=1.0),
-    "BangBangMPC Tc": lambda v: mpc.BangBangMPC(Tc=v),
-    "StabilizingDesign corner": lambda v: mpc.StabilizingDesign(corner=v),
-    "HeadingTerminalSet tolerance": lambda v: mpc.HeadingTerminalSet(tolerance=v),
+    "BangBangMPC Tc": lambda v: unicycle_mpc.BangBangMPC(Tc=v),
+    "StabilizingDesign corner": lambda v: unicycle_mpc.StabilizingDesign(corner=v),
+    "HeadingTerminalSet tolerance": lambda v: unicycle_mpc.HeadingTerminalSet(tolerance=v),
     "solve_direct N": lambda v: ocp.solve_direct("piecewise_constant", N=v),
     "solve_direct T": lambda v: ocp.solve_direct("piecewise_constant", T=v),
     "solve_direct q0": lambda v: ocp.solve_direct("piecewise_constant", v),
@@ -70,8 +82,8 @@ ENTRY_POINTS = {
     "Disc centre": lambda v: Disc(v, 1.0),
     "Disc radius": lambda v: Disc((0, 0), v),
     "Disc velocity": lambda v: Disc((0, 0), 1.0, velocity=v),
-    "stabilize margin": lambda v: mpc.stabilize((0, 1, 0), 0.2, margin=v),
-    "stabilizer obstacle_slots": lambda v: mpc.stabilizer(obstacle_slots=v),
+    "stabilize margin": lambda v: unicycle_mpc.stabilize((0, 1, 0), 0.2, margin=v),
+    "stabilizer obstacle_slots": lambda v: unicycle_mpc.stabilizer(obstacle_slots=v),
     "mismatched_unicycle": lambda v: models.mismatched_unicycle(v),
     "execute headings": lambda v: rg.execute(rg.reorganize([[0, 0]], [[1, 1]]), v),
     "execute dt": lambda v: rg.execute(rg.reorganize([[0, 0]], [[1, 1]]), [0.0], dt=v),

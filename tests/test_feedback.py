@@ -111,8 +111,8 @@ def test_pure_switching_surfaces_are_scale_invariant():
 
 
 def test_normalised_search_fixes_the_constants():
-    from thesislib import mpc
-    searcher = mpc.BangBangMPC(feedback=feedback.BangBangFeedback(with_aux=False), Tc=0.2)
+    from thesislib import unicycle_mpc
+    searcher = unicycle_mpc.BangBangMPC(feedback=feedback.BangBangFeedback(with_aux=False), Tc=0.2)
     start = np.random.default_rng(3).normal(size=(2, 2, 4))
     q = np.array([1.0, 0.5, 2.0])
     found = searcher.search(q, start, normalized=True)

@@ -7,7 +7,7 @@ import pytest
 from hypothesis import given
 from hypothesis import strategies as st
 
-from thesislib import feedback, models, mpc, ocp
+from thesislib import feedback, models, mpc, ocp, unicycle_mpc
 
 
 def test_horizon_steps_checks_multiples():
@@ -22,7 +22,7 @@ def test_horizon_steps_checks_multiples():
 
 @given(st.floats(-2, 2), st.floats(-2, 2), st.floats(-4, 4))
 def test_terminal_set_constraint_and_membership_agree(x, y, theta):
-    S = mpc.HeadingTerminalSet(tolerance=0.2)
+    S = unicycle_mpc.HeadingTerminalSet(tolerance=0.2)
     import casadi as ca
 
     q = ca.SX.sym("q", 3)
@@ -32,7 +32,7 @@ def test_terminal_set_constraint_and_membership_agree(x, y, theta):
 
 
 def test_terminal_set_examples():
-    S = mpc.HeadingTerminalSet(tolerance=0.1)
+    S = unicycle_mpc.HeadingTerminalSet(tolerance=0.1)
     assert S.contains([1.0, 0.0, math.pi])            # facing the origin
     assert not S.contains([1.0, 0.0, 0.0])            # facing away
     assert S.contains([0.01, 0.02, 0.05])             # in Sigma
@@ -40,7 +40,7 @@ def test_terminal_set_examples():
 
 
 def test_mpc_enters_sigma_and_meets_the_terminal_constraint_at_every_solve():
-    optimiser = mpc.stabilizer()
+    optimiser = unicycle_mpc.stabilizer()
     run = mpc.run_mpc(optimiser, [0.0, 1.0, math.pi / 2], 10.0)
     assert not run.fallback.any()
     assert run.first_entry(feedback.TargetSet()) < 10.0
@@ -52,7 +52,8 @@ def test_mpc_enters_sigma_and_meets_the_terminal_constraint_at_every_solve():
 
 def test_loop_falls_back_to_k_aux_when_the_solver_fails_and_says_so():
     failing = mpc.SampledDataMPC(models.unicycle, ocp.running_cost, delta=0.1, Tp=1.0,
-                                 terminal_set=mpc.HeadingTerminalSet(), tail=feedback.k_aux_law(),
+                                 terminal_set=unicycle_mpc.HeadingTerminalSet(),
+                                 tail=feedback.k_aux_law(),
                                  u_min=(-1, -1), u_max=(1, 1), max_iter=1, backup_solver=None)
     q0 = [0.0, 1.0, math.pi / 2]
     run = mpc.run_mpc(failing, q0, 0.5)
@@ -91,7 +92,7 @@ def test_loop_applies_the_rest_of_the_last_plan_after_a_failure():
 
 
 def test_bang_bang_mpc_runs_and_uses_only_extreme_controls():
-    optimiser = mpc.BangBangMPC(delta=0.1, Tc=0.1, Tp=3.2, tail="bang_bang", max_evaluations=60)
+    optimiser = unicycle_mpc.BangBangMPC(delta=0.1, Tc=0.1, Tp=3.2, tail="bang_bang", max_evaluations=60)
     run = mpc.run_mpc(optimiser, [0.5, 0.5, 0.0], 2.0)
     law = optimiser.feedback
     for u in run.u:
@@ -99,22 +100,22 @@ def test_bang_bang_mpc_runs_and_uses_only_extreme_controls():
             or np.all(u == 0)
 
 
-def unicycle_mpc(**options):
+def sampled_unicycle(**options):
     return mpc.SampledDataMPC(models.unicycle, ocp.running_cost, **{"delta": 0.1, "Tp": 1.0, **options})
 
 
 @pytest.mark.parametrize(("call", "argument"), [
-    (lambda: unicycle_mpc(delta=-0.1), "delta"),
-    (lambda: unicycle_mpc(delta=0.1, Tc=0.5, Tp=0.3), "Tc"),
-    (lambda: unicycle_mpc(delta=0.3, Tp=1.0), "Tp"),
-    (lambda: unicycle_mpc(u_min=(1.0, 0.0), u_max=(0.0, 1.0)), "u_min"),
-    (lambda: unicycle_mpc(Tc=0.5), "tail"),
-    (lambda: unicycle_mpc(terminal_set="S"), "terminal_set"),
+    (lambda: sampled_unicycle(delta=-0.1), "delta"),
+    (lambda: sampled_unicycle(delta=0.1, Tc=0.5, Tp=0.3), "Tc"),
+    (lambda: sampled_unicycle(delta=0.3, Tp=1.0), "Tp"),
+    (lambda: sampled_unicycle(u_min=(1.0, 0.0), u_max=(0.0, 1.0)), "u_min"),
+    (lambda: sampled_unicycle(Tc=0.5), "tail"),
+    (lambda: sampled_unicycle(terminal_set="S"), "terminal_set"),
     (lambda: mpc.SampledDataMPC("unicycle", ocp.running_cost, delta=0.1, Tp=1.0), "model"),
-    (lambda: mpc.BangBangMPC(tail="pid"), "tail"),
-    (lambda: mpc.run_mpc(mpc.BangBangMPC(), [0.0, 1.0], 1.0), "q0"),
-    (lambda: mpc.run_mpc(mpc.BangBangMPC(), [0.0, 1.0, np.nan], 1.0), "q0"),
-    (lambda: mpc.run_mpc(mpc.BangBangMPC(), [0.0, 1.0, 0.0], 0.25), "t_final"),
+    (lambda: unicycle_mpc.BangBangMPC(tail="pid"), "tail"),
+    (lambda: mpc.run_mpc(unicycle_mpc.BangBangMPC(), [0.0, 1.0], 1.0), "q0"),
+    (lambda: mpc.run_mpc(unicycle_mpc.BangBangMPC(), [0.0, 1.0, np.nan], 1.0), "q0"),
+    (lambda: mpc.run_mpc(unicycle_mpc.BangBangMPC(), [0.0, 1.0, 0.0], 0.25), "t_final"),
 ])
 def test_bad_input_names_the_argument(call, argument):
     with pytest.raises(ValueError, match=argument):
@@ -123,31 +124,34 @@ def test_bad_input_names_the_argument(call, argument):
 
 def test_headings_are_wrapped_so_a_turned_start_still_parks():
     # 0.3 + 20 pi is the heading 0.3: it used to make 61 of 100 solves fall back
-    run = mpc.stabilize((0.5, 1, 0.3 + 20 * np.pi), t_final=10.0)
+    run = unicycle_mpc.stabilize((0.5, 1, 0.3 + 20 * np.pi), t_final=10.0)
     assert not run.fallback.any() and feedback.TargetSet().contains(run.q[-1])
     assert np.all(np.abs(run.q[:, 2]) <= np.pi)
 
 
 def test_a_disturbance_returning_nan_is_an_error_not_a_nan_run():
     with pytest.raises(ValueError, match="disturbance"):
-        mpc.run_mpc(mpc.stabilizer(), (0, 1, 0), 1.0,
+        mpc.run_mpc(unicycle_mpc.stabilizer(), (0, 1, 0), 1.0,
                     disturbance=lambda i, q, u: np.full(3, np.nan) if i == 9 else np.zeros(3))
 
 
 @pytest.mark.parametrize(("call", "argument"), [
-    (lambda: mpc.stabilize((0, 1, 0), t_final=1.0, delta=0.2, optimizer=mpc.stabilizer()), "delta"),
-    (lambda: mpc.stabilize((0, 1, 0), t_final=1.0, Tp=2.0, optimizer=mpc.stabilizer()), "Tp"),
-    (lambda: mpc.stabilize((0, 1, 0), t_final=1.0, u_bound=0.5, optimizer=mpc.stabilizer()), "u_bound"),
-    (lambda: mpc.stabilize((0, 1j, 0), t_final=1.0), "q0"),
-    (lambda: mpc.stabilize((0, 1, 0), t_final=None), "t_final"),
-    (lambda: mpc.stabilize((0, 1, 0), t_final=np.inf), "t_final"),
-    (lambda: mpc.stabilize((0, 1, 0), t_final="1"), "t_final"),
-    (lambda: mpc.stabilize((0, 1, 0), t_final=1.0, plant_substeps=0), "plant_substeps"),
+    (lambda: unicycle_mpc.stabilize((0, 1, 0), t_final=1.0, delta=0.2,
+                                    optimizer=unicycle_mpc.stabilizer()), "delta"),
+    (lambda: unicycle_mpc.stabilize((0, 1, 0), t_final=1.0, Tp=2.0,
+                                    optimizer=unicycle_mpc.stabilizer()), "Tp"),
+    (lambda: unicycle_mpc.stabilize((0, 1, 0), t_final=1.0, u_bound=0.5,
+                                    optimizer=unicycle_mpc.stabilizer()), "u_bound"),
+    (lambda: unicycle_mpc.stabilize((0, 1j, 0), t_final=1.0), "q0"),
+    (lambda: unicycle_mpc.stabilize((0, 1, 0), t_final=None), "t_final"),
+    (lambda: unicycle_mpc.stabilize((0, 1, 0), t_final=np.inf), "t_final"),
+    (lambda: unicycle_mpc.stabilize((0, 1, 0), t_final="1"), "t_final"),
+    (lambda: unicycle_mpc.stabilize((0, 1, 0), t_final=1.0, plant_substeps=0), "plant_substeps"),
     (lambda: mpc.run_mpc("optimizer", (0, 1, 0), 1.0), "optimizer"),
-    (lambda: mpc.run_mpc(mpc.stabilizer(), (0, 1, 0), 1.0, stop=1), "stop"),
-    (lambda: mpc.run_mpc(mpc.stabilizer(), (0, 1, 0), 1.0, progress="yes"), "progress"),
-    (lambda: unicycle_mpc(substeps=2.5), "substeps"),
-    (lambda: unicycle_mpc(u_min=(np.nan, -1)), "u_min"),
+    (lambda: mpc.run_mpc(unicycle_mpc.stabilizer(), (0, 1, 0), 1.0, stop=1), "stop"),
+    (lambda: mpc.run_mpc(unicycle_mpc.stabilizer(), (0, 1, 0), 1.0, progress="yes"), "progress"),
+    (lambda: sampled_unicycle(substeps=2.5), "substeps"),
+    (lambda: sampled_unicycle(u_min=(np.nan, -1)), "u_min"),
 ])
 def test_safety_review_reproducers(call, argument):
     with pytest.raises(ValueError, match=argument):
@@ -224,7 +228,7 @@ def test_an_optimizer_missing_a_protocol_member_is_refused():
 
     with pytest.raises(ValueError, match="fallback_law"):
         mpc.run_mpc(Incomplete(), (0, 1, 0), 1.0)
-    assert isinstance(mpc.stabilizer(), mpc.Optimizer)
+    assert isinstance(unicycle_mpc.stabilizer(), mpc.Optimizer)
 
 
 def test_recorder_refuses_a_record_with_other_fields():

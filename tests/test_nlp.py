@@ -16,7 +16,7 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from thesislib import feedback, formation, mpc, nlp, ocp
+from thesislib import feedback, formation, mpc, nlp, ocp, unicycle_mpc
 from thesislib.models import double_integrator, unicycle
 
 Q0 = np.array([0.0, 1.0, np.pi / 2])
@@ -24,7 +24,7 @@ SIGMA = feedback.TargetSet()
 
 
 def stabilizing(solver, **options):
-    design = mpc.THESIS_DESIGN
+    design = unicycle_mpc.THESIS_DESIGN
     return mpc.SampledDataMPC(
         unicycle, ocp.running_cost, delta=0.1, Tp=3.2, terminal_set=design.terminal_set,
         terminal_cost=lambda q, ops: design.terminal_cost(q, ops, 1e-10),
@@ -68,7 +68,7 @@ def test_every_solver_finds_the_optimum_of_one_warm_started_mpc_step():
             step = solver.solve(0.0, q, plan)
             assert step.success, (name, step.status)
             assert step.cost == pytest.approx(best.cost, abs=1e-4), name
-            assert mpc.THESIS_DESIGN.terminal_set.violation(step.q[-1]) < 1e-5, name
+            assert unicycle_mpc.THESIS_DESIGN.terminal_set.violation(step.q[-1]) < 1e-5, name
         plan = best
 
 
@@ -156,7 +156,7 @@ def test_a_compiled_solver_gives_the_same_plan():
 @COMPILER
 def test_by_default_the_mpc_compiles_when_a_compiler_is_found(monkeypatch):
     assert stabilizing("fatrop").compiled
-    assert mpc.stabilizer().build_options["jit"] is True
+    assert unicycle_mpc.stabilizer().build_options["jit"] is True
     assert formation.TrajectoryLayer((1.0, 0.0, 0.0)).optimizer.compiled
     with pytest.raises(ValueError, match="jit"):
         formation.TrajectoryLayerDesign(jit="yes")
@@ -190,7 +190,7 @@ def test_a_compiled_problem_is_built_again_from_the_cache(monkeypatch, tmp_path)
     second = stabilizing("fatrop", jit=True)
     assert len(calls) == 1 and [p.name for p in tmp_path.glob("*.so")] == calls
     assert first.solve(0.0, Q0).cost == second.solve(0.0, Q0).cost
-    other = mpc.stabilizer(Tp=2.0)                   # another problem: another library
+    other = unicycle_mpc.stabilizer(Tp=2.0)  # another problem: another library
     assert other.compiled and len(calls) == 2
 
 
@@ -199,7 +199,8 @@ def test_a_compiled_problem_is_built_again_from_the_cache(monkeypatch, tmp_path)
 def test_a_damaged_or_stale_cached_library_is_compiled_again(monkeypatch, tmp_path, damage):
     # Another process fills the cache (a library loaded here could not be damaged safely).
     env = {**os.environ, "THESISLIB_CACHE_DIR": str(tmp_path)}
-    fill = "from thesislib import mpc; mpc.stabilizer(); mpc.stabilizer(Tp=2.0)"
+    fill = ("from thesislib import unicycle_mpc; unicycle_mpc.stabilizer(); "
+            "unicycle_mpc.stabilizer(Tp=2.0)")
     subprocess.run([sys.executable, "-c", fill], env=env, check=True, capture_output=True)
     library, stranger = sorted(tmp_path.glob("*.so"), key=lambda f: f.stat().st_mtime)
     if damage == "truncated":        # caught by the digest, before the library is loaded
@@ -212,9 +213,9 @@ def test_a_damaged_or_stale_cached_library_is_compiled_again(monkeypatch, tmp_pa
     library.write_bytes(content)
     monkeypatch.setenv("THESISLIB_CACHE_DIR", str(tmp_path))
     calls = _counting_compiles(monkeypatch)
-    rebuilt = mpc.stabilizer()
+    rebuilt = unicycle_mpc.stabilizer()
     assert rebuilt.compiled and calls == [library.name]
-    reference = mpc.stabilizer(jit=False).solve(0.0, Q0)
+    reference = unicycle_mpc.stabilizer(jit=False).solve(0.0, Q0)
     assert rebuilt.solve(0.0, Q0).cost == pytest.approx(reference.cost, rel=1e-9)
 
 
@@ -225,7 +226,7 @@ def test_an_unwritable_cache_falls_back_to_the_virtual_machine_with_a_warning(mo
     blocker.write_text("")
     monkeypatch.setenv("THESISLIB_CACHE_DIR", str(blocker / "cache"))   # cannot be created
     with pytest.warns(UserWarning, match="compiling the NLP functions failed"):
-        controller = mpc.stabilizer()
+        controller = unicycle_mpc.stabilizer()
     assert not controller.compiled
     assert controller._nlp._function.oracle().is_a("SXFunction")   # the faster interpreted form
     assert controller.solve(0.0, Q0).success

@@ -3,7 +3,7 @@
 import numpy as np
 import pytest
 
-from thesislib import geometry, mpc, sweep
+from thesislib import geometry, mpc, sweep, unicycle_mpc
 from thesislib.book import studies
 from thesislib.feedback import TargetSet
 from thesislib.obstacles import Disc, Rectangle
@@ -11,7 +11,7 @@ from thesislib.obstacles import Disc, Rectangle
 
 @pytest.fixture(scope="module")
 def optimizer():
-    return mpc.stabilizer(obstacle_slots=3, max_obstacle_speed=0.3)
+    return unicycle_mpc.stabilizer(obstacle_slots=3, max_obstacle_speed=0.3)
 
 
 def test_disc_validates_its_arguments():
@@ -46,30 +46,30 @@ def test_closest_approach_against_dense_sampling():
 
 def test_obstacle_covering_start_or_goal_is_refused(optimizer):
     with pytest.raises(ValueError, match="obstacles: .* covers the start"):
-        mpc.stabilize([1.0, 1.0, 0.0], 2.0, obstacles=[Disc((1.0, 1.1), 0.3)],
+        unicycle_mpc.stabilize([1.0, 1.0, 0.0], 2.0, obstacles=[Disc((1.0, 1.1), 0.3)],
                       optimizer=optimizer)
     passing_goal = Disc((-3.0, 0.0), 0.2, velocity=(0.2, 0.0))   # at the goal at 15 s
     with pytest.raises(ValueError, match="obstacles: .* of the goal"):
-        mpc.stabilize([1.0, 1.0, 0.0], 20.0, obstacles=[passing_goal], optimizer=optimizer)
+        unicycle_mpc.stabilize([1.0, 1.0, 0.0], 20.0, obstacles=[passing_goal], optimizer=optimizer)
     with pytest.raises(ValueError, match="obstacles"):
-        mpc.stabilize([1.0, 1.0, 0.0], 2.0, obstacles=[((0.0, 0.0), 1.0)], optimizer=optimizer)
+        unicycle_mpc.stabilize([1.0, 1.0, 0.0], 2.0, obstacles=[((0.0, 0.0), 1.0)], optimizer=optimizer)
 
 
 def test_prebuilt_optimizer_must_have_room_and_speed_for_the_obstacles(optimizer):
     discs = [Disc((0.5 + k, 3.0), 0.1) for k in range(4)]
     with pytest.raises(ValueError, match="obstacle slots"):
-        mpc.stabilize([1.0, 1.0, 0.0], 2.0, obstacles=discs, optimizer=optimizer)
+        unicycle_mpc.stabilize([1.0, 1.0, 0.0], 2.0, obstacles=discs, optimizer=optimizer)
     fast = Disc((3.0, 3.0), 0.1, velocity=(0.5, 0.0))
     with pytest.raises(ValueError, match="max_obstacle_speed"):
-        mpc.stabilize([1.0, 1.0, 0.0], 2.0, obstacles=[fast], optimizer=optimizer)
+        unicycle_mpc.stabilize([1.0, 1.0, 0.0], 2.0, obstacles=[fast], optimizer=optimizer)
 
 
 def test_obstacle_in_the_way_is_avoided_and_goal_reached(optimizer):
-    free = mpc.stabilize([1.5, 1.5, np.pi], 20.0, optimizer=optimizer)
+    free = unicycle_mpc.stabilize([1.5, 1.5, np.pi], 20.0, optimizer=optimizer)
     disc = Disc((0.75, 0.75), 0.25)
     # without the constraint the robot's path crosses the disc
     assert disc.distance(free.fine_q, free.fine_t).min() < 0
-    run = mpc.stabilize([1.5, 1.5, np.pi], 20.0, obstacles=[disc], optimizer=optimizer)
+    run = unicycle_mpc.stabilize([1.5, 1.5, np.pi], 20.0, obstacles=[disc], optimizer=optimizer)
     assert run.clearance_certificate > 0
     assert np.isfinite(run.first_entry(TargetSet()))
 
@@ -94,11 +94,11 @@ def test_scene_generator_is_reproducible():
 
 def test_obstacle_parameters_layout():
     discs = [Disc((1.0, 2.0), 0.5, velocity=(0.1, 0.2))]
-    p = mpc.obstacle_parameters(discs, 2)
+    p = unicycle_mpc.obstacle_parameters(discs, 2)
     np.testing.assert_allclose(p[:5], [1.0, 2.0, 0.1, 0.2, 0.5])
     assert p[9] == 0.0
     with pytest.raises(ValueError, match="slots"):
-        mpc.obstacle_parameters(discs * 3, 2)
+        unicycle_mpc.obstacle_parameters(discs * 3, 2)
 
 
 def test_timed_constraint_needs_parameters():

@@ -5,7 +5,7 @@ import dataclasses
 import numpy as np
 import pytest
 
-from thesislib import mpc, ocp
+from thesislib import mpc, ocp, unicycle_mpc
 from thesislib.book import peers
 from thesislib.feedback import TargetSet
 
@@ -131,7 +131,7 @@ def test_user_code_lines_counts_statements_only():
 
 
 def test_do_mpc_runs_in_the_library_loop():
-    optimizer = peers.DoMPCOptimizer(mpc.stabilizer())
+    optimizer = peers.DoMPCOptimizer(unicycle_mpc.stabilizer())
     run = mpc.run_mpc(optimizer, [0.0, 1.0, np.pi / 2], 8.0)
     assert np.isfinite(run.first_entry(TargetSet(radius=0.1, heading=0.2), stay=False))
     with pytest.raises(ValueError, match="optimizer"):

@@ -20,15 +20,13 @@ from thesislib import formation, models, reorg
 from thesislib.book import studies
 from thesislib.mpc import (
     BoxTerminalSet,
-    HeadingTerminalSet,
     PlanFollower,
     SampledDataMPC,
     quadratic_cost,
     run_mpc,
-    stabilize,
-    stabilizer,
 )
 from thesislib.obstacles import Disc
+from thesislib.unicycle_mpc import HeadingTerminalSet, stabilize, stabilizer
 
 # ---------------------------------------------------------------------------------------------
 # An independent verifier: the unicycle's exact arcs under the applied controls

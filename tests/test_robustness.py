@@ -3,13 +3,13 @@
 import numpy as np
 import pytest
 
-from thesislib import models, mpc
+from thesislib import models, mpc, unicycle_mpc
 from thesislib.book import studies
 
 
 @pytest.fixture(scope="module")
 def controller():
-    return mpc.stabilizer()
+    return unicycle_mpc.stabilizer()
 
 
 def test_mismatched_unicycle_scales_speed_and_turn_rate():

@@ -5,18 +5,19 @@ import math
 import numpy as np
 import pytest
 
-from thesislib import feedback, mpc, stability
+from thesislib import feedback, mpc, stability, unicycle_mpc
 from thesislib.feedback import KAuxParameters
 
-THESIS = mpc.THESIS_DESIGN
+THESIS = unicycle_mpc.THESIS_DESIGN
 #: The book's design of Chapter 6 (heavier W with a rounded corner, a narrow heading condition,
 #: the turning ball in S and a faster-turning k_aux): it meets SC5a outside Sigma, not in it.
-BOOK = mpc.StabilizingDesign(terminal_weight=13.0, heading_tolerance=0.004, ball_in_terminal_set=True,
-                             corner=0.005, kaux=KAuxParameters(gain=2.5))
+BOOK = unicycle_mpc.StabilizingDesign(terminal_weight=13.0, heading_tolerance=0.004,
+                                      ball_in_terminal_set=True, corner=0.005,
+                                      kaux=KAuxParameters(gain=2.5))
 
 
 def test_stabilize_enters_sigma_and_stays():
-    run = mpc.stabilize([0.0, 1.0, math.pi / 2], t_final=20.0)
+    run = unicycle_mpc.stabilize([0.0, 1.0, math.pi / 2], t_final=20.0)
     sigma = feedback.TargetSet()
     entry = run.first_entry(sigma)
     assert entry < 8.0
@@ -47,7 +48,7 @@ def test_sc5a_facing_the_origin_has_margin_nine_tenths_of_l():
 
 
 def test_analytic_weight_bound_matches_its_closed_form():
-    bound = stability.sc5a_weight_bound(mpc.StabilizingDesign(heading_tolerance=0.01))
+    bound = stability.sc5a_weight_bound(unicycle_mpc.StabilizingDesign(heading_tolerance=0.01))
     assert bound["inside"] == pytest.approx(1 / (math.pi / 4 * 0.1))          # 12.73
     expected = 1 / (0.1 * math.cos(0.01) - math.pi / 4 * 0.01 * stability.GOLDEN_RATIO)
     assert bound["outside"] == pytest.approx(expected)
@@ -56,14 +57,14 @@ def test_analytic_weight_bound_matches_its_closed_form():
 
 @pytest.mark.parametrize(("weight", "holds"), [(12.0, False), (13.0, True)])
 def test_dense_sample_separates_weight_12_from_13(weight, holds):
-    design = mpc.StabilizingDesign(terminal_weight=weight, heading_tolerance=0.01)
+    design = unicycle_mpc.StabilizingDesign(terminal_weight=weight, heading_tolerance=0.01)
     sample = stability.sample_terminal_set(3_000, design, seed=3)
     worst = max(stability.sc5a_margin(q, design) for q in sample)
     assert (worst <= 0) is holds
 
 
 def test_the_sc5a_sample_is_dense_near_the_origin_and_on_the_boundary():
-    design = mpc.StabilizingDesign(heading_tolerance=0.01)
+    design = unicycle_mpc.StabilizingDesign(heading_tolerance=0.01)
     sample = stability.sample_terminal_set(2_000, design, seed=5)
     r = np.hypot(sample[:, 0], sample[:, 1])
     assert np.sum(r < 0.05) > 100
@@ -152,7 +153,7 @@ def test_sc5a_cannot_hold_in_sigma_and_its_largest_margin_is_r_sigma_squared():
 
 
 def test_value_decrease_is_the_cost_change_plus_the_cost_paid():
-    run = mpc.stabilize([0.0, 1.0, math.pi / 2], t_final=2.0, jit=False)
+    run = unicycle_mpc.stabilize([0.0, 1.0, math.pi / 2], t_final=2.0, jit=False)
     residual = stability.value_decrease(run)
     expected = run.predicted_costs[1:] - run.predicted_costs[:-1] + run.interval_costs[:-1]
     np.testing.assert_allclose(residual, expected)
@@ -177,23 +178,23 @@ def test_k_aux_reaches_s_within_the_horizon_by_turning_on_the_spot():
 
 
 def test_prebuilt_optimizer_refuses_contradicting_options():
-    optimizer = mpc.stabilizer()
+    optimizer = unicycle_mpc.stabilizer()
     with pytest.raises(ValueError, match="delta"):
-        mpc.stabilize([0.0, 1.0, 0.0], 1.0, delta=0.2, optimizer=optimizer)
+        unicycle_mpc.stabilize([0.0, 1.0, 0.0], 1.0, delta=0.2, optimizer=optimizer)
     with pytest.raises(ValueError, match="design"):
-        mpc.stabilize([0.0, 1.0, 0.0], 1.0, design=BOOK, optimizer=optimizer)
-    run = mpc.stabilize([0.0, 1.0, 0.0], 0.2, delta=0.1, optimizer=optimizer)   # consistent: fine
+        unicycle_mpc.stabilize([0.0, 1.0, 0.0], 1.0, design=BOOK, optimizer=optimizer)
+    run = unicycle_mpc.stabilize([0.0, 1.0, 0.0], 0.2, delta=0.1, optimizer=optimizer)  # consistent
     assert len(run.t) == 3
 
 
 @pytest.mark.parametrize(("call", "argument"), [
-    (lambda: mpc.stabilize([0.0, 1.0], 1.0), "q0"),
-    (lambda: mpc.stabilize([0.0, 1.0, np.inf], 1.0), "q0"),
-    (lambda: mpc.stabilize([0.0, 1.0, 0.0], 1.0, delta=-0.1), "delta"),
-    (lambda: mpc.stabilize([0.0, 1.0, 0.0], 1.0, Tc=4.0, Tp=3.2), "Tc"),
-    (lambda: mpc.StabilizingDesign(terminal_weight=-1.0), "terminal_weight"),
-    (lambda: mpc.StabilizingDesign(heading_tolerance=0.0), "heading_tolerance"),
-    (lambda: mpc.StabilizingDesign(corner=-1.0), "corner"),
+    (lambda: unicycle_mpc.stabilize([0.0, 1.0], 1.0), "q0"),
+    (lambda: unicycle_mpc.stabilize([0.0, 1.0, np.inf], 1.0), "q0"),
+    (lambda: unicycle_mpc.stabilize([0.0, 1.0, 0.0], 1.0, delta=-0.1), "delta"),
+    (lambda: unicycle_mpc.stabilize([0.0, 1.0, 0.0], 1.0, Tc=4.0, Tp=3.2), "Tc"),
+    (lambda: unicycle_mpc.StabilizingDesign(terminal_weight=-1.0), "terminal_weight"),
+    (lambda: unicycle_mpc.StabilizingDesign(heading_tolerance=0.0), "heading_tolerance"),
+    (lambda: unicycle_mpc.StabilizingDesign(corner=-1.0), "corner"),
     (lambda: stability.sample_terminal_set(0), "count"),
     (lambda: stability.sc5a_margin([0.0, 1.0]), "q"),
     (lambda: stability.check_conditions("thesis"), "design"),
@@ -240,18 +241,18 @@ _WORSE_LOCAL_MINIMUM = [_CHAPTER_6_STARTS[10], _CHAPTER_6_STARTS[21]]
 
 def test_the_safeguard_keeps_the_candidate_and_the_decrease_inequality_holds():
     bound = 0.1 * stability.target_margin(BOOK, radii=21, headings=21, directions=8)["max"]
-    guarded = mpc.stabilizer(design=BOOK, safeguard=True, jit=False)
-    plain = mpc.stabilizer(design=BOOK, jit=False)
+    guarded = unicycle_mpc.stabilizer(design=BOOK, safeguard=True, jit=False)
+    plain = unicycle_mpc.stabilizer(design=BOOK, jit=False)
     sigma = feedback.TargetSet()
     worst_plain = []
     for q0 in _WORSE_LOCAL_MINIMUM:
-        run = mpc.stabilize(q0, t_final=20.0, optimizer=guarded, stop=sigma.contains)
+        run = unicycle_mpc.stabilize(q0, t_final=20.0, optimizer=guarded, stop=sigma.contains)
         assert sigma.contains(run.q[-1])
         assert np.nanmax(stability.value_decrease(run)) <= bound + mpc.FATROP_CONSTRAINT_TOLERANCE
         kept = [s for s in run.statuses if s.startswith("candidate")]
         assert kept                               # the safeguard acted
         assert np.all(np.abs(run.u) <= 1.0 + 1e-9)
-        unguarded = mpc.stabilize(q0, t_final=20.0, optimizer=plain, stop=sigma.contains)
+        unguarded = unicycle_mpc.stabilize(q0, t_final=20.0, optimizer=plain, stop=sigma.contains)
         worst_plain.append(np.nanmax(stability.value_decrease(unguarded)) - bound)
     # without it the solver lands in a worse local minimum on at least one of them
     assert max(worst_plain) > 1e-3
@@ -264,4 +265,4 @@ def test_a_candidate_law_needs_a_full_control_horizon_and_a_terminal_set():
                            delta=0.1, Tp=1.0, u_min=(-1.0,), u_max=(1.0,), jit=False,
                            candidate_law=lambda q: np.zeros(1))
     with pytest.raises(ValueError, match="safeguard"):
-        mpc.stabilizer(safeguard="yes")
+        unicycle_mpc.stabilizer(safeguard="yes")

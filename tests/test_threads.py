@@ -4,7 +4,7 @@ import joblib
 import numpy as np
 from threadpoolctl import threadpool_info, threadpool_limits
 
-from thesislib import mpc, sweep
+from thesislib import mpc, sweep, unicycle_mpc
 from thesislib._threads import single_threaded
 
 
@@ -33,7 +33,7 @@ def test_the_closed_loop_runs_with_one_thread_and_gives_the_callers_back():
 
     with threadpool_limits(limits=2):
         before = _threads()
-        mpc.run_mpc(mpc.stabilizer(), [0.0, 1.0, np.pi / 2], 0.3, actuation=actuation)
+        mpc.run_mpc(unicycle_mpc.stabilizer(), [0.0, 1.0, np.pi / 2], 0.3, actuation=actuation)
         assert _threads() == before
     assert seen == [1, 1, 1]
 

@@ -22,10 +22,11 @@ tracking
 lyapunov
     Lyapunov's direct method computed: V' in SymPy, global certificates, level-set estimates of
     the region of attraction, and the bounds of Theorem 6 and Lemma 11 for tracking (Chapter 2).
-feedback, nlp, ocp, mpc, stability
+feedback, nlp, ocp, mpc, unicycle_mpc, stability
     k_aux and bang-bang feedbacks, the NLP solvers (IPOPT, FATROP, SQP), direct methods
-    (Chapter 5), the sampled-data MPC loop for any vehicle and its optimisers, the stabilising
-    MPC of Chapter 6 and its stability conditions.
+    (Chapter 5), the sampled-data MPC loop for any vehicle (a package: costs, controller,
+    loop), the unicycle's MPC designs of Chapters 5, 6 and 9 on top of it, and the stability
+    conditions of Chapter 6.
 optimal, lqr, explicit
     Example 4 of Chapter 3, LQR and sampled-data LQR, the condensed constrained LQR and its
     explicit piecewise-affine solution (Chapters 3-4).
@@ -64,23 +65,20 @@ from .models import (
 )
 from .mpc import (
     BoxTerminalSet,
-    HeadingTerminalSet,
     MPCResult,
     Optimizer,
     Plan,
     SampledDataMPC,
-    StabilizingDesign,
     quadratic_cost,
     quadratic_terminal_cost,
     run_mpc,
-    stabilize,
-    stabilizer,
 )
 from .obstacles import Disc, Obstacle, Rectangle, as_obstacles
 from .ocp import DirectMethod, solve_direct
 from .pathfollow import Path, PathFollowingMPC, figure_eight, follow
 from .reorg import execute as execute_reorganization
 from .reorg import reorganize
+from .unicycle_mpc import HeadingTerminalSet, StabilizingDesign, stabilize, stabilizer
 
 __version__ = "0.2.0"
 

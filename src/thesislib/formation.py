@@ -49,10 +49,11 @@ from .feedback import KAuxParameters, TargetSet, k_aux_law
 from .geometry import rotation_matrix, wrap_angle
 from .lqr import zero_order_hold
 from .models import rk4_step, wheel_speed_robot
-from .mpc import DEFAULT_TP, HeadingTerminalSet, Plan, PlanFollower, Recorder, SampledDataMPC
+from .mpc import Plan, PlanFollower, Recorder, SampledDataMPC
 from .nlp import check_solver
 from .obstacles import Disc
 from .ocp import terminal_cost
+from .unicycle_mpc import DEFAULT_TP, HeadingTerminalSet
 
 __all__ = [
     "REFERENCE",

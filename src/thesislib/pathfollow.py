@@ -57,9 +57,10 @@ from ._validate import seed as seed_value
 from .geometry import closest_point, wrap_angle
 from .lqr import _stabilisable, care, check_lq
 from .models import rk4_step, unicycle
-from .mpc import Recorder, _discs
+from .mpc import Recorder
 from .obstacles import Disc
 from .tracking import discretized_error_model, linearized_error_model, tracking_error
+from .unicycle_mpc import _discs  # until pathfollow takes obstacles.as_obstacles (issue 27)
 
 __all__ = [
     "WholePathSolution",
@@ -1182,7 +1183,7 @@ def follow(path: Path, q0, t_final: float, seed: int = 0, noise: NoiseModel | No
     obstacles : sequence of Disc, optional
         Disc obstacles (:class:`~thesislib.obstacles.Disc`), at rest or moving at constant
         velocity, known to the controller; coerced and checked as by
-        :func:`thesislib.mpc.stabilize`.  Needs a controller at constant speed (no
+        :func:`thesislib.unicycle_mpc.stabilize`.  Needs a controller at constant speed (no
         ``speed_bounds``).
     **options
         Options of :class:`PathFollowingMPC` (``delta``, ``horizon``, ``Q``, ``nu``, ...).

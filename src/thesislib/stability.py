@@ -1,6 +1,6 @@
 """The stability conditions SC1-SC5 of Chapter 4 for the unicycle designs of Section 6.2.
 
-A design (:class:`thesislib.mpc.StabilizingDesign`) fixes the terminal cost ``c W``, the
+A design (:class:`thesislib.unicycle_mpc.StabilizingDesign`) fixes the terminal cost ``c W``, the
 terminal set S and the auxiliary law k_aux.  Theorem 18 of the thesis needs of them:
 
 SC1
@@ -41,8 +41,8 @@ from ._validate import seed as seed_value
 from .feedback import heading_to_origin, k_aux_scalar
 from .geometry import wrap_angle
 from .models import unicycle
-from .mpc import StabilizingDesign
 from .ocp import running_cost
+from .unicycle_mpc import StabilizingDesign
 
 __all__ = [
     "GOLDEN_RATIO",
@@ -80,7 +80,7 @@ _DRAWS_PER_STATE = 1000
 
 def _design(design) -> StabilizingDesign:
     if not isinstance(design, StabilizingDesign):
-        raise ValueError(f"design must be a thesislib.mpc.StabilizingDesign; got {design!r}")
+        raise ValueError(f"design must be a thesislib.unicycle_mpc.StabilizingDesign; got {design!r}")
     return design
 
 
@@ -423,7 +423,8 @@ def sampled_conditions(states, optimizer, law) -> tuple[np.ndarray, np.ndarray]:
     states : array_like, shape (K, 3)
         States of S.
     optimizer : SampledDataMPC
-        An optimiser with a terminal cost and a terminal set (e.g. :func:`thesislib.mpc.stabilizer`).
+        An optimiser with a terminal cost and a terminal set (e.g.
+        :func:`thesislib.unicycle_mpc.stabilizer`).
     law : callable
         ``law(q) -> u`` (NumPy), the auxiliary law held over the interval.
 
@@ -465,7 +466,7 @@ def value_decrease(result) -> np.ndarray:
     Parameters
     ----------
     result : MPCResult
-        A closed loop of :func:`thesislib.mpc.stabilize` (it records ``predicted_costs``
+        A closed loop of :func:`thesislib.unicycle_mpc.stabilize` (it records ``predicted_costs``
         and ``interval_costs``).
 
     Returns
@@ -643,7 +644,7 @@ def invariance_violation(q, design: StabilizingDesign = StabilizingDesign(),
     """Largest violation of S (m) along k_aux from ``q`` over ``duration`` (SC5b).
 
     k_aux is held over intervals of ``hold`` seconds and the unicycle moves along its exact
-    arcs; the violation is :meth:`~thesislib.mpc.HeadingTerminalSet.violation` at the end of
+    arcs; the violation is :meth:`~thesislib.unicycle_mpc.HeadingTerminalSet.violation` at the end of
     every interval (zero while the state stays in S).
 
     Parameters

@@ -2,7 +2,7 @@
 
 * Obstacles for a single robot: :func:`random_obstacle_scene` draws a start and disc
   obstacles, static and moving, in the robot's way; :func:`obstacle_run` runs the
-  point-stabilising MPC among them (:func:`thesislib.mpc.stabilize`) and scores the run.
+  point-stabilising MPC among them (:func:`thesislib.unicycle_mpc.stabilize`) and scores the run.
 * Obstacles while following a path: :func:`random_path_scene` draws discs, static and
   moving, on the figure eight of Section 6.3.4; :func:`path_obstacle_run` runs the
   path-following MPC among them (:func:`thesislib.pathfollow.follow`) and scores the run.
@@ -27,10 +27,11 @@ from .._validate import nonnegative_integer, nonnegative_number, positive_number
 from ..feedback import TargetSet, k_aux
 from ..geometry import closest_point
 from ..models import mismatched_unicycle, unicycle
-from ..mpc import MPCResult, SampledDataMPC, run_mpc, stabilize
+from ..mpc import MPCResult, SampledDataMPC, run_mpc
 from ..obstacles import Disc
 from ..ocp import running_cost
 from ..pathfollow import Path, PathFollowingMPC, PathFollowingResult, figure_eight, follow
+from ..unicycle_mpc import stabilize
 
 __all__ = [
     "ObstacleScene",
@@ -206,7 +207,7 @@ def obstacle_run(scene: ObstacleScene, optimizer: SampledDataMPC,
     ----------
     scene : ObstacleScene
     optimizer : SampledDataMPC
-        From :func:`thesislib.mpc.stabilizer` with enough ``obstacle_slots`` and a
+        From :func:`thesislib.unicycle_mpc.stabilizer` with enough ``obstacle_slots`` and a
         ``max_obstacle_speed`` for the scene.
     t_final : float, default 20.0
 
@@ -507,7 +508,7 @@ def perturbed_run(optimizer, q0, perturbation: Perturbation, rng: np.random.Gene
     Parameters
     ----------
     optimizer : Optimizer
-        The scheme (e.g. :func:`thesislib.mpc.stabilizer`, or a
+        The scheme (e.g. :func:`thesislib.unicycle_mpc.stabilizer`, or a
         :class:`~thesislib.mpc.SampledDataMPC` without terminal ingredients) for the unicycle.
     q0 : array_like, shape (3,)
     perturbation : Perturbation
