@@ -208,6 +208,12 @@ def disk_reconfiguration(q_initial, q_final, speed: float = 1.0,
     -------
     Manoeuvre
         The motion sampled by :func:`run_segments`.
+
+    Raises
+    ------
+    ValueError
+        If ``q_initial`` or ``q_final`` is not three finite numbers, or ``speed`` or ``turn_rate``
+        not a positive number.
     """
     qi = real_array(q_initial, "q_initial", shape=(3,))
     qf = real_array(q_final, "q_final", shape=(3,))
@@ -243,6 +249,11 @@ def turn_decision(q, min_radius: float) -> str:
     -------
     str
         ``"left"`` or ``"right"``.
+
+    Raises
+    ------
+    ValueError
+        If ``q`` is not three finite numbers or ``min_radius`` not a positive number.
     """
     x, y, theta = real_array(q, "q", shape=(3,))
     min_radius = positive_number(min_radius, "min_radius")
@@ -441,6 +452,12 @@ def linear_trajectory(A, x0, t) -> np.ndarray:
     Returns
     -------
     numpy.ndarray, shape (K, n)
+
+    Raises
+    ------
+    ValueError
+        If ``A`` or ``x0`` holds a non-finite or non-real entry, ``A`` is not square or ``x0`` does
+        not have one entry per row of ``A``.
     """
     A = np.atleast_2d(real_array(A, "A"))
     x0 = real_array(x0, "x0")

@@ -140,6 +140,12 @@ class Expectation:
         Returns
         -------
         bool
+
+        Raises
+        ------
+        ValueError
+            If a numerical expectation is handed a boolean or something that is not a real number (a
+            string, an array of more than one entry).
         """
         if self.kind == "equals":
             return _equal(value, self.target)
@@ -211,6 +217,12 @@ def close(target, rel: float | None = None, abs: float | None = None) -> Expecta
     Returns
     -------
     Expectation
+
+    Raises
+    ------
+    ValueError
+        If ``target`` is not a finite real number, neither ``rel`` nor ``abs`` is given, or a given
+        tolerance is negative or not finite.
     """
     target = _finite(target, "target")
     if rel is None and abs is None:
@@ -232,6 +244,11 @@ def between(low, high) -> Expectation:
     Returns
     -------
     Expectation
+
+    Raises
+    ------
+    ValueError
+        If ``low`` or ``high`` is not a finite real number, or ``low > high``.
     """
     low, high = _finite(low, "low"), _finite(high, "high")
     if low > high:
@@ -250,6 +267,11 @@ def at_most(bound) -> Expectation:
     Returns
     -------
     Expectation
+
+    Raises
+    ------
+    ValueError
+        If ``bound`` is not a finite real number (booleans are refused).
     """
     return Expectation("at_most", high=_finite(bound, "bound"))
 
@@ -265,6 +287,11 @@ def at_least(bound) -> Expectation:
     Returns
     -------
     Expectation
+
+    Raises
+    ------
+    ValueError
+        If ``bound`` is not a finite real number (booleans are refused).
     """
     return Expectation("at_least", low=_finite(bound, "bound"))
 
@@ -280,6 +307,11 @@ def below(bound) -> Expectation:
     Returns
     -------
     Expectation
+
+    Raises
+    ------
+    ValueError
+        If ``bound`` is not a finite real number (booleans are refused).
     """
     return Expectation("below", high=_finite(bound, "bound"))
 
@@ -295,6 +327,11 @@ def above(bound) -> Expectation:
     Returns
     -------
     Expectation
+
+    Raises
+    ------
+    ValueError
+        If ``bound`` is not a finite real number (booleans are refused).
     """
     return Expectation("above", low=_finite(bound, "bound"))
 
@@ -609,6 +646,13 @@ class Ledger:
             The measured value.
         fmt : str or callable, optional
             As in :meth:`claim`.
+
+        Raises
+        ------
+        ValueError
+            If ``key`` is empty, holds ``:`` or white space, is already used in this chapter or is
+            reserved (``ledger-...``, ``claims-...``), or if the value is glued and ``fmt`` cannot
+            format it.
         """
         self._check_key(key)
         value = _plain(value)
@@ -637,6 +681,11 @@ class Ledger:
         Returns
         -------
         HTMLTable
+
+        Raises
+        ------
+        ValueError
+            If the ledger holds no claim yet.
         """
         if not self.claims:
             raise ValueError("the ledger holds no claim yet")
@@ -830,6 +879,11 @@ def markdown_table(headers: Sequence[str], rows: Sequence[Sequence], formats=Non
     Returns
     -------
     str
+
+    Raises
+    ------
+    ValueError
+        If a row does not have one entry per header.
     """
     headers = [str(h) for h in headers]
     if any(len(row) != len(headers) for row in rows):

@@ -214,6 +214,13 @@ def obstacle_run(scene: ObstacleScene, optimizer: SampledDataMPC,
     Returns
     -------
     ObstacleOutcome
+
+    Raises
+    ------
+    ValueError
+        If ``scene`` is not an :class:`ObstacleScene`; and as
+        :func:`thesislib.unicycle_mpc.stabilize` does for a run it refuses (a ``t_final`` or an
+        ``optimizer`` it cannot use).
     """
     if not isinstance(scene, ObstacleScene):
         raise ValueError(f"scene must be an ObstacleScene; got {short(scene)}")
@@ -404,6 +411,14 @@ def path_obstacle_run(scene: PathScene, controller: PathFollowingMPC, t_final: f
     Returns
     -------
     PathObstacleOutcome
+
+    Raises
+    ------
+    ValueError
+        If ``scene`` is not a :class:`PathScene` or ``controller`` not a
+        :class:`~thesislib.pathfollow.PathFollowingMPC`, ``t_final``, ``settle`` or ``tolerance`` is
+        not a positive number or ``lag`` not a non-negative one, ``settle > t_final``, or ``blind``
+        is not a run from ``scene.q0`` over ``t_final``.
     """
     if not isinstance(scene, PathScene):
         raise ValueError(f"scene must be a PathScene; got {short(scene)}")
@@ -453,6 +468,12 @@ class Perturbation:
         wheel_error]`` (relative), once per run (:func:`thesislib.models.mismatched_unicycle`).
     delay : int
         Computation delay in sampling intervals.
+
+    Raises
+    ------
+    ValueError
+        If ``measurement_std`` is not three or ``actuator_std`` not two finite non-negative numbers,
+        ``wheel_error`` is not in ``[0, 1)`` or ``delay`` not a non-negative integer.
     """
 
     name: str
@@ -519,6 +540,12 @@ def perturbed_run(optimizer, q0, perturbation: Perturbation, rng: np.random.Gene
     Returns
     -------
     RunOutcome
+
+    Raises
+    ------
+    ValueError
+        If ``perturbation`` is not a :class:`Perturbation`, ``rng`` not a ``numpy.random.Generator``
+        or ``q0`` not three finite numbers.
     """
     if not isinstance(perturbation, Perturbation):
         raise ValueError(f"perturbation must be a Perturbation; got {short(perturbation)}")
@@ -578,6 +605,11 @@ def best_open_loop_cost(q0, optimizer: SampledDataMPC) -> float:
     -------
     float
         NaN if the solver fails.
+
+    Raises
+    ------
+    ValueError
+        If ``q0`` is not three finite numbers.
     """
     plan = optimizer.solve(0.0, real_array(q0, "q0", shape=(3,)))
     return float(plan.cost) if plan.success else math.nan
