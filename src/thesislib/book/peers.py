@@ -273,6 +273,11 @@ def user_code_lines(function: Callable) -> int:
     -------
     int
 
+    Raises
+    ------
+    ValueError
+        If ``function`` is not callable.
+
     Examples
     --------
     >>> def f(x):
@@ -886,6 +891,12 @@ class DoMPCOptimizer:
     optimizer : SampledDataMPC
         The book's optimiser (:func:`thesislib.mpc.stabilizer`) whose interval, horizon,
         bounds and design the do-mpc problem copies.
+
+    Raises
+    ------
+    ValueError
+        If ``optimizer`` is not a :class:`~thesislib.mpc.SampledDataMPC`, has no ``design`` (it does
+        not come from the stabilising design), or its horizon is not a positive integer.
     """
 
     def __init__(self, optimizer):
@@ -946,6 +957,12 @@ class DoMPCOptimizer:
         Returns
         -------
         Plan
+
+        Raises
+        ------
+        ValueError
+            If ``q`` is not three finite numbers.  A solve that IPOPT does not finish is not an
+            error: ``success`` of the plan is False.
         """
         q = real_array(q, "q", shape=(3,))
         controller = self._controller
