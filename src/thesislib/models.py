@@ -715,7 +715,7 @@ def simulate(model: KinematicModel, q0, controls, dt: float, substeps: int = 10)
         Control ``k`` is held on ``[k dt, (k + 1) dt)``.
     dt : float
         Length of each control interval (s).
-    substeps : int
+    substeps : int, default 10
         RK4 steps per control interval.
 
     Returns
@@ -726,7 +726,10 @@ def simulate(model: KinematicModel, q0, controls, dt: float, substeps: int = 10)
     Raises
     ------
     ValueError
-        For bad input, or more than ``1e7`` RK4 steps (``len(controls) * substeps``).
+        If ``model`` is not a :class:`KinematicModel`, ``q0`` not ``n`` finite numbers,
+        ``controls`` not of shape (N, m) with finite entries, ``dt`` not a positive number or
+        ``substeps`` not a positive integer, or the run would take more than ``1e7`` RK4 steps
+        (``len(controls) * substeps``).
 
     Examples
     --------
@@ -829,7 +832,10 @@ def simulate_feedback(model: KinematicModel, q0, feedback, t_final: float, dt: f
     Raises
     ------
     ValueError
-        For bad input, or more than ``1e7`` RK4 steps (``t_final / dt``).
+        If ``model`` is not a :class:`KinematicModel`, ``q0`` not ``n`` finite numbers,
+        ``feedback`` not callable (or, when called, it returns other than ``m`` finite values),
+        ``t_final`` or ``delta`` is not a positive multiple of ``dt``, or the run would take
+        more than ``1e7`` RK4 steps (``t_final / dt``).
     """
     if not isinstance(model, KinematicModel):
         raise ValueError(f"model must be a KinematicModel; got {model!r}")
