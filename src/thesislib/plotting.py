@@ -620,7 +620,13 @@ def animate_motion(trajectories, t, *, background=None, drawer=draw_unicycle, si
     Raises
     ------
     ValueError
-        If a trajectory does not have one row per time, or ``frames`` is below 2.
+        If there is no trajectory or one does not have one row per time (and two or three
+        columns), ``frames`` is not an integer of at least 2, or ``colors`` does not give one
+        colour per trajectory.
+    RuntimeError
+        If matplotlib's player still links an external resource after its Font Awesome icons
+        are replaced (a matplotlib release that changed the player): the book must stay
+        offline.
     """
     from IPython.display import HTML
     from matplotlib.animation import FuncAnimation

@@ -99,6 +99,11 @@ def linearized_error_model(v_d: float, w_d: float):
     -------
     A : numpy.ndarray, shape (3, 3)
     B : numpy.ndarray, shape (3, 2)
+
+    Raises
+    ------
+    ValueError
+        If ``v_d`` or ``w_d`` is not a finite real number.
     """
     v_d, w_d = real_number(v_d, "v_d"), real_number(w_d, "w_d")
     A = np.array([[0.0, w_d, 0.0], [-w_d, 0.0, v_d], [0.0, 0.0, 0.0]])
@@ -126,6 +131,12 @@ def discretized_error_model(v_d, w_d, h: float):
     -------
     A_d : numpy.ndarray, shape (K, 3, 3)
     B_d : numpy.ndarray, shape (K, 3, 2)
+
+    Raises
+    ------
+    ValueError
+        If ``v_d`` and ``w_d`` are not finite scalars or 1-D arrays of one shape, or ``h`` is not a
+        positive number.
     """
     v, w = speed_pairs(v_d, w_d, "v_d", "w_d")
     h = positive_number(h, "h")
@@ -295,6 +306,13 @@ def track_constant_reference(q0, q_d0, v_d: float, w_d: float, K, t_final: float
     Returns
     -------
     TrackingRun
+
+    Raises
+    ------
+    ValueError
+        If ``K`` is not a 2 x 3 array or ``q_d0`` not three finite numbers, ``v_d`` or ``w_d`` is
+        not a finite real number; and as :func:`thesislib.models.simulate_feedback` does for ``q0``,
+        ``t_final`` and ``dt`` (``t_final`` a positive multiple of ``dt``).
     """
     K = real_array(K, "K", shape=(2, 3))
     q_d0 = real_array(q_d0, "q_d0", shape=(3,))
