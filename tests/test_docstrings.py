@@ -226,7 +226,8 @@ def argument_problems(qualified: str, obj) -> list[str]:
 
 
 # -- checker 2: documented defaults ------------------------------------------------------------
-_DEFAULT = re.compile(r"^(?:.*,)?\s*default(?:\s*[:=]\s*|\s+)(?P<value>.+?)\s*$", re.IGNORECASE)
+_DEFAULT = re.compile(r"^(?:.*,)?\s*default(?:\s*[:=](?![a-z]+:`)\s*|\s+)(?P<value>.+?)\s*$",
+                      re.IGNORECASE)
 _OPTIONAL = re.compile(r"(?:^|,)\s*optional\s*$", re.IGNORECASE)
 _ROLE_TEXT = re.compile(r":[a-z]+:`~?([^`]+)`")
 _NO_DEFAULT = object()
@@ -839,6 +840,7 @@ PLANTED = '''
 """A module with three planted documentation faults, each beside its correct twin."""
 
 import dataclasses
+import math
 
 from thesislib._validate import positive_number
 
@@ -867,7 +869,8 @@ def wrong_default(x: float = 0.2, ops="numpy", lo=0.0, hi=1.0) -> float:
     return 2.0 * x
 
 
-def right_default(x: float = 0.1, ops="numpy", y=None, z=1.0, lo=(0, 1), hi=2) -> float:
+def right_default(x: float = 0.1, ops="numpy", y=None, z=1.0, lo=(0, 1), hi=2,
+                  law=positive_number, other=math.inf) -> float:
     """Scale a number.
 
     Parameters
@@ -881,6 +884,10 @@ def right_default(x: float = 0.1, ops="numpy", y=None, z=1.0, lo=(0, 1), hi=2) -
     z : float, default: 1
         Ignored.
     lo, hi : float, default (0, 1) and 2
+        Ignored.
+    law : callable, default :func:`positive_number`
+        Ignored.
+    other : float, default ``math.inf``
         Ignored.
 
     Returns
