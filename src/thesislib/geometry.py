@@ -210,7 +210,7 @@ def closest_point(
     point : array_like, shape (2,)
     tau_bounds : (float, float)
         The parameter interval ``[tau_min, tau_max]``.
-    samples : int
+    samples : int, default 2001
         Number of samples of the coarse search (at least 3).
 
     Returns
@@ -266,11 +266,11 @@ class Piece:
         End points.
     centre : numpy.ndarray, shape (2,), optional
         Centre of an arc.
-    radius : float
+    radius : float, default 0.0
         Radius of an arc (m).
-    angle0 : float
+    angle0 : float, default 0.0
         Angle of ``start`` seen from the centre (rad).
-    sweep : float
+    sweep : float, default 0.0
         Signed angle the arc sweeps (rad, positive anticlockwise).
 
     Raises

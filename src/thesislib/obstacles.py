@@ -61,7 +61,7 @@ class Obstacle(Protocol):
         ----------
         points : array_like, shape (..., 2) or (..., n)
             Points; only the first two coordinates are used (a pose's position).
-        t : float or array_like
+        t : float or array_like, default 0.0
             Time (s) of each point.
 
         Returns
@@ -247,7 +247,7 @@ class Disc:
         ----------
         points : array_like, shape (..., 2) or (..., n)
             Points; only the first two coordinates are used (a pose's position).
-        t : float or array_like broadcasting against ``points[..., 0]``
+        t : float or array_like broadcasting against ``points[..., 0]``, default 0.0
             Time (s) of each point.
 
         Returns

@@ -443,7 +443,7 @@ def indirect_double_integrator(kind: str, q0: float, v0: float, qf: float, u_max
         Bound on ``|u|`` (minimum time).
     T : float, optional
         Final time (s), required for minimum energy and refused for minimum time.
-    method : {"shooting", "bvp"}
+    method : {"shooting", "bvp"}, default "shooting"
     samples : int, default 201
         Number of times at which the solution is returned.
 

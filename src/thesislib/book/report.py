@@ -431,7 +431,7 @@ class Claim:
         What is claimed, in words (plain text; it goes into HTML tables).
     thesis : str
         The thesis' value or statement, quoted ("" where the thesis says nothing).
-    where : str
+    where : str, default ""
         Where the thesis prints it: page, equation, table or figure ("" without a quote).
     value : object
         The book's computed value.
@@ -442,7 +442,7 @@ class Claim:
         What differs, what was cross-checked or guarded, and why.
     shown : str
         ``value`` as the prose shows it (formatted by ``fmt``).
-    thesis_value : object
+    thesis_value : object, optional
         The thesis' value in the terms of ``value`` (``None`` where no comparison is made).
     """
 
@@ -466,7 +466,7 @@ class Ledger:
     ----------
     chapter : int
         The thesis chapter the notebook reproduces.
-    glue : bool or None
+    glue : bool or None, optional
         Glue every value for MyST-NB; ``None`` (default) glues when running inside an IPython
         kernel, so that the library also works in plain scripts and tests.
 

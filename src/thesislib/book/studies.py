@@ -83,17 +83,17 @@ def random_obstacle_scene(rng: np.random.Generator, n_static: int = 2, n_moving:
     Parameters
     ----------
     rng : numpy.random.Generator
-    n_static, n_moving : int
+    n_static, n_moving : int, default 2 and 1
         Numbers of static and moving discs.
-    start_radius : (float, float)
+    start_radius : (float, float), default (1.5, 2.5)
         Range of the start's distance to the goal (m).
-    radius : (float, float)
+    radius : (float, float), default (0.15, 0.35)
         Range of the discs' radii (m).
-    speed : (float, float)
+    speed : (float, float), default (0.1, 0.3)
         Range of the moving discs' speeds (m/s).
-    keep_clear : float
+    keep_clear : float, default 0.3
         Distance (m) every disc keeps from the start and the goal.
-    t_final : float
+    t_final : float, default 20.0
         Length of the run (s) the goal must stay clear for.
 
     Returns
@@ -176,9 +176,9 @@ class ObstacleOutcome:
         Steps where the first solver failed and the backup solver was called.
     median_step : float
         Median solve time (s).
-    final_distance : float
+    final_distance : float, default math.nan
         Distance of the final position from the goal (m).
-    final_clearance : float
+    final_clearance : float, default math.inf
         Distance of the final position from the nearest obstacle's boundary (m), the obstacle
         where it is at the end.
     """
@@ -272,19 +272,19 @@ def random_path_scene(rng: np.random.Generator, n_static: int = 1, n_moving: int
     Parameters
     ----------
     rng : numpy.random.Generator
-    n_static, n_moving : int
+    n_static, n_moving : int, default 1 and 1
         Numbers of static and moving discs.
-    radius : (float, float)
+    radius : (float, float), default (0.06, 0.12)
         Range of the radii (m).
-    offset : float
+    offset : float, default 0.05
         Largest distance (m) of a static disc's centre from the path.
-    speed : (float, float)
+    speed : (float, float), default (0.05, 0.15)
         Range of the moving discs' speeds (m/s).
-    window : (float, float)
+    window : (float, float), default (3.0, 9.0)
         Range of the times (s) at which the reference passes a disc.
-    nu : float
+    nu : float, default 3.0
         The reference's path speed.
-    keep_clear : float
+    keep_clear : float, default 0.3
         Distance (m) every disc keeps from the start at t = 0.
     path : Path, optional
         Default :func:`~thesislib.pathfollow.figure_eight`.
@@ -459,14 +459,14 @@ class Perturbation:
     Attributes
     ----------
     name : str
-    measurement_std : (float, float, float)
+    measurement_std : (float, float, float), default (0.0, 0.0, 0.0)
         Standard deviation of white noise on the measured ``(x, y, theta)`` (m, m, rad).
-    actuator_std : (float, float)
+    actuator_std : (float, float), default (0.0, 0.0)
         Standard deviation of white noise on the applied ``(v, w)``, clipped to the bounds.
-    wheel_error : float
+    wheel_error : float, default 0.0
         Wheel radius and axle length errors are drawn uniformly in ``[-wheel_error,
         wheel_error]`` (relative), once per run (:func:`thesislib.models.mismatched_unicycle`).
-    delay : int
+    delay : int, default 0
         Computation delay in sampling intervals.
 
     Raises
@@ -510,7 +510,7 @@ class RunOutcome:
         ``int L dt`` over the run.
     distance : numpy.ndarray
         ``|(x, y)|`` at the sampling instants (m).
-    settled : bool
+    settled : bool, default False
         Whether the robot is in Sigma at the end of the run (it may reach Sigma and leave
         it again).
     """
