@@ -353,23 +353,23 @@ def path_and_controls(t, q, u, title: str, *, label: str = "trajectory", guess=N
         The control held on each sampling interval.
     title : str
         Title of the path panel.
-    label : str
+    label : str, default "trajectory"
         Legend entry of the path.
     guess : array_like, optional
         A path drawn dashed (an initial guess).
-    extra : sequence of (label, path, colour role)
+    extra : sequence of (label, path, colour role), default ()
         More paths to draw, each with its own legend entry.
     glyph_times : sequence of float, optional
         Times at which to draw the robot; default ``glyph_count`` evenly spaced glyphs.
-    glyph_count, glyph_size : int, float
+    glyph_count, glyph_size : int and float, default 5 and 0.1
         Number and size of the glyphs when ``glyph_times`` is None.
     t_max : float, optional
         Show the controls up to this time only.
-    controls_first : bool
+    controls_first : bool, default False
         Put the controls on the left (the layout of Figures 6.2-6.3).
-    control_labels : (str, str)
+    control_labels : (str, str), default ("v (m/s)", "w (rad/s)")
         Legend entries of the two controls.
-    width, height : float
+    width, height : float, default 8.6 and 3.8
         Figure size (inches).
 
     Returns
@@ -605,7 +605,7 @@ def animate_motion(trajectories, t, *, background=None, drawer=draw_unicycle, si
         Playing time of the whole animation (s).
     title : str, default ""
         Title; the frame's time is appended.
-    width, height : float
+    width, height : float, default 5.2 and 4.2
         Figure size (inches).
     dpi : int, default 64
         Resolution of the frames (the embedded size grows with its square).

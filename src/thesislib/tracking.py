@@ -300,8 +300,10 @@ def track_constant_reference(q0, q_d0, v_d: float, w_d: float, K, t_final: float
         Constant reference inputs.
     K : array_like, shape (2, 3)
         Gain of the linear feedback on the error.
-    t_final, dt : float
-        Horizon and integration step (s).
+    t_final : float
+        Horizon (s), a multiple of ``dt``.
+    dt : float, default 0.01
+        RK4 step (s).
 
     Returns
     -------
