@@ -80,12 +80,15 @@ ENTRY_POINTS = {
 
 
 # -- parsing --------------------------------------------------------------------------------
+_PROPERTIES = (property, functools.cached_property)
+
+
 def _doc(obj):
     with warnings.catch_warnings():
         warnings.simplefilter("ignore")
         if inspect.isclass(obj):
             return numpydoc.ClassDoc(obj, config={"show_class_members": False})
-        if isinstance(obj, property):
+        if isinstance(obj, _PROPERTIES):
             return numpydoc.NumpyDocString(inspect.getdoc(obj) or "")
         return numpydoc.FunctionDoc(obj)
 
@@ -184,7 +187,7 @@ def argument_problems(qualified: str, obj) -> list[str]:
     doc = _doc(obj)
     if not "".join(doc["Summary"]).strip():
         return [f"{qualified}: no summary line"]
-    if isinstance(obj, property):
+    if isinstance(obj, _PROPERTIES):
         return []
     problems = []
     if inspect.isclass(obj):
@@ -362,7 +365,7 @@ def _evaluate(text: str, namespace: dict):
 def default_problems(qualified: str, obj) -> list[str]:
     """A default stated on a type line that is not the signature's, or a parameter documented
     ``optional`` (or with a default) that the signature requires."""
-    if inspect.isclass(obj) and _skip_class(obj) or isinstance(obj, property):
+    if inspect.isclass(obj) and _skip_class(obj) or isinstance(obj, _PROPERTIES):
         return []
     doc = _doc(obj)
     defaults = _signature_defaults(obj)
@@ -541,6 +544,8 @@ def _raises_of(function, seen: frozenset = frozenset(), owner=None) -> list:
 
 
 def _raised_by(obj) -> list:
+    if isinstance(obj, functools.cached_property):
+        return _raises_of(obj.func)
     if isinstance(obj, property):
         return [t for f in (obj.fget, obj.fset, obj.fdel) if f is not None
                 for t in _raises_of(f)]
@@ -614,7 +619,7 @@ def _members(qualified: str, cls):
         function = member.__func__ if isinstance(member, staticmethod | classmethod) else member
         if inspect.isfunction(function):
             yield f"{qualified}.{attribute}", function
-        elif isinstance(member, property):
+        elif isinstance(member, _PROPERTIES):
             yield f"{qualified}.{attribute}", member
 
 
@@ -693,7 +698,7 @@ def test_every_public_property_has_a_docstring():
             if not inspect.isclass(obj):
                 continue
             for attribute, member in vars(obj).items():
-                if (isinstance(member, property) and not attribute.startswith("_")
+                if (isinstance(member, _PROPERTIES) and not attribute.startswith("_")
                         and not (member.__doc__ or "").strip()):
                     undocumented.append(f"{module_name}.{name}.{attribute}")
     assert not undocumented, f"properties without a docstring: {undocumented}"
@@ -840,6 +845,7 @@ PLANTED = '''
 """A module with three planted documentation faults, each beside its correct twin."""
 
 import dataclasses
+import functools
 import math
 
 from thesislib._validate import positive_number
@@ -1080,7 +1086,7 @@ class MissingField:
     computed: float = dataclasses.field(init=False, default=0.0)
 
 
-@dataclasses.dataclass(frozen=True)
+@dataclasses.dataclass
 class ChecksInInit:
     """A positive number.
 
@@ -1105,6 +1111,17 @@ class ChecksInInit:
         if self.a > 1e300:
             raise OverflowError("too large")
         return self.a / 2
+
+    @functools.cached_property
+    def root(self) -> float:
+        """The square root of the number."""
+        return _root(self.a)
+
+
+def _root(a):
+    if a < 0:
+        raise ArithmeticError("negative")
+    return a ** 0.5
 '''
 
 
@@ -1152,6 +1169,8 @@ def test_the_checker_reports_a_deleted_raises_section(planted):
         "planted.ChecksInInit: raises ValueError but has no Raises section"], problems
     assert _problems_of(problems, "ChecksInInit.half") == [
         "planted.ChecksInInit.half: raises OverflowError but has no Raises section"], problems
+    assert _problems_of(problems, "ChecksInInit.root") == [
+        "planted.ChecksInInit.root: raises ArithmeticError but has no Raises section"], problems
 
 
 def test_the_checker_reports_an_extra_documented_class_parameter(planted):
