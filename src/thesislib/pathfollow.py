@@ -20,6 +20,12 @@ the default) or the discrete one of the zero-order-hold model with the stage wei
 stability remark after (6.22) relies on [CA98b] along the path, and :func:`value_decrease` the
 decrease of the MPC's optimal cost along a closed loop on the linearised model.
 
+The closed loop is the library's one loop, :func:`thesislib.mpc.run_mpc`: :func:`follow` hands
+it the controller as an optimiser (:class:`PathFollowingOptimizer`, one control per plan, the
+evasive control or the reference's feed-forward as its fallback law) and the plant as a model
+integrated by :func:`thesislib.models.cost_interval`, the unicycle (2.17) or, with the noise of
+Section 6.3.4, :data:`NOISY_UNICYCLE` with the noise of each interval as its further inputs.
+
 The closed loops and the checks run with one BLAS thread (``thesislib._threads``): each of
 their steps solves a Riccati equation of three states, which OpenBLAS's threads only slow down.
 
@@ -44,6 +50,7 @@ from scipy.linalg import eigh, solve_discrete_are
 from ._threads import single_threaded_call
 from ._validate import (
     callable_or_none,
+    nonnegative_integer,
     nonnegative_number,
     positive_integer,
     positive_number,
@@ -54,13 +61,12 @@ from ._validate import (
     steps_of,
 )
 from ._validate import seed as seed_value
-from .geometry import closest_point, wrap_angle
+from .geometry import closest_point
 from .lqr import _stabilisable, care, check_lq
-from .models import rk4_step, unicycle
-from .mpc import Recorder
-from .obstacles import Disc
+from .models import KinematicModel, rk4_step, unicycle, unicycle_exact
+from .mpc import MPCResult, Plan, Recorder, run_mpc
+from .obstacles import Disc, as_obstacles
 from .tracking import discretized_error_model, linearized_error_model, tracking_error
-from .unicycle_mpc import _discs  # until pathfollow takes obstacles.as_obstacles (issue 27)
 
 __all__ = [
     "WholePathSolution",
@@ -68,8 +74,10 @@ __all__ = [
     "Path",
     "figure_eight",
     "NoiseModel",
+    "NOISY_UNICYCLE",
     "PathFollowingResult",
     "PathFollowingMPC",
+    "PathFollowingOptimizer",
     "follow",
     "TERMINAL_COSTS",
     "terminal_weights",
@@ -100,6 +108,13 @@ class Path:
     symbolic : callable, optional
         ``symbolic(tau) -> (x, y)`` on a CasADi scalar, for problems that optimise over the
         path parameter (:class:`WholePathProblem`).
+
+    Raises
+    ------
+    ValueError
+        If ``function`` (or a given derivative or ``symbolic``) is not callable, ``tau_range``
+        is not finite and increasing, or ``function`` or a derivative does not return a finite
+        array of shape ``(2, K)``.
     """
 
     function: Callable
@@ -237,12 +252,37 @@ def figure_eight() -> Path:
     )
 
 
+def _noisy_unicycle_rhs(q, u, ops):
+    """The unicycle (2.17) with the noise of Section 6.3.4: its own components, each at the
+    inputs the noise scales, plus the drifts ``e4``, ``e5``."""
+    v, w, e1, e2, e3, e4, e5 = u
+    x_dot = unicycle.rhs(q, ((1 + e1) * v, w), ops)[0] + e4
+    y_dot = unicycle.rhs(q, ((1 + e2) * v, w), ops)[1] + e5
+    theta_dot = unicycle.rhs(q, (v, (1 + e3) * w), ops)[2]
+    return [x_dot, y_dot, theta_dot]
+
+
+#: The noisy plant of Section 6.3.4: the unicycle (2.17) with the five noise terms as inputs
+#: after ``(v, w)``, ``x' = (1 + e1) v cos(theta) + e4``, ``y' = (1 + e2) v sin(theta) + e5``,
+#: ``theta' = (1 + e3) w``; :func:`follow` holds each ``e_i`` over a sampling interval
+#: (:meth:`NoiseModel.draws`).
+NOISY_UNICYCLE = KinematicModel(
+    name="unicycle with the noise of Section 6.3.4",
+    state_names=("x", "y", "theta"),
+    control_names=("v", "w", "e1", "e2", "e3", "e4", "e5"),
+    rhs=_noisy_unicycle_rhs,
+    equation="(2.17), Section 6.3.4",
+    angles=(2,),
+)
+
+
 @dataclass(frozen=True)
 class NoiseModel:
     """The noisy plant of Section 6.3.4, seeded.
 
     ``x' = (1 + e1) v cos(theta) + e4``, ``y' = (1 + e2) v sin(theta) + e5``,
-    ``theta' = (1 + e3) w``; each ``e_i`` is white noise held over one sampling interval.
+    ``theta' = (1 + e3) w`` (:data:`NOISY_UNICYCLE`); each ``e_i`` is white noise held over one
+    sampling interval.
 
     Attributes
     ----------
@@ -250,6 +290,11 @@ class NoiseModel:
         Variance of each ``e_i`` (the thesis: "between 0.01 and 0.05").
     seed : int, default 0
         Seed of the noise.
+
+    Raises
+    ------
+    ValueError
+        If ``variances`` are not five non-negative numbers or ``seed`` is not a seed.
     """
 
     variances: tuple[float, float, float, float, float] = (0.05, 0.05, 0.05, 0.01, 0.01)
@@ -261,6 +306,41 @@ class NoiseModel:
             raise ValueError(f"variances must be five non-negative numbers; got {self.variances}")
         object.__setattr__(self, "variances", tuple(variances.tolist()))
         object.__setattr__(self, "seed", seed_value(self.seed, "seed"))
+
+    @property
+    def plant(self) -> KinematicModel:
+        """The plant the noise enters, :data:`NOISY_UNICYCLE`."""
+        return NOISY_UNICYCLE
+
+    def draws(self, steps: int) -> np.ndarray:
+        """The noise ``(e1, ..., e5)`` of each of ``steps`` sampling intervals.
+
+        Drawn in order from ``numpy.random.default_rng(seed)``, normal with mean zero and the
+        :attr:`variances`: the same numbers however many steps are drawn at once.
+
+        Parameters
+        ----------
+        steps : int
+            Number of sampling intervals, at least 0.
+
+        Returns
+        -------
+        numpy.ndarray, shape (steps, 5)
+
+        Raises
+        ------
+        ValueError
+            If ``steps`` is not a non-negative integer.
+
+        Examples
+        --------
+        >>> noise = NoiseModel(seed=3)
+        >>> bool(np.array_equal(noise.draws(4)[:2], noise.draws(2)))
+        True
+        """
+        steps = nonnegative_integer(steps, "steps")
+        rng = np.random.default_rng(self.seed)
+        return rng.normal(0.0, np.sqrt(self.variances), size=(steps, 5))
 
 
 @dataclass(frozen=True)
@@ -299,11 +379,16 @@ class PathFollowingResult:
         step), as ``clearance_certificate`` of :class:`thesislib.mpc.MPCResult`.  Positive means no
         contact.  ``inf`` without obstacles.
     fallback : numpy.ndarray of bool, shape (K,)
-        True where the QP with the disc constraints was infeasible and the loop applied
-        :meth:`PathFollowingMPC.evade`.
+        True where the QP failed and the loop applied the fallback law of
+        :class:`PathFollowingOptimizer`: :meth:`PathFollowingMPC.evade` where the QP with the
+        disc constraints was infeasible, the reference's feed-forward without discs.
     fine_t, fine_q : numpy.ndarray
         The plant trajectory at the integrator's resolution, ``(K plant_substeps + 1,)`` and
         ``(K plant_substeps + 1, 3)``.
+    loop : thesislib.mpc.MPCResult, optional
+        The record of the closed loop itself (:func:`thesislib.mpc.run_mpc`): every field
+        above that the loop keeps, and its own (``sources``, ``clipped``, ``exogenous``, the
+        noise of each interval, ...).
     """
 
     t: np.ndarray
@@ -321,6 +406,7 @@ class PathFollowingResult:
     fallback: np.ndarray | None = field(default=None, repr=False)
     fine_t: np.ndarray | None = field(default=None, repr=False)
     fine_q: np.ndarray | None = field(default=None, repr=False)
+    loop: MPCResult | None = field(default=None, repr=False)
 
     def distance_after(self, t_start: float):
         """RMS and maximum distance to the path from ``t_start`` on.
@@ -480,6 +566,11 @@ class TerminalDecrease:
         Returns
         -------
         bool
+
+        Raises
+        ------
+        ValueError
+            If ``tolerance`` is not a non-negative number.
         """
         return bool(self.worst <= nonnegative_number(tolerance, "tolerance"))
 
@@ -559,6 +650,36 @@ def terminal_decrease(path: Path, nu: float, delta: float = 0.1, Q=None, R=None,
                       for k in range(samples)])
     return TerminalDecrease(tau=taus, curvature=w / v, ratio=ratio, nu=nu, delta=delta,
                             terminal=terminal, scale=scale)
+
+
+def _disc_obstacles(obstacles) -> tuple:
+    """The disc obstacles of the controller (:func:`thesislib.obstacles.as_obstacles`, discs
+    only: the QP's rows and :meth:`PathFollowingMPC.disc_margin` are a disc's)."""
+    return as_obstacles(obstacles, "obstacles", kinds=(Disc,))
+
+
+def _iterations(info) -> int:
+    """DAQP's iteration count from its ``info`` (0 where it reports none)."""
+    try:
+        return int(info["iterations"])
+    except (KeyError, TypeError, ValueError):
+        return 0
+
+
+@dataclass(frozen=True)
+class _Decision:
+    """One sampling instant of :class:`PathFollowingMPC` up to the control: the reference
+    ``(x, y, theta, v, w)`` at ``tau0``, the QP's outcome, and the control to apply where it
+    was solved (None where it failed)."""
+
+    u: np.ndarray | None
+    tau0: float
+    nu: float
+    reference: np.ndarray
+    status: str
+    solve_time: float
+    cost: float
+    iterations: int
 
 
 class PathFollowingMPC:
@@ -711,9 +832,14 @@ class PathFollowingMPC:
             The reference ``(x, y, theta, v, w)`` along the horizon.
         status : str
             The QP solver's status.
+
+        Raises
+        ------
+        ValueError
+            For a bad ``q``, or a path that is not regular along the horizon.
         """
         prediction = self._prediction(tau0, nu)
-        return self._solve(tracking_error(q, prediction[0][0, :3]), *prediction)
+        return self._solve(tracking_error(q, prediction[0][0, :3]), *prediction)[:4]
 
     def plan_error(self, e0, tau0: float, nu: float):
         """Solve the QP (6.21)-(6.22) from the tracking error ``e0`` of the linearised model.
@@ -737,10 +863,16 @@ class PathFollowingMPC:
             The reference ``(x, y, theta, v, w)`` along the horizon.
         status : str
             The QP solver's status.
+
+        Raises
+        ------
+        ValueError
+            For an ``e0`` that is not three finite numbers, a bad ``tau0`` or ``nu``, or a
+            path that is not regular along the horizon.
         """
         e0 = real_array(e0, "e0", shape=(3,))
         return self._solve(e0, *self._prediction(real_number(tau0, "tau0"),
-                                                 positive_number(nu, "nu")))
+                                                 positive_number(nu, "nu")))[:4]
 
     def disc_margin(self, disc: Disc) -> float:
         """The clearance (m) the QP keeps from ``disc`` at the predicted sampling instants.
@@ -755,6 +887,11 @@ class PathFollowingMPC:
         Returns
         -------
         float
+
+        Raises
+        ------
+        ValueError
+            If ``disc`` is not a :class:`~thesislib.obstacles.Disc`.
         """
         if not isinstance(disc, Disc):
             raise ValueError(f"disc must be a obstacles.Disc; got {short(disc)}")
@@ -818,9 +955,14 @@ class PathFollowingMPC:
         A : numpy.ndarray, shape (len(discs) horizon, 2 horizon)
         lower : numpy.ndarray, shape (len(discs) horizon,)
             The rows ``A U >= lower``.
+
+        Raises
+        ------
+        ValueError
+            For obstacles that are not discs or a ``U_guess`` of the wrong shape.
         """
         N = self.horizon
-        discs = _discs(discs)
+        discs = _disc_obstacles(discs)
         guess = np.zeros(2 * N) if U_guess is None else real_array(U_guess, "U_guess",
                                                                    shape=(N, 2)).ravel()
         e_hat = (Sx @ e0 + Su @ guess).reshape(N, 3)
@@ -858,11 +1000,12 @@ class PathFollowingMPC:
         """The fallback among discs: the held control that keeps the most clearance.
 
         Each of the 15 controls ``v`` in ``{0, +-v_max / 2, +-v_max}``, ``w`` in ``{0, +-w_max}``
-        is held over the horizon on the exact unicycle (arcs), and scored by the least
-        clearance, less :meth:`disc_margin`, from the discs (where they are) at the horizon's
-        sampling instants; the best is returned, the stop ``(0, 0)`` where it ties.  Every
-        candidate lies within ``|v| <= v_max``, ``|w| <= w_max``.  Braking alone would leave
-        the robot where a moving disc is about to pass.
+        is held over the horizon on the exact unicycle (arcs,
+        :func:`thesislib.models.unicycle_exact`), and scored by the least clearance, less
+        :meth:`disc_margin`, from the discs (where they are) at the horizon's sampling instants;
+        the best is returned, the stop ``(0, 0)`` where it ties.  Every candidate lies within
+        ``|v| <= v_max``, ``|w| <= w_max``.  Braking alone would leave the robot where a moving
+        disc is about to pass.
 
         Parameters
         ----------
@@ -876,20 +1019,20 @@ class PathFollowingMPC:
         -------
         numpy.ndarray, shape (2,)
             ``(v, w)``.
+
+        Raises
+        ------
+        ValueError
+            For a bad ``q`` or ``t``, or obstacles that are not discs.
         """
         q = real_array(q, "q", shape=(3,))
-        discs = _discs(obstacles)
+        discs = _disc_obstacles(obstacles)
         t = real_number(t, "t")
         tau = self.delta * np.arange(1, self.horizon + 1)
         best, best_score = np.zeros(2), -np.inf
         for v in (0.0, 0.5 * self.v_max, -0.5 * self.v_max, self.v_max, -self.v_max):
             for w in (0.0, self.w_max, -self.w_max):
-                if abs(w) > 1e-12:
-                    x = q[0] + v / w * (np.sin(q[2] + w * tau) - np.sin(q[2]))
-                    y = q[1] - v / w * (np.cos(q[2] + w * tau) - np.cos(q[2]))
-                else:
-                    x, y = q[0] + v * tau * np.cos(q[2]), q[1] + v * tau * np.sin(q[2])
-                points = np.column_stack([x, y])
+                points = unicycle_exact(q, v, w, tau)[:, :2]
                 score = min((float(np.min(d.distance(points, t + tau))) - self.disc_margin(d)
                              for d in discs), default=np.inf)
                 if score > best_score + 1e-12:
@@ -899,7 +1042,7 @@ class PathFollowingMPC:
     def _solve(self, e0, reference, Sx, Su, end, discs=(), t: float = 0.0, U_guess=None,
                tilt: float = TILTS[0]):
         """The QP of :meth:`plan_error` on a prediction of :meth:`_prediction`, with the rows
-        of :meth:`obstacle_rows` for ``discs``."""
+        of :meth:`obstacle_rows` for ``discs``; also returns DAQP's iteration count."""
         N = self.horizon
         Qbar, Rbar = self._weights(end)
         free = Sx @ e0
@@ -909,18 +1052,18 @@ class PathFollowingMPC:
         lower, upper, relaxed = self._input_bounds(reference)
         if discs:
             A, row_lower = self.obstacle_rows(e0, reference, Sx, Su, discs, t, U_guess, tilt)
-            x, fval, exitflag, _ = daqp.solve(
+            x, fval, exitflag, info = daqp.solve(
                 0.5 * (H + H.T), f, A, np.r_[upper, np.full(row_lower.size, np.inf)],
                 np.r_[lower, row_lower], np.zeros(2 * N + row_lower.size, dtype=np.int32))
         else:
-            x, fval, exitflag, _ = daqp.solve(0.5 * (H + H.T), f, np.zeros((0, 2 * N)), upper,
-                                              lower, np.zeros(2 * N, dtype=np.int32))
+            x, fval, exitflag, info = daqp.solve(0.5 * (H + H.T), f, np.zeros((0, 2 * N)),
+                                                 upper, lower, np.zeros(2 * N, dtype=np.int32))
         status = ("solved" if exitflag == 1 else f"daqp exit flag {exitflag}") + (
             ", U_max relaxed" if relaxed else "")
         cost = float(fval) + constant if exitflag == 1 else _INFEASIBLE_COST
         if exitflag != 1:
             x = np.zeros(2 * N)
-        return np.asarray(x).reshape(N, 2), cost, reference, status
+        return np.asarray(x).reshape(N, 2), cost, reference, status, _iterations(info)
 
     def plan_speed(self, q, tau0: float, nu0: float, U_guess=None):
         """One QP in the inputs *and* the path speed, linearised in ``nu`` about ``nu0``.
@@ -954,7 +1097,17 @@ class PathFollowingMPC:
         reference : numpy.ndarray, shape (horizon + 1, 5)
             The reference at ``nu0``.
         status : str
+
+        Raises
+        ------
+        ValueError
+            If the controller has no ``speed_bounds``.
         """
+        return self._plan_speed(q, tau0, nu0, U_guess)[:4]
+
+    def _plan_speed(self, q, tau0: float, nu0: float, U_guess=None):
+        """:meth:`plan_speed`, with the QP's optimal cost (the stage and terminal costs and
+        the speed's weight) and DAQP's iteration count."""
         N, eps = self.horizon, 1e-4
         reference, Sx, Su, end = self._prediction(tau0, nu0)
         shifted, Sx_eps, Su_eps, _ = self._prediction(tau0, nu0 + eps)
@@ -982,19 +1135,23 @@ class PathFollowingMPC:
         lo, hi = self.speed_bounds
         speed_lower = max(lo, nu0 - self.speed_step) - nu0
         speed_upper = min(hi, nu0 + self.speed_step) - nu0
-        status = "solved"
+        status, iterations = "solved", 0
         for u_max in (self.u_max, np.inf):  # U_max gives way only if no speed helps
             lower = np.r_[np.full(2 * N, -u_max), speed_lower, -limits - centre]
             upper = np.r_[np.full(2 * N, u_max), speed_upper, limits - centre]
-            x, _, exitflag, _ = daqp.solve(0.5 * (H + H.T), f, A, upper, lower,
-                                           np.zeros(4 * N + 1, dtype=np.int32))
+            x, fval, exitflag, info = daqp.solve(0.5 * (H + H.T), f, A, upper, lower,
+                                                 np.zeros(4 * N + 1, dtype=np.int32))
+            iterations += _iterations(info)
             if exitflag == 1:
                 break
             status = "solved, U_max relaxed"
         if exitflag != 1:
-            return np.zeros((N, 2)), nu0, reference, f"daqp exit flag {exitflag}"
+            return (np.zeros((N, 2)), nu0, reference, f"daqp exit flag {exitflag}",
+                    _INFEASIBLE_COST, iterations)
         nu = float(np.clip(nu0 + x[-1], lo, hi))
-        return np.asarray(x[:-1]).reshape(N, 2), nu, reference, status
+        cost = float(fval + free @ Qbar @ free + self.delta * e0 @ self.Q @ e0
+                     + self.speed_weight * (nu0 - self.nu) ** 2)
+        return np.asarray(x[:-1]).reshape(N, 2), nu, reference, status, cost, iterations
 
     def closest(self, q, tau_previous: float | None) -> float:
         """``tau0``: the closest point of the path to the robot (Figure 6.5).
@@ -1066,7 +1223,16 @@ class PathFollowingMPC:
             For a ``tau0`` off the path, obstacles that are not discs, or obstacles with
             ``speed_bounds`` (the speed-optimising QP takes no disc rows).
         """
-        discs = _discs(obstacles)
+        discs = _disc_obstacles(obstacles)
+        decision = self._decide(q, tau_previous, tau0, discs, t)
+        u = decision.u if decision.u is not None else self._fallback(q, decision, discs, t)
+        return (u, decision.tau0, decision.nu, decision.reference[:3], decision.status,
+                decision.solve_time)
+
+    def _decide(self, q, tau_previous: float | None, tau0: float | None, discs: tuple,
+                t: float) -> _Decision:
+        """:meth:`step` up to the control: ``tau0``, ``nu``, the QP, and the control where the
+        QP was solved (None where it failed: the caller's fallback, :meth:`_fallback`)."""
         if discs and self.speed_bounds is not None:
             raise ValueError("obstacles: the controller optimises the speed (speed_bounds), "
                              "whose QP takes no disc constraints; build it without speed_bounds")
@@ -1095,32 +1261,208 @@ class PathFollowingMPC:
             ahead, Sx, Su, end = self._prediction(tau0, nu)
             e0 = tracking_error(q, ahead[0, :3])
             for tilt in TILTS:
-                U, _, reference, status = self._solve(e0, ahead, Sx, Su, end, discs=discs, t=t,
-                                                      U_guess=shifted, tilt=tilt)
+                U, cost, reference, status, iterations = self._solve(
+                    e0, ahead, Sx, Su, end, discs=discs, t=t, U_guess=shifted, tilt=tilt)
                 if status.startswith("solved"):
                     status += "" if tilt == TILTS[0] else ", radial disc rows"
                     break
             if not status.startswith("solved"):
                 self._last_plan = None
-                return (self.evade(q, discs, t), tau0, nu, reference[0, :3],
-                        f"fallback: evade ({status})", time.perf_counter() - start)
+                return _Decision(None, tau0, nu, reference[0], f"fallback: evade ({status})",
+                                 time.perf_counter() - start, cost, iterations)
             self._last_plan = U
         elif self.speed_bounds is None:
             nu = self.nu
-            U, _, reference, status = self.plan(q, tau0, nu)
+            prediction = self._prediction(tau0, nu)
+            U, cost, reference, status, iterations = self._solve(
+                tracking_error(q, prediction[0][0, :3]), *prediction)
         else:
             last = None if tau_previous is None else self._last
             nu0 = self.nu if last is None else last[1]
             guess = None if last is None else np.vstack([last[0][1:], last[0][-1:]])
-            U, nu, reference, status = self.plan_speed(q, tau0, nu0, guess)
+            U, nu, reference, status, cost, iterations = self._plan_speed(q, tau0, nu0, guess)
             self._last = (U, nu)
             # the inputs of the applied control at the chosen speed
             reference = np.column_stack(self.path.reference(np.array([tau0]), nu))
         solve_time = time.perf_counter() - start
-        e = tracking_error(q, reference[0, :3])
-        v = np.clip(reference[0, 3] * np.cos(e[2]) - U[0, 0], -self.v_max, self.v_max)
-        w = np.clip(reference[0, 4] - U[0, 1], -self.w_max, self.w_max)
-        return np.array([v, w]), tau0, nu, reference[0, :3], status, solve_time
+        u = self._control(q, reference[0], U[0]) if status.startswith("solved") else None
+        return _Decision(u, tau0, nu, reference[0], status, solve_time, cost, iterations)
+
+    def _control(self, q, reference, inputs) -> np.ndarray:
+        """``(v, w) = (v_r cos e3 - u1, w_r - u2)`` (6.20) at the reference ``(x, y, theta, v,
+        w)``, within ``|v| <= v_max``, ``|w| <= w_max``."""
+        e = tracking_error(q, reference[:3])
+        v = np.clip(reference[3] * np.cos(e[2]) - inputs[0], -self.v_max, self.v_max)
+        w = np.clip(reference[4] - inputs[1], -self.w_max, self.w_max)
+        return np.array([v, w])
+
+    def _fallback(self, q, decision: _Decision, discs: tuple, t: float) -> np.ndarray:
+        """The control where the QP of ``decision`` failed: :meth:`evade` among discs, the
+        reference's feed-forward (the QP's inputs zero) without."""
+        if discs:
+            return self.evade(q, discs, t)
+        return self._control(q, decision.reference, np.zeros(2))
+
+
+class PathFollowingOptimizer:
+    """One run of a :class:`PathFollowingMPC` as the optimiser of :func:`thesislib.mpc.run_mpc`.
+
+    The :class:`~thesislib.mpc.Optimizer` protocol over :meth:`PathFollowingMPC.step`: at each
+    sampling instant :meth:`solve` chooses ``tau0`` (and ``nu``) and solves the QP; its plan is
+    the one control ``(v, w)`` of (6.20) to apply, successful where the QP was solved.  Where
+    it was not, the loop applies :meth:`fallback_law`: :meth:`PathFollowingMPC.evade` among
+    discs, the reference's feed-forward ``(v_r cos e3, w_r)`` (the QP's inputs zero) without.
+    The reference chosen at every instant is kept in ``record``.  One object serves one run:
+    it remembers the previous ``tau0`` (and the controller its previous plan), so build a
+    new one for every run (the controller may be shared).
+
+    Parameters
+    ----------
+    controller : PathFollowingMPC
+    obstacles : Disc or sequence of Disc, optional
+        Disc obstacles (:class:`~thesislib.obstacles.Disc`), at rest or moving at constant
+        velocity, known to the controller; needs a controller at constant speed.
+    tau_start : float, optional
+        The reference's parameter ``tau0`` at the first instant (default: the closest point).
+
+    Attributes
+    ----------
+    delta : float
+        The controller's sampling time (s).
+    model : KinematicModel
+        The unicycle (2.17), :data:`thesislib.models.unicycle`.
+    u_min, u_max : numpy.ndarray, shape (2,)
+        ``(-v_max, -w_max)`` and ``(v_max, w_max)``, the bounds the loop holds the controls to.
+    obstacles : tuple of Disc
+    record : thesislib.mpc.Recorder
+        Per solve: ``tau`` (the reference's parameter), ``nu`` (its speed) and ``reference``
+        (its pose, shape (3,)).
+
+    Raises
+    ------
+    ValueError
+        For a controller that is not a :class:`PathFollowingMPC`, obstacles that are not
+        discs or beside ``speed_bounds``, or a ``tau_start`` off the path.
+
+    Examples
+    --------
+    >>> from thesislib.mpc import run_mpc
+    >>> controller = PathFollowingMPC(figure_eight())
+    >>> run = run_mpc(PathFollowingOptimizer(controller), [0.55, 0.1, 0.0], 0.5,
+    ...               plant_substeps=10)
+    >>> run.u.shape, bool(run.fallback.any())
+    ((5, 2), False)
+    """
+
+    model = unicycle
+
+    def __init__(self, controller: PathFollowingMPC, obstacles=(), tau_start: float | None = None):
+        if not isinstance(controller, PathFollowingMPC):
+            raise ValueError(f"controller must be a PathFollowingMPC; got {short(controller)}")
+        self.controller = controller
+        self.delta = controller.delta
+        self.obstacles = () if obstacles is None else _disc_obstacles(obstacles)
+        if self.obstacles and controller.speed_bounds is not None:
+            raise ValueError("obstacles: the controller optimises the speed (speed_bounds), "
+                             "whose QP takes no disc constraints; build it without speed_bounds")
+        if tau_start is not None:
+            lo, hi = controller.path.tau_range
+            tau_start = real_number(tau_start, "tau_start")
+            if not lo <= tau_start <= hi:
+                raise ValueError(f"tau_start (the first tau0) = {tau_start} lies outside the "
+                                 f"path's range {controller.path.tau_range}")
+        self.tau_start = tau_start
+        self.u_min = np.array([-controller.v_max, -controller.w_max])
+        self.u_max = np.array([controller.v_max, controller.w_max])
+        self.record = Recorder("tau", "nu", "reference")
+        self._tau_previous: float | None = None
+        self._last: tuple | None = None   # the last decision and its time, for fallback_law
+
+    def solve(self, t: float, q, previous: Plan | None = None) -> Plan:
+        """One sampling instant of :meth:`PathFollowingMPC.step`, as a plan of one control.
+
+        Parameters
+        ----------
+        t : float
+            Time (s): where the moving discs are.
+        q : array_like, shape (3,)
+            Measured robot pose.
+        previous : Plan or None
+            Not used: the run keeps its own previous ``tau0``.
+
+        Returns
+        -------
+        Plan
+            ``u`` the control ``(v, w)``, shape (1, 2), and ``q`` the measured pose and the
+            unicycle's pose after one interval under it (shape (2, 3)); ``cost`` the QP's
+            optimal cost, ``status`` its status (``"fallback: evade (...)"`` where the QP with
+            the discs failed).  Where ``success`` is False the loop applies
+            :meth:`fallback_law`.
+
+        Raises
+        ------
+        ValueError
+            For a ``q`` that is not three finite numbers.
+        """
+        q = real_array(q, "q", shape=(3,))
+        first = self._tau_previous is None
+        decision = self.controller._decide(q, self._tau_previous,
+                                           self.tau_start if first else None,
+                                           self.obstacles, t)
+        self._tau_previous, self._last = decision.tau0, (decision, t)
+        self.record.add(tau=decision.tau0, nu=decision.nu, reference=decision.reference[:3])
+        if decision.u is None:
+            return Plan(u=np.zeros((0, 2)), control_horizon=0, q=q[None, :], cost=decision.cost,
+                        status=decision.status, success=False, iterations=decision.iterations,
+                        solve_time=decision.solve_time)
+        v, w = decision.u
+        return Plan(u=decision.u[None, :], control_horizon=1,
+                    q=unicycle_exact(q, v, w, [0.0, self.delta]), cost=decision.cost,
+                    status=decision.status, success=True, iterations=decision.iterations,
+                    solve_time=decision.solve_time)
+
+    def fallback_law(self, q) -> np.ndarray:
+        """The control where the last QP failed: :meth:`PathFollowingMPC.evade` among the
+        discs (where they are at that instant), the feed-forward of that instant's reference
+        without.
+
+        Parameters
+        ----------
+        q : array_like, shape (3,)
+            Measured robot pose.
+
+        Returns
+        -------
+        numpy.ndarray, shape (2,)
+
+        Raises
+        ------
+        ValueError
+            If called before :meth:`solve`, or for a bad ``q``.
+        """
+        if self._last is None:
+            raise ValueError("fallback_law needs the reference of a sampling instant: call "
+                             "solve first")
+        decision, t = self._last
+        return self.controller._fallback(real_array(q, "q", shape=(3,)), decision,
+                                         self.obstacles, t)
+
+    def running_cost(self, q, u, ops=np):
+        """Zero: the cost (6.21) is on the error to a reference that moves along the path,
+        which a running cost ``L(q, u)`` cannot see; the loop's ``closed_loop_cost`` is 0.
+
+        Parameters
+        ----------
+        q : array_like or casadi expression, shape (3,)
+        u : array_like or casadi expression, shape (2,)
+        ops : module, default numpy
+            ``numpy`` or ``casadi``.
+
+        Returns
+        -------
+        float
+        """
+        return 0.0
 
 
 _CONTROLLER_OPTIONS = ("delta", "horizon", "Q", "R", "u_max", "v_max", "w_max", "nu", "speed_bounds",
@@ -1154,9 +1496,13 @@ def follow(path: Path, q0, t_final: float, seed: int = 0, noise: NoiseModel | No
            tau_start: float | None = None, obstacles=None, **options) -> PathFollowingResult:
     """Follow ``path`` from ``q0`` for ``t_final`` seconds with the MPC of Section 6.3.
 
-    With ``obstacles`` every QP keeps the discs clear at the predicted sampling instants
-    (:meth:`PathFollowingMPC.obstacle_rows`), the loop falls back to
-    :meth:`PathFollowingMPC.evade` where that QP is infeasible
+    The closed loop is :func:`thesislib.mpc.run_mpc` with the controller as its optimiser
+    (:class:`PathFollowingOptimizer`) and the plant integrated by
+    :func:`thesislib.models.cost_interval`: the unicycle (2.17), or with ``noise`` the noisy
+    unicycle of Section 6.3.4 (:data:`NOISY_UNICYCLE`), whose noise of each sampling interval
+    the loop holds over it (its ``exogenous`` inputs).  With ``obstacles`` every QP keeps the
+    discs clear at the predicted sampling instants (:meth:`PathFollowingMPC.obstacle_rows`),
+    the loop falls back to :meth:`PathFollowingMPC.evade` where that QP is infeasible
     (recorded in ``fallback``), and the clearance is measured on the fine plant trajectory
     (``min_clearance``, ``clearance_certificate``).  Every applied control lies within
     ``|v| <= v_max``, ``|w| <= w_max``, with or without obstacles.
@@ -1182,15 +1528,16 @@ def follow(path: Path, q0, t_final: float, seed: int = 0, noise: NoiseModel | No
         later steps take the closest point near the previous one, as always.
     obstacles : sequence of Disc, optional
         Disc obstacles (:class:`~thesislib.obstacles.Disc`), at rest or moving at constant
-        velocity, known to the controller; coerced and checked as by
-        :func:`thesislib.unicycle_mpc.stabilize`.  Needs a controller at constant speed (no
-        ``speed_bounds``).
+        velocity, known to the controller; coerced and checked by
+        :func:`thesislib.obstacles.as_obstacles` (discs only).  Needs a controller at constant
+        speed (no ``speed_bounds``).
     **options
         Options of :class:`PathFollowingMPC` (``delta``, ``horizon``, ``Q``, ``nu``, ...).
 
     Returns
     -------
     PathFollowingResult
+        With the loop's own record in ``loop`` (:class:`thesislib.mpc.MPCResult`).
 
     Raises
     ------
@@ -1198,6 +1545,18 @@ def follow(path: Path, q0, t_final: float, seed: int = 0, noise: NoiseModel | No
         For a bad argument, an option that contradicts the prebuilt ``controller``, obstacles
         that are not discs, a disc that covers the start (with its margin,
         :meth:`PathFollowingMPC.disc_margin`), or obstacles beside ``speed_bounds``.
+
+    Examples
+    --------
+    Two seconds on the eight from the start of Figure 6.5, on the nominal plant:
+
+    >>> run = follow(figure_eight(), [0.55, 0.1, 0.0], 2.0, noise=None)
+    >>> run.q.shape, run.fine_q.shape
+    ((21, 3), (201, 3))
+    >>> all(status.startswith("solved") for status in run.statuses)
+    True
+    >>> bool(run.distance[-1] < run.distance[0])
+    True
     """
     if not isinstance(path, Path):
         if callable(path):
@@ -1221,10 +1580,8 @@ def follow(path: Path, q0, t_final: float, seed: int = 0, noise: NoiseModel | No
     delta = controller.delta
     steps = steps_of(t_final, delta, "t_final", "delta")
     plant_substeps = positive_integer(plant_substeps, "plant_substeps")
-    discs = () if obstacles is None else _discs(obstacles)
-    if discs and controller.speed_bounds is not None:
-        raise ValueError("obstacles: the controller optimises the speed (speed_bounds), whose QP "
-                         "takes no disc constraints; build it without speed_bounds")
+    optimizer = PathFollowingOptimizer(controller, obstacles, tau_start)
+    discs = optimizer.obstacles
     for disc in discs:
         margin = controller.disc_margin(disc)
         if disc.distance(q[:2], 0.0) <= margin:
@@ -1235,58 +1592,50 @@ def follow(path: Path, q0, t_final: float, seed: int = 0, noise: NoiseModel | No
     seed = seed_value(seed, "seed")
     if noise is True:
         noise = NoiseModel(seed=seed)
-    rng = np.random.default_rng(noise.seed if noise else seed)
-    record = Recorder("q", "u", "reference", "tau", "nu", "solve_time", "status")
-    tau_previous = None
-    h = delta / plant_substeps
-    fine, speeds = [q.copy()], []
-    for k in range(steps):
-        if discs:
-            u, tau0, nu, reference, status, solve_time = controller.step(
-                q, tau_previous, tau_start if k == 0 else None, obstacles=discs, t=k * delta)
-        else:
-            u, tau0, nu, reference, status, solve_time = controller.step(
-                q, tau_previous, tau_start if k == 0 else None)
-        record.add(q=q.copy(), u=u, reference=reference, tau=tau0, nu=nu, solve_time=solve_time,
-                   status=status)
-        tau_previous = tau0
-        eps = rng.normal(0.0, np.sqrt(noise.variances)) if noise else np.zeros(5)
+    plant, exogenous = unicycle, None
+    if noise:
+        assert isinstance(noise, NoiseModel)
+        draws = noise.draws(steps)
+        plant = noise.plant
 
-        def rhs(x, u=u, eps=eps):
-            return np.array([(1 + eps[0]) * u[0] * np.cos(x[2]) + eps[3],
-                             (1 + eps[1]) * u[0] * np.sin(x[2]) + eps[4],
-                             (1 + eps[2]) * u[1]])
+        def exogenous(i, q, u):       # the noise of interval i, held over it
+            return draws[i]
 
-        for _ in range(plant_substeps):
-            before = q
-            q = rk4_step(rhs, q, h)
-            fine.append(q.copy())
-            if discs:   # the planar speed at both ends of the fine step, under the held control
-                speeds.append(max(float(np.hypot(*rhs(before)[:2])),
-                                  float(np.hypot(*rhs(q)[:2]))))
-        q[2] = wrap_angle(q[2])
-    states = np.vstack([record.array("q").reshape(-1, 3), q])
+    run = run_mpc(optimizer, q, t_final, plant=plant, plant_substeps=plant_substeps,
+                  exogenous=exogenous)
     lo, hi = path.tau_range
     distance = np.array([closest_point(path.point, s[:2], (lo, hi), samples=2001).distance
-                         for s in states])
-    statuses = record.items("status")
-    fine_q = np.array(fine)
-    fine_t = h * np.arange(fine_q.shape[0])
+                         for s in run.q])
+    assert run.fine_q is not None
+    h = delta / plant_substeps
+    fine_t = h * np.arange(run.fine_q.shape[0])
     clearance = certificate = math.inf
     if discs:
-        gaps = np.array([disc.distance(fine_q, fine_t) for disc in discs])
+        gaps = np.array([disc.distance(run.fine_q, fine_t) for disc in discs])
         ends = np.minimum(gaps[:, :-1], gaps[:, 1:])
-        slack = (np.array(speeds)[None, :] + np.array([d.speed for d in discs])[:, None]) * h / 2
+        speeds = _step_speeds(plant, run, plant_substeps)
+        slack = (speeds[None, :] + np.array([d.speed for d in discs])[:, None]) * h / 2
         clearance, certificate = float(gaps.min()), float(np.min(ends - slack))
-    return PathFollowingResult(t=delta * np.arange(steps + 1), q=states, u=record.array("u"),
-                               reference=record.array("reference"), tau=record.array("tau"),
-                               nu=record.array("nu"), distance=distance,
-                               solve_times=record.array("solve_time"),
-                               statuses=statuses, obstacles=discs, min_clearance=clearance,
-                               clearance_certificate=certificate,
-                               fallback=np.array([s.startswith("fallback") for s in statuses],
-                                                 dtype=bool),
-                               fine_t=fine_t, fine_q=fine_q)
+    return PathFollowingResult(t=run.t, q=run.q, u=run.u, reference=optimizer.record.array("reference"),
+                               tau=optimizer.record.array("tau"), nu=optimizer.record.array("nu"),
+                               distance=distance, solve_times=run.solve_times,
+                               statuses=run.statuses, obstacles=discs, min_clearance=clearance,
+                               clearance_certificate=certificate, fallback=run.fallback,
+                               fine_t=fine_t, fine_q=run.fine_q, loop=run)
+
+
+def _step_speeds(plant: KinematicModel, run: MPCResult, substeps: int) -> np.ndarray:
+    """The plant's largest planar speed over each fine step of ``run``, under the inputs held
+    on its sampling interval (the control and, where the loop had them, the exogenous inputs),
+    at the step's two ends: the state the plant was in, wrapped at the sampling instants."""
+    assert run.fine_q is not None
+    inputs = run.u if run.exogenous is None else np.column_stack([run.u, run.exogenous])
+    held = np.repeat(inputs, substeps, axis=0).T
+    before = run.fine_q[:-1].copy()
+    before[::substeps] = run.q[:-1]          # each interval starts from the wrapped state
+    start = np.asarray(plant.f(before.T, held), dtype=float)[:2]
+    end = np.asarray(plant.f(run.fine_q[1:].T, held), dtype=float)[:2]
+    return np.maximum(np.hypot(*start), np.hypot(*end))
 
 
 @dataclass(frozen=True)
@@ -1425,6 +1774,12 @@ class WholePathProblem:
         -------
         WholePathSolution
             ``success`` False (with IPOPT's status) when the solver failed.
+
+        Raises
+        ------
+        ValueError
+            For a bad ``q0``, or a fixed ``tau0`` outside the range where the horizon fits on
+            the path.
         """
         q0 = real_array(q0, "q0", shape=(3,))
         lo, hi = self.path.tau_range
@@ -1514,6 +1869,11 @@ class ValueDecrease:
         Returns
         -------
         bool
+
+        Raises
+        ------
+        ValueError
+            If ``tolerance`` is not a non-negative number.
         """
         return bool(self.worst <= nonnegative_number(tolerance, "tolerance"))
 

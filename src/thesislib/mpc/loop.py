@@ -96,6 +96,9 @@ class MPCResult:
         The controls the loop sent, before ``actuation``; ``u`` is what reached the plant.
     u_min, u_max : (m,) arrays
         The bounds the loop held the controls to (:func:`control_bounds`).
+    exogenous : (K, k) array or None
+        The plant's exogenous inputs on each sampling interval (:func:`run_mpc`'s
+        ``exogenous``); None without them.
     """
 
     t: np.ndarray
@@ -120,6 +123,7 @@ class MPCResult:
     commanded: np.ndarray | None = field(default=None, repr=False)
     u_min: np.ndarray | None = field(default=None, repr=False)
     u_max: np.ndarray | None = field(default=None, repr=False)
+    exogenous: np.ndarray | None = field(default=None, repr=False)
 
     @property
     def bound_excess(self) -> float:
@@ -415,10 +419,18 @@ class Recorder:
         return len(next(iter(self._columns.values())))
 
 
+def _of_the_controls(running_cost, m: int):
+    """``running_cost`` of a plant whose inputs are the ``m`` controls and then exogenous ones:
+    ``L`` sees the controls only."""
+    def cost(q, u, ops):
+        return running_cost(q, u[:m], ops)
+    return cost
+
+
 @single_threaded_call
 def run_mpc(optimizer: Optimizer, q0, t_final: float, plant: KinematicModel | None = None,
             plant_substeps: int = 20, disturbance=None, progress=None, stop=None,
-            measurement=None, actuation=None, delay: int = 0) -> MPCResult:
+            measurement=None, actuation=None, delay: int = 0, exogenous=None) -> MPCResult:
     """Closed loop of the sampled-data MPC (4.2) with the optimiser ``optimizer``.
 
     The loop runs with one BLAS and OpenMP thread (its arrays hold a few numbers; more threads
@@ -460,6 +472,13 @@ def run_mpc(optimizer: Optimizer, q0, t_final: float, plant: KinematicModel | No
         Computation delay in sampling intervals: the control computed from the measurement at
         ``t_i`` is applied on ``[t_{i + delay}, t_{i + delay + 1})``; the plant holds zero
         controls until the first one arrives.  ``MPCResult.u`` holds the applied controls.
+    exogenous : callable, optional
+        ``exogenous(i, q, u) -> w``: inputs of the plant beyond the controls, held on the
+        sampling interval ``i`` (e.g. seeded process noise, as the noisy unicycle of Section
+        6.3.4 in :func:`thesislib.pathfollow.follow`); ``q`` is the plant's state at ``t_i``
+        and ``u`` the applied control.  The plant then takes ``(u, w)``: its controls are the
+        model's ``m`` followed by the ``k = plant.m - m`` entries of ``w``, and the running
+        cost sees ``u`` only.  Recorded in ``MPCResult.exogenous``.
 
     Returns
     -------
@@ -469,24 +488,32 @@ def run_mpc(optimizer: Optimizer, q0, t_final: float, plant: KinematicModel | No
     ------
     ValueError
         For bad arguments, an optimiser that lacks a member of the protocol, a plant whose
-        states or controls differ in number from the optimiser's model, a plan or fallback
-        law whose control is not ``m`` finite numbers, or a disturbance, measurement or
-        actuation that returns a non-finite value of the wrong shape.
+        states or controls differ in number from the optimiser's model (with ``exogenous``:
+        a plant without further inputs), a plan or fallback law whose control is not ``m``
+        finite numbers, or a disturbance, measurement, actuation or exogenous input that
+        returns a non-finite value of the wrong shape.
     """
     _check_optimizer(optimizer)
     delta = positive_number(optimizer.delta, "optimizer.delta")
     plant = plant or optimizer.model
     if not isinstance(plant, KinematicModel):
         raise ValueError(f"plant must be a KinematicModel; got {short(plant)}")
-    if (plant.n, plant.m) != (optimizer.model.n, optimizer.model.m):
+    if exogenous is None and (plant.n, plant.m) != (optimizer.model.n, optimizer.model.m):
         raise ValueError(f"plant has {plant.n} states and {plant.m} controls, but the "
                          f"optimizer's model {optimizer.model.n} and {optimizer.model.m}: the "
                          "plant must take the optimiser's controls and give it its states")
+    if exogenous is not None and (plant.n != optimizer.model.n
+                                  or plant.m <= optimizer.model.m):
+        raise ValueError(f"exogenous: the plant must have the optimizer's model's "
+                         f"{optimizer.model.n} states and more than its {optimizer.model.m} "
+                         f"controls (the exogenous inputs after them); got {plant.n} states and "
+                         f"{plant.m} controls")
     q = plant.wrap(real_array(q0, "q0", shape=(plant.n,)))
     steps = steps_of(t_final, delta, "t_final", "delta")
     plant_substeps = positive_integer(plant_substeps, "plant_substeps")
     for name, value in (("disturbance", disturbance), ("progress", progress), ("stop", stop),
-                        ("measurement", measurement), ("actuation", actuation)):
+                        ("measurement", measurement), ("actuation", actuation),
+                        ("exogenous", exogenous)):
         callable_or_none(value, name)
     delay = nonnegative_integer(delay, "delay")
     m = optimizer.model.m
@@ -497,10 +524,13 @@ def run_mpc(optimizer: Optimizer, q0, t_final: float, plant: KinematicModel | No
     h = delta / plant_substeps
     # the plant over one sampling interval (independent of the optimiser's discretisation):
     # the states after each of its RK4 steps and the running cost of the interval
-    plant_interval = cost_interval(plant, optimizer.running_cost, delta, plant_substeps,
+    running_cost = (optimizer.running_cost if exogenous is None
+                    else _of_the_controls(optimizer.running_cost, m))
+    plant_interval = cost_interval(plant, running_cost, delta, plant_substeps,
                                    every_substep=True, name="plant_interval")
     steps_record = Recorder("u", "commanded", "source", "clipped", "solve_time", "status",
-                            "fallback", "iterations", "predicted_cost", "interval_cost", "path")
+                            "fallback", "iterations", "predicted_cost", "interval_cost", "path",
+                            "exogenous")
     plans = Recorder("states", "controls")
     states = [q.copy()]
     def checked(function, i, value, name, size):
@@ -518,13 +548,18 @@ def run_mpc(optimizer: Optimizer, q0, t_final: float, plant: KinematicModel | No
         u = commanded
         if actuation is not None:
             u = checked(actuation, i, commanded.copy(), "actuation(i, u)", m)
-        path, interval_cost = plant_interval(q, u)
+        inputs, extra = u, None
+        if exogenous is not None:
+            extra = checked(lambda i, q, u=u: exogenous(i, q, u), i, q, "exogenous(i, q, u)",
+                            plant.m - m)
+            inputs = np.concatenate([u, extra])
+        path, interval_cost = plant_interval(q, inputs)
         path = np.asarray(path).T
         steps_record.add(u=u, commanded=commanded, source=source, clipped=clipped,
                          solve_time=plan.solve_time, status=plan.status,
                          fallback=not plan.success, iterations=plan.iterations,
                          predicted_cost=plan.cost if plan.success else np.nan,
-                         interval_cost=float(interval_cost), path=path)
+                         interval_cost=float(interval_cost), path=path, exogenous=extra)
         if plan.success:
             plans.add(states=plan.q, controls=np.asarray(plan.u))
         q = path[-1].copy()
@@ -554,4 +589,6 @@ def run_mpc(optimizer: Optimizer, q0, t_final: float, plant: KinematicModel | No
         clipped=steps_record.array("clipped", dtype=float),
         commanded=steps_record.array("commanded", dtype=float).reshape(done, m),
         u_min=u_min, u_max=u_max,
+        exogenous=None if exogenous is None else steps_record.array("exogenous", dtype=float
+                                                                    ).reshape(done, plant.m - m),
     )
