@@ -458,11 +458,15 @@ class _RaiseFinder(ast.NodeVisitor):
     """The exceptions that escape a function's own body: its ``raise`` statements (not those
     caught by an enclosing ``try`` of the body) and what the private helpers it calls raise."""
 
-    def __init__(self, namespace: dict, owner, seen: frozenset):
+    def __init__(self, namespace: dict, owner, seen: frozenset, body: list):
         self.namespace, self.owner, self.seen = namespace, owner, seen
         self.found: list = []
         self.caught: list[list] = []        # exception types of the enclosing try blocks
         self.handling: list[list] = []      # exception types of the enclosing except blocks
+        # the functions defined inside the body: they raise where the body calls them
+        self.local = {node.name: node for statement in body for node in _walk_body(statement)
+                      if isinstance(node, ast.FunctionDef | ast.AsyncFunctionDef)}
+        self.entered: set[str] = set()
 
     def _record(self, types: list) -> None:
         for kind in types:
@@ -503,6 +507,12 @@ class _RaiseFinder(ast.NodeVisitor):
         self.generic_visit(node)
 
     def visit_Call(self, node):
+        if isinstance(node.func, ast.Name) and node.func.id in self.local \
+                and node.func.id not in self.entered:
+            self.entered.add(node.func.id)
+            for statement in self.local[node.func.id].body:
+                self.visit(statement)
+            self.entered.discard(node.func.id)
         target = _resolve(node.func, self.namespace, self.owner)
         if isinstance(target, staticmethod | classmethod):
             target = target.__func__
@@ -510,6 +520,14 @@ class _RaiseFinder(ast.NodeVisitor):
                 and target not in self.seen:
             self._record(_raises_of(target, self.seen | {target}))
         self.generic_visit(node)
+
+
+def _walk_body(node):
+    """``ast.walk`` that does not enter a class defined in the body."""
+    yield node
+    if not isinstance(node, ast.ClassDef):
+        for child in ast.iter_child_nodes(node):
+            yield from _walk_body(child)
 
 
 def _owner_of(function):
@@ -537,7 +555,7 @@ def _raises_of(function, seen: frozenset = frozenset(), owner=None) -> list:
                 namespace[name] = cell.cell_contents
             except ValueError:
                 pass
-    finder = _RaiseFinder(namespace, owner or _owner_of(function), seen | {function})
+    finder = _RaiseFinder(namespace, owner or _owner_of(function), seen | {function}, node.body)
     for statement in node.body:
         finder.visit(statement)
     return finder.found
@@ -852,6 +870,7 @@ from thesislib._validate import positive_number
 
 __all__ = ["wrong_default", "right_default", "raises_undocumented", "raises_documented",
            "validates_undocumented", "validates_documented", "raises_other_type",
+           "raises_in_a_local_function",
            "ExtraParameter", "RightParameters", "ExtraField", "MissingField",
            "ChecksInInit"]
 
@@ -986,6 +1005,26 @@ def validates_documented(x: float) -> float:
     except KeyError:
         pass
     return 1.0 / positive_number(x, "x")
+
+
+def raises_in_a_local_function(x) -> float:
+    """The reciprocal of a number.
+
+    Parameters
+    ----------
+    x : float
+        A number.
+
+    Returns
+    -------
+    float
+    """
+    def check(y):
+        if y == 0:
+            raise ZeroDivisionError("x must not be 0")
+        return y
+
+    return 1.0 / check(x)
 
 
 def raises_other_type(x) -> float:
@@ -1161,6 +1200,9 @@ def test_the_checker_reports_a_deleted_raises_section(planted):
         "planted.validates_undocumented: raises ValueError but has no Raises section"], problems
     assert not _problems_of(problems, "raises_documented"), problems
     assert not _problems_of(problems, "validates_documented"), problems
+    assert _problems_of(problems, "raises_in_a_local_function") == [
+        "planted.raises_in_a_local_function: raises ZeroDivisionError but has no Raises "
+        "section"], problems
     assert _problems_of(problems, "raises_other_type") == [
         "planted.raises_other_type: raises TypeError, which its Raises section does not "
         "name"], problems
