@@ -19,6 +19,8 @@ import time
 import numpy as np
 
 from thesislib import reorg
+from thesislib.reorg import problem as reorg_problem
+from thesislib.reorg import solvers
 
 SPEEDS = (1.0, 0.75, 0.5)
 EPSILON = 15.0
@@ -97,12 +99,12 @@ for n, limit, goal in ((20, 60.0, "optimal"), (30, 10.0, "optimal or gap <= 1 % 
 
 print("A crowded scene (N = 16, random_instance(3, 16, side=260, spacing=40), separation 30):")
 starts, targets, _ = reorg.random_instance(3, 16, side=260, spacing=40)
-crowded = reorg._Instance(np.asarray(starts, float), np.asarray(targets, float), SPEEDS, 30.0,
-                          "max_time", ())
+crowded = reorg_problem._Instance(np.asarray(starts, float), np.asarray(targets, float), SPEEDS, 30.0,
+                                  "max_time", ())
 walls = {}
 for conflicts in ("lazy", "eager"):
     start = time.perf_counter()
-    found = reorg._milp(crowded, None, conflicts=conflicts)
+    found = solvers._milp(crowded, None, conflicts=conflicts)
     walls[conflicts] = time.perf_counter() - start
     print(f"  conflicts {conflicts:5s}: {walls[conflicts]:6.2f} s, {found.status}, value "
           f"{found.time:.2f}")

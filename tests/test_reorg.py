@@ -8,8 +8,11 @@ import pytest
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
-from thesislib import reorg
-from thesislib.obstacles import Rectangle
+from thesislib import models, reorg
+from thesislib._validate import real_array
+from thesislib.geometry import Piece
+from thesislib.obstacles import Disc, Rectangle
+from thesislib.reorg import paths, problem, solvers
 
 TABLE_8_1 = [(35, 185), (183, 64), (348, 349), (30, 200)]
 TABLE_8_2 = [(95, 258), (294, 258), (195, 169), (195, 347)]
@@ -178,6 +181,131 @@ def test_paths_around_obstacles_in_the_reorganisation():
 
 
 # ---------------------------------------------------------------------------------------------
+# Any obstacle at rest of the protocol: a disc
+# ---------------------------------------------------------------------------------------------
+
+
+def sampled_clearance(motion, disc, samples=20_000):
+    """Least distance from a densely sampled motion to a disc's boundary (negative inside),
+    computed from the centre and radius alone, without the library's obstacle tests."""
+    points = motion.position(np.linspace(0, motion.duration, samples))
+    return float(np.min(np.linalg.norm(points - np.asarray(disc.centre), axis=1)) - disc.radius)
+
+
+def test_a_reorganisation_goes_around_a_disc_decided_exactly():
+    disc = Disc((50.0, 50.0), 8.0)
+    starts = [(20.0, 45.0), (20.0, 60.0), (20.0, 90.0)]
+    targets = [(80.0, 55.0), (80.0, 40.0), (80.0, 90.0)]
+    # the reference: every straight move of the first two vehicles to the first two targets
+    # crosses the disc (distance of the centre to the segment below the radius)
+    for i in (0, 1):
+        for j in (0, 1):
+            a, b = np.asarray(starts[i]), np.asarray(targets[j])
+            s = np.clip(np.dot(np.asarray(disc.centre) - a, b - a) / np.dot(b - a, b - a), 0, 1)
+            assert np.linalg.norm(a + s * (b - a) - disc.centre) < disc.radius
+    for method in ("dp", "exhaustive", "milp"):
+        plan = reorg.reorganize(starts, targets, (1.0, 0.5), separation=5.0, obstacles=[disc],
+                                method=method)
+        assert plan.feasible
+        detours = [m for m in plan.paths if not m.straight_line]
+        assert len(detours) == 2                   # the two crossing vehicles go around
+        for i, motion in enumerate(plan.paths):
+            assert not reorg.motion_meets(motion.pieces, [disc])       # decided exactly
+            assert sampled_clearance(motion, disc) > 0                 # and sampling agrees
+            np.testing.assert_allclose(motion.start, starts[i], atol=1e-12)
+            np.testing.assert_allclose(motion.end, targets[plan.assignment[i]], atol=1e-9)
+        for i, j in itertools.combinations(range(3), 2):
+            assert reorg.closest_approach(plan.paths[i], plan.paths[j])[0] >= 5.0
+        # the detour is longer than the straight line it replaces
+        for i, motion in enumerate(plan.paths):
+            straight = math.dist(starts[i], targets[plan.assignment[i]])
+            assert motion.length >= straight - 1e-9
+            assert (motion.length > straight + 1e-6) == (not motion.straight_line)
+    blind = reorg.reorganize(starts, targets, (1.0, 0.5), separation=5.0)
+    assert any(reorg.motion_meets(m.pieces, [disc]) for m in blind.paths)
+
+
+def test_obstacle_path_past_a_disc_uses_the_box_and_checks_the_disc():
+    disc = Disc((5.0, 0.0), 1.0)
+    around = reorg.obstacle_path((0.0, 0.0), (10.0, 0.0), disc)
+    assert not around.straight and around.vertex_rank == 0
+    box = disc.bounding_box()
+    assert any(np.array_equal(around.Q0, v) for v in box.vertices)     # a vertex of the box
+    np.testing.assert_allclose(around.P, (5.0, 0.0))                    # middle of the clipped part
+    assert not reorg.motion_meets(around.pieces, [disc])
+    assert sampled_clearance(reorg.Motion(around.pieces, 1.0), disc) > 0
+    # a fixed push is taken as given
+    wider = reorg.obstacle_path((0.0, 0.0), (10.0, 0.0), disc, push=1.0)
+    assert wider.push == 1.0 and wider.length > around.length
+    assert not reorg.motion_meets(wider.pieces, [disc])
+    # a segment through the box's corner that misses the disc goes straight (exact, not boxed)
+    corner = reorg.obstacle_path((4.7, 2.0), (6.7, 0.0), disc)
+    assert disc.segment_clearance((4.7, 2.0), (6.7, 0.0)) > 0
+    assert box.meets(corner.pieces[0]) and corner.straight
+
+
+def test_a_reorganisation_keeps_the_straight_move_past_a_box_corner_of_a_disc():
+    disc = Disc((5.0, 0.0), 1.0)
+    plan = reorg.reorganize([(4.7, 2.0)], [(6.7, 0.0)], obstacles=[disc])
+    assert plan.paths[0].straight_line
+    assert plan.time == pytest.approx(math.dist((4.7, 2.0), (6.7, 0.0)))
+
+
+def test_a_moving_disc_is_refused_with_a_clear_error():
+    moving = Disc((50.0, 50.0), 8.0, velocity=(1.0, 0.0))
+    with pytest.raises(ValueError, match=r"obstacles\[0\] moves.*only obstacles at rest"):
+        reorg.reorganize([(0.0, 0.0)], [(100.0, 100.0)], obstacles=[moving])
+    with pytest.raises(ValueError, match="obstacle must be at rest"):
+        reorg.obstacle_path((0.0, 0.0), (100.0, 100.0), moving)
+    with pytest.raises(ValueError, match="obstacle must be one obstacle"):
+        reorg.obstacle_path((0.0, 0.0), (100.0, 100.0), (1.0, 2.0, 3.0, 4.0))
+
+
+@settings(max_examples=100, deadline=None)
+@given(points, points, points, st.floats(0.05, 3.0))
+def test_paths_past_a_random_disc_never_meet_it(a, b, centre, radius):
+    disc = Disc(np.asarray(centre) / 10, radius)
+    a, b = np.asarray(a) / 10, np.asarray(b) / 10
+    pieces = paths._path_pieces(a, b, (disc,))
+    crossing = disc.segment_clearance(a, b) <= 0
+    if pieces is None:              # no detour found (an end in or near the disc): say so
+        assert crossing
+        return
+    assert not reorg.motion_meets(pieces, (disc,))
+    assert sampled_clearance(reorg.Motion(pieces, 1.0), disc) >= -1e-12
+    assert (len(pieces) == 1) == (not crossing)     # straight exactly when it misses
+
+
+def test_plot_reorganization_draws_rectangles_and_discs():
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+    from matplotlib.patches import Circle, Polygon
+
+    from thesislib import plotting
+
+    disc, block = Disc((50.0, 50.0), 8.0), Rectangle(40.0, 60.0, 70.0, 75.0)
+    starts, targets = [(20.0, 45.0), (20.0, 90.0)], [(80.0, 55.0), (80.0, 90.0)]
+    plan = reorg.reorganize(starts, targets, obstacles=[disc, block])
+    fig, ax = plt.subplots()
+    try:
+        plotting.plot_reorganization(ax, plan, starts, targets, obstacles=[disc, block])
+        circles = [p for p in ax.patches if isinstance(p, Circle)]
+        polygons = [p for p in ax.patches if isinstance(p, Polygon)]
+        assert len(circles) == 1 and circles[0].center == (50.0, 50.0)
+        assert circles[0].radius == 8.0
+        assert len(polygons) == 1
+        np.testing.assert_array_equal(polygons[0].get_xy()[:4], block.vertices)
+        moving = plotting.draw_obstacle(ax, Disc((0.0, 0.0), 1.0, velocity=(1.0, 2.0)), t=2.0)
+        assert moving.center == (2.0, 4.0)
+        with pytest.raises(ValueError, match="obstacle must be"):
+            plotting.draw_obstacle(ax, (0.0, 1.0, 0.0, 1.0))
+    finally:
+        plt.close(fig)
+
+
+# ---------------------------------------------------------------------------------------------
 # Obstacles decided exactly, and the reproducers of the safety review
 # ---------------------------------------------------------------------------------------------
 
@@ -199,7 +327,7 @@ def test_exact_obstacle_test_agrees_with_dense_sampling_on_thin_walls(a, b, wall
     obstacle = (Rectangle(x0, x0 + width, y0, y0 + length) if vertical
                 else Rectangle(x0, x0 + length, y0, y0 + width))
     a, b = np.asarray(a) / 10, np.asarray(b) / 10
-    pieces = reorg._path_pieces(a, b, (obstacle,))
+    pieces = paths._path_pieces(a, b, (obstacle,))
     if pieces is None:            # no detour found: nothing to check
         return
     meets = reorg.motion_meets(pieces, (obstacle,))
@@ -221,7 +349,7 @@ def test_exact_arc_test_agrees_with_dense_sampling(centre, radius, angle0, sweep
     c = np.asarray(centre) / 10
     start = c + radius * np.array([math.cos(angle0), math.sin(angle0)])
     end = c + radius * np.array([math.cos(angle0 + sweep), math.sin(angle0 + sweep)])
-    arc = reorg.Piece("arc", start, end, centre=c, radius=radius, angle0=angle0, sweep=sweep)
+    arc = Piece("arc", start, end, centre=c, radius=radius, angle0=angle0, sweep=sweep)
     if dense_inside((arc,), obstacle, 100_000) > 0:
         assert obstacle.meets(arc)
 
@@ -376,7 +504,7 @@ def test_vectorised_clipping_equals_the_scalar_one(seed, axis_aligned):
     if axis_aligned:
         F[:, 0] = A[0, 0]           # vertical segments from the first start
     obstacle = Rectangle(3.0, 6.0, 2.0, 5.0)
-    t0, t1, hit = reorg._clip_segments(A, F, obstacle)
+    t0, t1, hit = paths._clip_segments(A, F, obstacle)
     for i in range(len(A)):
         for j in range(len(F)):
             expected = obstacle.segment_intersection(A[i], F[j])
@@ -430,7 +558,7 @@ def test_exact_methods_refuse_what_they_cannot_honour(arguments, message):
 def test_conflict_table_equals_the_scalar_decision(seed, n, k, separation):
     # detours (arcs) go through the bounding-box and sampling filters: every pair is checked
     starts, targets, speeds, obstacles = _random_instance(seed, n, 1, k, True)
-    inst = reorg._Instance(reorg.real_array(starts, "s"), reorg.real_array(targets, "t"), speeds,
+    inst = problem._Instance(real_array(starts, "s"), real_array(targets, "t"), speeds,
                            separation, "max_time", tuple(obstacles))
     table = inst.conflict_table()
     for i, j, v, m, jm, vm in itertools.product(range(n), range(n + 1), range(k), range(n),
@@ -447,11 +575,11 @@ def test_conflict_table_equals_the_scalar_decision(seed, n, k, separation):
 @pytest.mark.parametrize("seed", range(6))
 def test_every_way_of_writing_the_conflicts_reaches_the_exhaustive_optimum(seed, conflicts):
     starts, targets, speeds, obstacles = _random_instance(seed, 5, 1, 2, seed % 2 == 1)
-    instance = reorg._Instance(np.asarray(starts, float), np.asarray(targets, float),
+    instance = problem._Instance(np.asarray(starts, float), np.asarray(targets, float),
                                tuple(speeds), 25.0, "max_time", tuple(obstacles))
     brute = reorg.reorganize(starts, targets, speeds, separation=25.0, obstacles=obstacles,
                              method="exhaustive")
-    exact = reorg._milp(instance, None, conflicts=conflicts)
+    exact = solvers._milp(instance, None, conflicts=conflicts)
     assert exact.status == ("optimal" if brute.feasible else "infeasible")
     if brute.feasible:
         assert exact.time == pytest.approx(brute.time, rel=1e-12)
@@ -460,11 +588,11 @@ def test_every_way_of_writing_the_conflicts_reaches_the_exhaustive_optimum(seed,
 def test_lazy_conflicts_on_a_crowded_scene_match_writing_them_all():
     # a scene where the separation-free assignment collides, so the lazy rounds run
     starts, targets, _ = reorg.random_instance(1, 16, side=260, spacing=40)
-    instance = reorg._Instance(np.asarray(starts, float), np.asarray(targets, float),
+    instance = problem._Instance(np.asarray(starts, float), np.asarray(targets, float),
                                (1.0, 0.75, 0.5), 30.0, "max_time", ())
-    relaxed = reorg._assignment(instance)
-    lazy = reorg._milp(instance, None, conflicts="lazy")
-    eager = reorg._milp(instance, None, conflicts="eager")
+    relaxed = solvers._assignment(instance)
+    lazy = solvers._milp(instance, None, conflicts="lazy")
+    eager = solvers._milp(instance, None, conflicts="eager")
     assert lazy.status == eager.status == "optimal"
     assert lazy.time == pytest.approx(eager.time, rel=1e-12)
     # the separation binds: the assignment that ignores it makes two vehicles meet
@@ -626,7 +754,7 @@ def test_objective_and_execution_arguments_are_checked(call, argument):
 
 
 # ---------------------------------------------------------------------------------------------
-# Execution by unicycles: many plans at once, the exact flow and the continuous-time certificate
+# Execution by unicycles: many plans at once, RK4 against the exact flow, the certificate
 # ---------------------------------------------------------------------------------------------
 
 
@@ -653,51 +781,55 @@ def test_execute_many_equals_execute_one_plan_at_a_time(mode):
         assert run.align_time == alone.align_time
 
 
-def _fine_flow(state, control, dt, substeps):
-    """Positions along one held-control step, by RK4 on many substeps (independent of the
-    library's closed-form flow)."""
-    out = [state[..., :2].copy()]
-    h = dt / substeps
+def _exact_flow(q0, u, dt, samples):
+    """The continuous-time unicycles under the held controls, by the closed form
+    (``models.unicycle_exact``, independent of the RK4 step of the execution) chained from the
+    first state: the exact states (K, N, 3), and the positions at ``samples + 1`` instants of
+    every step (samples + 1, K - 1, N, 2)."""
+    states = np.empty((len(u) + 1, *q0.shape))
+    states[0] = q0
+    taus = np.linspace(0.0, dt, samples + 1)
+    dense = np.empty((samples + 1, len(u), q0.shape[0], 2))
+    for k in range(len(u)):
+        for i in range(q0.shape[0]):
+            arc = models.unicycle_exact(states[k, i], u[k, i, 0], u[k, i, 1], taus)
+            dense[:, k, i], states[k + 1, i] = arc[:, :2], arc[-1]
+    return states, dense
 
-    def rhs(s):
-        return np.stack([control[..., 0] * np.cos(s[..., 2]), control[..., 0] * np.sin(s[..., 2]),
-                         control[..., 1]], axis=-1)
 
-    s = state.copy()
-    for _ in range(substeps):
-        k1 = rhs(s)
-        k2 = rhs(s + h / 2 * k1)
-        k3 = rhs(s + h / 2 * k2)
-        k4 = rhs(s + h * k3)
-        s = s + h / 6 * (k1 + 2 * k2 + 2 * k3 + k4)
-        out.append(s[..., :2].copy())
-    return np.stack(out), s
+def _check_against_the_exact_flow(run, dt, samples):
+    """The samples within ``integration_error`` of the exact states, and the certificate a
+    lower bound of the exact least distance between the samples; returns that distance."""
+    exact, dense = _exact_flow(run.q[0], run.u, dt, samples)
+    drift = np.linalg.norm(exact[..., :2] - run.q[..., :2], axis=-1).max()
+    assert drift <= run.integration_error + 1e-11                # RK4 within its bound
+    np.testing.assert_allclose(exact[..., 2], run.q[..., 2], rtol=0, atol=1e-11)
+    i, j = np.triu_indices(run.q.shape[1], 1)
+    least = float(np.linalg.norm(dense[:, :, i] - dense[:, :, j], axis=-1).min())
+    assert run.separation_certificate <= least + 1e-11           # a lower bound between samples
+    assert least <= run.min_separation + 2 * run.integration_error + 1e-11
+    return least, drift
 
 
 @pytest.mark.parametrize("mode", reorg.EXECUTION_MODES)
 def test_the_certificate_bounds_the_distance_between_the_samples(mode):
     plans, headings = _plans(4, seed=11)
     for run in reorg.execute_many(plans, headings, mode=mode, dt=0.05):
-        n = run.q.shape[1]
-        if n < 2:
+        if run.q.shape[1] < 2:
             continue
-        # the steps integrated again by a fine RK4 with the same held controls
-        fine, ends = _fine_flow(run.q[:-1], run.u, 0.05, 40)        # (41, K - 1, N, 2)
-        np.testing.assert_allclose(ends, run.q[1:], rtol=0, atol=1e-9)   # the flow is exact
-        i, j = np.triu_indices(n, 1)
-        dense = float(np.linalg.norm(fine[:, :, i] - fine[:, :, j], axis=-1).min())
-        assert run.separation_certificate <= dense + 1e-9       # a lower bound between samples
-        assert dense <= run.min_separation + 1e-9
-        assert dense - run.separation_certificate < 1e-3        # and a tight one
+        least, _ = _check_against_the_exact_flow(run, 0.05, 40)
+        assert least - run.separation_certificate < 1e-3         # and a tight one
+        assert run.integration_error < 1e-8
         verdict = run.keeps(1.0)
         assert verdict == (True if run.separation_certificate >= 1.0 else
-                           False if run.min_separation < 1.0 else None)
+                           False if run.min_separation + 2 * run.integration_error < 1.0
+                           else None)
 
 
 def test_a_coarse_certificate_still_holds_where_turning_bends_the_chords():
-    # a tight circle at a large step: the chords cut inside the arcs, the bound subtracts it
+    # a tight circle at a large step: the chords cut inside the arcs, the bound subtracts it,
+    # and RK4 leaves the exact arcs by an amount its bound must cover
     plan = reorg.reorganize([(0.0, 0.0), (0.0, 2.5)], [(3.0, 0.0), (3.0, 2.5)])
     run = reorg.execute(plan, [np.pi / 2, -np.pi / 2], mode="track", dt=0.2)
-    fine, _ = _fine_flow(run.q[:-1], run.u, 0.2, 200)
-    dense = float(np.linalg.norm(fine[:, :, 0] - fine[:, :, 1], axis=-1).min())
-    assert run.separation_certificate <= dense + 1e-9 <= run.min_separation + 2e-9
+    _, drift = _check_against_the_exact_flow(run, 0.2, 200)
+    assert 1e-9 < drift <= run.integration_error < 1e-4

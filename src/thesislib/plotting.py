@@ -13,7 +13,7 @@ import matplotlib as mpl
 import matplotlib.pyplot as plt
 import numpy as np
 from cycler import cycler
-from matplotlib.patches import Circle, FancyArrowPatch, Polygon
+from matplotlib.patches import Circle, FancyArrowPatch, Patch, Polygon
 
 from ._validate import positive_integer, positive_number, real_array, real_number, short
 from .geometry import rotate
@@ -32,6 +32,7 @@ __all__ = [
     "plot_motion",
     "plot_partition",
     "plot_reorganization",
+    "draw_obstacle",
     "annotate_arrow",
     "animate_motion",
 ]
@@ -487,7 +488,8 @@ def plot_reorganization(ax, result, starts, targets, separation=None, obstacles=
     starts, targets : array_like, shape (N, 2) and (M, 2)
     separation : float, optional
         The separation the solution was asked to keep.
-    obstacles : sequence of thesislib.obstacles.Rectangle, default ()
+    obstacles : sequence of thesislib.obstacles.Obstacle, default ()
+        Obstacles at rest, drawn by :func:`draw_obstacle`.
     start_labels, target_labels : sequence of str, optional
         Labels; default the 0-based indices.
     mark_closest : bool, default True
@@ -499,7 +501,8 @@ def plot_reorganization(ax, result, starts, targets, separation=None, obstacles=
         For an infeasible plan (nothing to draw), starts that do not match the plan's paths,
         or a separation that is not positive.
     """
-    from .reorg import Reorganization, _obstacles, closest_approach
+    from .reorg import Reorganization, closest_approach
+    from .reorg.paths import _obstacles
 
     if not isinstance(result, Reorganization):
         raise ValueError(f"result must be a thesislib.reorg.Reorganization; got {short(result)}")
@@ -515,7 +518,7 @@ def plot_reorganization(ax, result, starts, targets, separation=None, obstacles=
         separation = positive_number(separation, "separation")
     obstacles = _obstacles(obstacles)
     for o in obstacles:
-        ax.add_patch(Polygon(o.vertices, closed=True, facecolor=COLORS["light"], edgecolor="black"))
+        draw_obstacle(ax, o)
     ax.plot(*targets.T, "s", color=COLORS["goal"], markersize=7, label="targets")
     ax.plot(*starts.T, "o", color=COLORS["robot"], markersize=6, label="vehicles")
     for k, (x, y) in enumerate(starts):
@@ -545,6 +548,51 @@ def plot_reorganization(ax, result, starts, targets, separation=None, obstacles=
     ax.set_aspect("equal", adjustable="datalim")
     ax.set_xlabel("x")
     ax.set_ylabel("y")
+
+
+def draw_obstacle(ax, obstacle, t: float = 0.0, **style):
+    """Draw one obstacle of :mod:`thesislib.obstacles`: a rectangle as a polygon, a disc as a
+    circle (where it is at time ``t``); another shape of the protocol as its bounding box,
+    dashed.
+
+    Parameters
+    ----------
+    ax : matplotlib.axes.Axes
+    obstacle : thesislib.obstacles.Obstacle
+    t : float, default 0.0
+        Time (s) at which a moving disc is drawn.
+    **style
+        Matplotlib patch options, over the default (light fill, black edge).
+
+    Returns
+    -------
+    matplotlib.patches.Patch
+        The patch added.
+
+    Raises
+    ------
+    ValueError
+        If ``obstacle`` is not an obstacle, or is a moving obstacle that is not a disc (it has
+        no bounding box).
+    """
+    from .obstacles import Disc, Obstacle, Rectangle
+
+    if not isinstance(obstacle, Obstacle):
+        raise ValueError(f"obstacle must be a thesislib.obstacles obstacle; got {short(obstacle)}")
+    options = {"facecolor": COLORS["light"], "edgecolor": "black"} | style
+    patch: Patch
+    if isinstance(obstacle, Disc):
+        patch = Circle(tuple(obstacle.centre_at(real_number(t, "t"))), obstacle.radius, **options)
+    elif isinstance(obstacle, Rectangle):
+        patch = Polygon(obstacle.vertices, closed=True, **options)
+    elif obstacle.moving:
+        raise ValueError(f"obstacle {short(obstacle)} moves and is not a disc: it has no shape "
+                         "to draw")
+    else:
+        patch = Polygon(obstacle.bounding_box().vertices, closed=True,
+                        **({"linestyle": "--"} | options))
+    ax.add_patch(patch)
+    return patch
 
 
 def annotate_arrow(ax, start, end, text: str | None = None, color: str = "black",
