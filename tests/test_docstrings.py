@@ -11,10 +11,11 @@ tests at the end can plant a fault and see it reported):
 * :func:`default_problems`: a default stated on the type line (``x : float, default 0.1``)
   is the signature's default, and a parameter documented ``optional`` has one;
 * :func:`raises_problems`: a function, method, property or constructor whose own body has a
-  ``raise`` statement, or calls a private helper of thesislib (``thesislib._validate`` or a
-  ``_name`` of its own module or class) that raises, has a ``Raises`` section, and that
-  section names (a base class of) every exception type it raises where the type can be read
-  from the code;
+  ``raise`` statement that no ``try`` of the body catches, or calls a private helper of
+  thesislib (``thesislib._validate`` or a ``_name`` of its own module or class) or a function
+  defined in the body that raises, has a ``Raises`` section, and that section names (a base
+  class of) every exception type it raises where the type can be read from the code (what a
+  public function it calls raises is not followed: that function documents it);
 * :func:`example_problems`: the docstring has an ``Examples`` section with a doctest; required
   of the main entry points (:data:`ENTRY_POINTS`), whose doctests run with every other doctest
   of the package.
