@@ -382,6 +382,11 @@ class PiecewiseAffineLaw:
         -------
         numpy.ndarray, shape (V, 2)
             Empty when the region has no interior.
+
+        Raises
+        ------
+        ValueError
+            If ``k`` is not an integer in ``0..region_count - 1``.
         """
         from scipy.optimize import linprog
         from scipy.spatial import HalfspaceIntersection
@@ -713,6 +718,12 @@ def agreement(law: PiecewiseAffineLaw, qp: CondensedQP, states) -> dict:
         ``max_difference``: the largest difference of ``U*`` where both give a solution;
         ``compared``: how many states that is; ``disagreements``: states where exactly one of
         them gives a solution.
+
+    Raises
+    ------
+    ValueError
+        If ``qp`` is not a :class:`CondensedQP` or a state is not ``n`` finite numbers (as
+        :func:`solve_online`).
     """
     U_explicit, inside = law.evaluate_many(states)
     worst, disagreements, compared = 0.0, 0, 0

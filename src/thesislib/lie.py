@@ -347,6 +347,12 @@ def accessibility_rank(fields, q) -> int:
     int
         ``dim Delta_C``; it equals ``n`` exactly when the system is accessible (2.15).
 
+    Raises
+    ------
+    ValueError
+        As :func:`accessibility_distribution`: on malformed arguments, or if the distribution does
+        not close within its ``max_degree`` levels.
+
     Examples
     --------
     The car-like robot (2.21) is accessible: its two fields and their brackets span all four

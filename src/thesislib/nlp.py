@@ -119,6 +119,11 @@ class NLPConstraints:
         ----------
         expression : casadi.MX or casadi.SX
             Any shape; every entry is constrained.
+
+        Raises
+        ------
+        ValueError
+            As :meth:`between` (with both bounds 0; never for a valid expression).
         """
         self.between(expression, 0.0, 0.0)
 
@@ -131,6 +136,12 @@ class NLPConstraints:
             Any shape; every entry is constrained.
         bound : float or array_like, default 0.0
             A scalar or one bound per entry.
+
+        Raises
+        ------
+        ValueError
+            If ``bound`` is not a real number (NaN included), does not match the expression's
+            entries, or is ``-inf`` (as :meth:`between`).
         """
         self.between(expression, -np.inf, bound)
 

@@ -586,6 +586,12 @@ def open_loop_optimizer(t_final: float = 15.0, delta: float = 0.1) -> SampledDat
     Returns
     -------
     SampledDataMPC
+
+    Raises
+    ------
+    ValueError
+        If ``delta`` is not a positive number or ``t_final`` not a positive multiple of it (as
+        :class:`~thesislib.mpc.SampledDataMPC` checks its ``Tp``).
     """
     return SampledDataMPC(unicycle, running_cost, delta=delta, Tp=t_final, u_min=(-1.0, -1.0),
                           u_max=(1.0, 1.0), fallback=k_aux, solver="ipopt", max_iter=1000)
