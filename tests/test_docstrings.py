@@ -401,8 +401,13 @@ def default_problems(qualified: str, obj) -> list[str]:
                     continue
                 if namespace is None:
                     namespace = _namespace(obj)
-                if _same(_evaluate(text, namespace), value):
+                documented = _evaluate(text, namespace)
+                if _same(documented, value):
                     continue
+                if (len(names) > 1 and len(set(values)) == 1
+                        and isinstance(documented, tuple | list)
+                        and len(documented) == len(names) and _same(documented[index], value)):
+                    continue                # "a, b : float, default PAIR", one entry each
                 shown = source if source is not None else repr(value)
                 problems.append(f"{qualified}: {name} is documented 'default {text}' but the "
                                 f"signature's default is {shown}")
@@ -876,6 +881,9 @@ __all__ = ["wrong_default", "right_default", "raises_undocumented", "raises_docu
            "ChecksInInit"]
 
 
+PAIR = (0.5, 1.5)
+
+
 def wrong_default(x: float = 0.2, ops="numpy", lo=0.0, hi=1.0) -> float:
     """Scale a number.
 
@@ -896,7 +904,8 @@ def wrong_default(x: float = 0.2, ops="numpy", lo=0.0, hi=1.0) -> float:
 
 
 def right_default(x: float = 0.1, ops="numpy", y=None, z=1.0, lo=(0, 1), hi=2,
-                  law=positive_number, other=math.inf) -> float:
+                  law=positive_number, other=math.inf, first=PAIR[0],
+                  second=PAIR[1]) -> float:
     """Scale a number.
 
     Parameters
@@ -910,6 +919,8 @@ def right_default(x: float = 0.1, ops="numpy", y=None, z=1.0, lo=(0, 1), hi=2,
     z : float, default: 1
         Ignored.
     lo, hi : float, default (0, 1) and 2
+        Ignored.
+    first, second : float, default PAIR
         Ignored.
     law : callable, default :func:`positive_number`
         Ignored.
