@@ -33,28 +33,56 @@ __all__ = [
 ]
 
 
-def tracking_error(q, q_d) -> np.ndarray:
+def tracking_error(q, q_d, ops=np):
     """Tracking error (2.39) of the robot ``q`` against the reference ``q_d``.
 
     Parameters
     ----------
-    q, q_d : array_like, shape (3,) or (K, 3)
+    q, q_d : array_like, shape (3,) or (K, 3), or casadi/sympy expressions of three entries
         Robot and reference poses ``(x, y, theta)``.
+    ops : module, default numpy
+        ``numpy`` for numbers; ``casadi`` or ``sympy`` for expressions (the cost of an optimal
+        control problem), where ``e3`` is wrapped by ``atan2(sin, cos)``
+        (:func:`~thesislib.geometry.wrap_angle`).
 
     Returns
     -------
-    numpy.ndarray, shape (3,) or (K, 3)
+    numpy.ndarray, shape (3,) or (K, 3), or casadi.SX/MX or sympy.Matrix, shape (3, 1)
         ``e = R(theta)^T (q_d - q)``: longitudinal, lateral and heading error, with ``e3``
         wrapped to ``(-pi, pi]``.
+
+    Raises
+    ------
+    ValueError
+        If numeric ``q`` and ``q_d`` do not both have shape (3,) or (K, 3) of finite numbers.
+
+    Examples
+    --------
+    >>> tracking_error([0.0, 0.0, np.pi / 2], [1.0, 2.0, np.pi / 2]).round(12).tolist()
+    [2.0, -1.0, 0.0]
+    >>> import casadi
+    >>> q = casadi.SX.sym("q", 3)
+    >>> tracking_error(q, [1.0, 2.0, 0.0], casadi).shape
+    (3, 1)
     """
+    if ops is not np:
+        sizes = [v.numel() if hasattr(v, "numel") else len(v) for v in (q, q_d)]
+        if sizes != [3, 3]:
+            raise ValueError(f"q and q_d must have three entries each; got {sizes[0]}, {sizes[1]}")
+        e1, e2, e3 = _rotated_error((q[0], q[1], q[2]), (q_d[0], q_d[1], q_d[2]), ops)
+        return ops.vertcat(e1, e2, e3) if hasattr(ops, "vertcat") else ops.Matrix([e1, e2, e3])
     q = real_array(q, "q")
     q_d = real_array(q_d, "q_d")
     if q.ndim not in (1, 2) or q.shape != q_d.shape or q.shape[-1] != 3:
         raise ValueError(f"q and q_d must both have shape (3,) or (K, 3); got {q.shape}, {q_d.shape}")
-    dx, dy = q_d[..., 0] - q[..., 0], q_d[..., 1] - q[..., 1]
-    c, s = np.cos(q[..., 2]), np.sin(q[..., 2])
-    e = np.stack([c * dx + s * dy, -s * dx + c * dy, wrap_angle(q_d[..., 2] - q[..., 2])], -1)
-    return e
+    return np.stack(_rotated_error(np.moveaxis(q, -1, 0), np.moveaxis(q_d, -1, 0), np), -1)
+
+
+def _rotated_error(q, q_d, ops) -> tuple:
+    """The three entries of (2.39) from the poses' entries: the one arithmetic of the error."""
+    dx, dy = q_d[0] - q[0], q_d[1] - q[1]
+    c, s = ops.cos(q[2]), ops.sin(q[2])
+    return c * dx + s * dy, -s * dx + c * dy, wrap_angle(q_d[2] - q[2], ops)
 
 
 def error_dynamics(e, v: float, w: float, v_d: float, w_d: float) -> np.ndarray:

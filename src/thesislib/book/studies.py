@@ -6,6 +6,10 @@
 * Obstacles while following a path: :func:`random_path_scene` draws discs, static and
   moving, on the figure eight of Section 6.3.4; :func:`path_obstacle_run` runs the
   path-following MPC among them (:func:`thesislib.pathfollow.follow`) and scores the run.
+* Obstacles while tracking a trajectory: :func:`tracking_mpc` is the tracking MPC of Section
+  2.3.2's error (2.39) among discs, :func:`track` its closed loop; :func:`random_tracking_scene`
+  draws discs, static and moving, across a circle at constant speed and
+  :func:`tracking_obstacle_run` runs and scores a scene.
 * Robustness: :class:`Perturbation` describes measurement noise, actuator noise, wheel and
   axle errors and a computation delay; :func:`perturbed_run` runs a scheme under one draw of
   it.
@@ -19,18 +23,29 @@ Every random draw comes from a generator the caller passes (spawned per case by
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 
 import numpy as np
 
-from .._validate import nonnegative_integer, nonnegative_number, positive_number, real_array, short
+from .._validate import (
+    nonnegative_integer,
+    nonnegative_number,
+    positive_integer,
+    positive_number,
+    real_array,
+    real_number,
+    short,
+    steps_of,
+)
 from ..feedback import TargetSet, k_aux
 from ..geometry import closest_point
-from ..models import mismatched_unicycle, unicycle
-from ..mpc import MPCResult, SampledDataMPC, run_mpc
-from ..obstacles import Disc
+from ..lqr import sampled_data_lqr
+from ..models import KinematicModel, mismatched_unicycle, unicycle, unicycle_exact
+from ..mpc import MPCResult, Plan, SampledDataMPC, run_mpc
+from ..obstacles import Disc, as_obstacles
 from ..ocp import running_cost
 from ..pathfollow import Path, PathFollowingMPC, PathFollowingResult, figure_eight, follow
+from ..tracking import linearized_error_model, tracking_error
 from ..unicycle_mpc import stabilize
 
 __all__ = [
@@ -43,6 +58,17 @@ __all__ = [
     "random_path_scene",
     "PathObstacleOutcome",
     "path_obstacle_run",
+    "TRACK_REFERENCE",
+    "tracking_pair",
+    "tracking_mpc",
+    "tracking_parameters",
+    "disc_clearance",
+    "ObstacleTrackingRun",
+    "track",
+    "TrackingScene",
+    "random_tracking_scene",
+    "TrackingObstacleOutcome",
+    "tracking_obstacle_run",
     "Perturbation",
     "perturbed_run",
     "RunOutcome",
@@ -619,3 +645,669 @@ def best_open_loop_cost(q0, optimizer: SampledDataMPC) -> float:
     """
     plan = optimizer.solve(0.0, real_array(q0, "q0", shape=(3,)))
     return float(plan.cost) if plan.success else math.nan
+
+# ---------------------------------------------------------------------------------------------
+# Trajectory tracking among discs (Section 2.3.2 with the obstacles of Section 9.2)
+# ---------------------------------------------------------------------------------------------
+
+#: The reference inputs of the tracking study (m/s, rad/s): chapter 2's circle of 2.5 m
+#: (``TRACK_V, TRACK_W = 1.0, 0.4``) at half its speed, so that a robot with ``|v| <= 1`` can
+#: go round a disc and catch up at up to twice the reference's speed.
+TRACK_REFERENCE = (0.5, 0.2)
+
+
+def _pair_rhs(q, u, ops, v_d, w_d):
+    """The unicycle (2.17) and its reference (2.33)-(2.35) at constant inputs, side by side."""
+    return [u[0] * ops.cos(q[2]), u[0] * ops.sin(q[2]), u[1],
+            v_d * ops.cos(q[5]), v_d * ops.sin(q[5]), w_d]
+
+
+def tracking_pair(v_d: float, w_d: float) -> KinematicModel:
+    """The robot and the reference robot it tracks, as one system with the state ``(q, q_d)``.
+
+    The first three states are the unicycle (2.17) driven by ``(v, w)``; the last three the
+    reference (2.33)-(2.35) moving at the constant ``(v_d, w_d)`` (a straight line for
+    ``w_d = 0``, a circle of radius ``v_d / w_d`` otherwise).  The reference's pose at a
+    sampling instant is part of the measured state, so a cost in the error (2.39) is a cost in
+    the state (:class:`~thesislib.mpc.SampledDataMPC`'s running cost takes ``(q, u)`` only).
+
+    Parameters
+    ----------
+    v_d, w_d : float
+        Reference forward speed (m/s) and turn rate (rad/s).
+
+    Returns
+    -------
+    KinematicModel
+        Six states ``(x, y, theta, x_d, y_d, theta_d)``, the headings wrapped; two controls.
+
+    Raises
+    ------
+    ValueError
+        If ``v_d`` or ``w_d`` is not a finite number.
+
+    Examples
+    --------
+    >>> pair = tracking_pair(0.5, 0.0)
+    >>> pair.f([0, 0, 0, 1, 0, 0], [1.0, 0.0]).tolist()
+    [1.0, 0.0, 0.0, 0.5, 0.0, 0.0]
+    """
+    v_d, w_d = real_number(v_d, "v_d"), real_number(w_d, "w_d")
+    return KinematicModel("unicycle and its reference",
+                          ("x", "y", "theta", "x_d", "y_d", "theta_d"), ("v", "w"), _pair_rhs,
+                          parameters=(("v_d", v_d), ("w_d", w_d)),
+                          equation="(2.17), (2.33)-(2.35)",
+                          angles=(2, 5))
+
+
+def tracking_mpc(v_d: float = 0.5, w_d: float = 0.2,
+                 obstacle_slots: int = 0, delta: float = 0.2, Tp: float = 3.0,
+                 u_bound: float = 1.0, Q=(1.0, 1.0, 0.2), R=(0.1, 0.1),
+                 allowance: float = 0.02, solver: str = "fatrop",
+                 jit: bool | None = None) -> SampledDataMPC:
+    """The trajectory-tracking MPC of the unicycle, with room for disc obstacles, built once.
+
+    The running cost is ``e' Q e + u~' R u~`` on the tracking error (2.39),
+    ``e = tracking_error(q, q_d)``, and the inputs of (2.43), ``u~ = (v_d cos e3 - v,
+    w_d - w)``, which vanish on the reference; the terminal cost ``e' Pi e`` is the cost to go
+    of the sampled-data LQR of the linearised error model (2.44) with the same weights
+    (:func:`thesislib.lqr.sampled_data_lqr`).  The prediction model is :func:`tracking_pair`:
+    the reference's pose at the solve's time is part of the measured state.
+
+    Each of the ``obstacle_slots`` holds a disc (:func:`tracking_parameters`), a constraint at
+    every predicted sampling instant: :meth:`thesislib.obstacles.Disc.constraint` of the disc
+    where it will be at that instant (the solve's time plus ``k delta``), with the clearance
+    ``m_j = (u_bound + s_j) delta / 2 + allowance`` (within half an interval of a sampling
+    instant the robot and a disc of speed ``s_j`` close in by at most ``(u_bound + s_j)
+    delta / 2``).  The discs are parameters of the problem, so one optimiser (compiled once)
+    serves every scene.  With slots the fallback (past the last accepted plan) brakes to a
+    stop; without, it is the sampled-data LQR feedback of (2.43), clipped to the bounds.
+
+    Parameters
+    ----------
+    v_d : float, default 0.5
+        The reference's constant forward speed (m/s), not zero ((2.44) is not stabilisable for
+        a reference at rest); the default is :data:`TRACK_REFERENCE`'s.
+    w_d : float, default 0.2
+        The reference's constant turn rate (rad/s); the default is :data:`TRACK_REFERENCE`'s.
+    obstacle_slots : int, default 0
+        How many discs the problem has room for.
+    delta : float, default 0.2
+        Sampling time (s): twice chapter 6's, so that the horizon holds a detour in 15
+        intervals.
+    Tp : float, default 3.0
+        Prediction horizon (s), a multiple of ``delta``: long enough to see past a disc (with
+        a horizon that does not, the robot stops in front of it).
+    u_bound : float, default 1.0
+        ``|v|, |w| <= u_bound``.
+    Q : (float, float, float), default (1.0, 1.0, 0.2)
+        Weights of ``e1^2, e2^2, e3^2``, positive.
+    R : (float, float), default (0.1, 0.1)
+        Weights of ``u~1^2, u~2^2``, positive.
+    allowance : float, default 0.02
+        What a disc's clearance adds (m) to the between-samples bound, for the difference
+        between the optimiser's integrator and the plant.
+    solver : {"fatrop", "ipopt", "sqp", "rti"}, default "fatrop"
+        See :class:`~thesislib.mpc.SampledDataMPC`.
+    jit : bool or None, default None
+        Compile the problem (``None``: when a C compiler is found); see
+        :class:`~thesislib.mpc.SampledDataMPC`.
+
+    Returns
+    -------
+    SampledDataMPC
+        With ``build_options`` recording the arguments.
+
+    Raises
+    ------
+    ValueError
+        For a bad option or ``v_d = 0``.
+
+    Examples
+    --------
+    >>> from thesislib.mpc import run_mpc
+    >>> controller = tracking_mpc(0.5, 0.2, jit=False)
+    >>> run = run_mpc(controller, [0.2, -0.2, 0.3, 0.0, 0.0, 0.0], 8.0)
+    >>> bool(np.linalg.norm(tracking_error(run.q[-1, :3], run.q[-1, 3:])) < 0.01)
+    True
+    """
+    v_d, w_d = real_number(v_d, "v_d"), real_number(w_d, "w_d")
+    if v_d == 0:
+        raise ValueError("v_d must not be zero: the linearised error model (2.44) of a reference "
+                         "at rest is not stabilisable (Lemma 14 needs v_d != 0)")
+    slots = nonnegative_integer(obstacle_slots, "obstacle_slots")
+    delta, u_bound = positive_number(delta, "delta"), positive_number(u_bound, "u_bound")
+    allowance = nonnegative_number(allowance, "allowance")
+    Q = real_array(Q, "Q", shape=(3,))
+    R = real_array(R, "R", shape=(2,))
+    if np.any(Q <= 0) or np.any(R <= 0):
+        raise ValueError(f"Q and R must hold positive weights; got Q={Q.tolist()}, R={R.tolist()}")
+    A, B = linearized_error_model(v_d, w_d)
+    K, Pi, _ = sampled_data_lqr(A, B, np.diag(Q), np.diag(R), delta)
+
+    def cost(q, u, ops):
+        e = tracking_error(q[:3], q[3:6], ops)
+        u1, u2 = v_d * ops.cos(e[2]) - u[0], w_d - u[1]
+        return Q[0] * e[0] ** 2 + Q[1] * e[1] ** 2 + Q[2] * e[2] ** 2 + R[0] * u1**2 + R[1] * u2**2
+
+    def terminal_cost(q, ops):
+        e = tracking_error(q[:3], q[3:6], ops)
+        return sum(Pi[i, j] * e[i] * e[j] for i in range(3) for j in range(3))
+
+    def keep_clear(q, t, p, ops):
+        rows = []
+        for j in range(slots):
+            slot = p[_SLOT * j: _SLOT * (j + 1)]
+            rows.append(_DiscSlot(slot).constraint(q[:2], t, slot[5], ops))
+        return rows
+
+    def linear_feedback(q):
+        e = tracking_error(q[:3], q[3:6])
+        u1, u2 = -K @ e
+        return np.array([v_d * np.cos(e[2]) - u1, w_d - u2])
+
+    def brake(q):
+        return np.zeros(2)
+
+    optimizer = SampledDataMPC(
+        tracking_pair(v_d, w_d), cost, delta=delta, Tp=Tp, terminal_cost=terminal_cost,
+        fallback=brake if slots else linear_feedback, u_min=(-u_bound, -u_bound),
+        u_max=(u_bound, u_bound), timed_constraint=keep_clear if slots else None,
+        n_parameters=_SLOT * slots, solver=solver, jit=jit)
+    # recorded as stabilizer records its own, so that track can check options given beside it
+    optimizer.build_options = {  # type: ignore[attr-defined]
+        "v_d": v_d, "w_d": w_d, "obstacle_slots": slots, "delta": delta, "Tp": float(Tp),
+        "u_bound": u_bound, "Q": tuple(Q.tolist()), "R": tuple(R.tolist()),
+        "allowance": allowance, "solver": solver, "jit": optimizer.compiled}
+    return optimizer
+
+
+#: Parameters per obstacle slot of :func:`tracking_mpc`: centre (2), velocity (2), radius and
+#: the clearance kept from it.
+_SLOT = 6
+
+
+class _DiscSlot:
+    """One obstacle slot of :func:`tracking_mpc`: a disc whose centre, velocity and radius are
+    parameters of the NLP.  Its constraint is :meth:`Disc.constraint`'s own arithmetic, which
+    reads only these three attributes, applied to the symbols."""
+
+    def __init__(self, p):
+        self.centre, self.velocity, self.radius = (p[0], p[1]), (p[2], p[3]), p[4]
+
+    def constraint(self, position, t, clearance, ops):
+        return Disc.constraint(self, position, t, clearance, ops)  # type: ignore[arg-type]
+
+
+def tracking_parameters(optimizer: SampledDataMPC, obstacles=()) -> np.ndarray:
+    """The parameter vector of a :func:`tracking_mpc` optimiser's obstacle slots for discs.
+
+    Slot ``j`` holds ``(cx, cy, vx, vy, radius, m_j)`` with the clearance
+    ``m_j = (u_bound + speed) delta / 2 + allowance``; an unused slot holds a point at
+    (100, 100) m with no clearance, whose constraint ``-|p - c|^2 <= 0`` never binds.
+
+    Parameters
+    ----------
+    optimizer : SampledDataMPC
+        From :func:`tracking_mpc`.
+    obstacles : Disc or sequence of Disc, default ()
+        At most ``obstacle_slots`` discs.
+
+    Returns
+    -------
+    numpy.ndarray, shape (6 obstacle_slots,)
+
+    Raises
+    ------
+    ValueError
+        If ``optimizer`` does not come from :func:`tracking_mpc`, an obstacle is not a Disc, or
+        there are more discs than slots.
+    """
+    built = _tracking_options(optimizer)
+    discs = as_obstacles(obstacles, "obstacles", kinds=(Disc,))
+    slots = built["obstacle_slots"]
+    if len(discs) > slots:
+        raise ValueError(f"obstacles: {len(discs)} discs, but the optimizer has {slots} obstacle "
+                         f"slots; build it with tracking_mpc(obstacle_slots={len(discs)})")
+    rows = [(*d.parameters(), disc_clearance(optimizer, d)) for d in discs]
+    rows += [(_FAR, _FAR, 0.0, 0.0, 0.0, 0.0)] * (slots - len(discs))
+    return np.array(rows, dtype=float).reshape(_SLOT * slots)
+
+
+#: Where an unused obstacle slot's point sits (m): far from the scenes, near enough that its
+#: constraint stays well scaled.
+_FAR = 100.0
+
+
+def disc_clearance(optimizer: SampledDataMPC, disc: Disc) -> float:
+    """The clearance (m) a :func:`tracking_mpc` optimiser keeps from a disc at the sampling
+    instants: ``(u_bound + disc.speed) delta / 2 + allowance``.
+
+    Parameters
+    ----------
+    optimizer : SampledDataMPC
+        From :func:`tracking_mpc`.
+    disc : Disc
+
+    Returns
+    -------
+    float
+
+    Raises
+    ------
+    ValueError
+        If ``optimizer`` does not come from :func:`tracking_mpc` or ``disc`` is not a Disc.
+    """
+    built = _tracking_options(optimizer)
+    if not isinstance(disc, Disc):
+        raise ValueError(f"disc must be an obstacles.Disc; got {short(disc)}")
+    return (built["u_bound"] + disc.speed) * built["delta"] / 2 + built["allowance"]
+
+
+def _tracking_options(optimizer) -> dict:
+    built = getattr(optimizer, "build_options", None)
+    if not isinstance(optimizer, SampledDataMPC) or not isinstance(built, dict) or (
+            "obstacle_slots" not in built or "v_d" not in built):
+        raise ValueError(f"optimizer must come from tracking_mpc; got {short(optimizer)}")
+    return built
+
+
+class _SceneTracker:
+    """A :func:`tracking_mpc` optimiser bound to one scene's discs for one run (the Optimizer
+    protocol of :func:`~thesislib.mpc.run_mpc`)."""
+
+    def __init__(self, optimizer: SampledDataMPC, parameters: np.ndarray):
+        self._optimizer, self._parameters = optimizer, parameters
+        self.delta, self.model = optimizer.delta, optimizer.model
+        self.fallback_law, self.running_cost = optimizer.fallback_law, optimizer.running_cost
+        self.u_min, self.u_max = optimizer.u_min, optimizer.u_max
+
+    def solve(self, t: float, q, previous: Plan | None) -> Plan:
+        return self._optimizer.solve(t, q, previous, parameters=self._parameters)
+
+
+@dataclass(frozen=True)
+class ObstacleTrackingRun:
+    """A closed loop of :func:`track`: the robot tracking its reference among discs.
+
+    Attributes
+    ----------
+    t : numpy.ndarray, shape (K + 1,)
+        Sampling instants (s).
+    q, q_d : numpy.ndarray, shape (K + 1, 3)
+        Robot and reference poses at the sampling instants.
+    e : numpy.ndarray, shape (K + 1, 3)
+        Tracking error (2.39).
+    u : numpy.ndarray, shape (K, 2)
+        Applied ``(v, w)``.
+    fine_t : numpy.ndarray, shape (F,)
+        The plant simulation's instants (s).
+    fine_q, fine_q_d : numpy.ndarray, shape (F, 3)
+        Robot and reference on them.
+    obstacles : tuple of Disc
+    margins : tuple of float
+        The clearance (m) the optimiser keeps from each disc at the sampling instants.
+    min_clearance : float
+        Smallest distance (m) from the robot to a disc's boundary over the fine trajectory,
+        each disc where it is at that instant; ``inf`` without discs.
+    clearance_certificate : float
+        A lower bound of the clearance at every instant: over each fine step, the nearer end's
+        clearance less half the largest relative displacement in it (the applied ``|v|``, the
+        robot's planar speed, plus the disc's speed, times the step).  Positive: no contact.
+    fallback_steps : int
+        Steps where the optimiser (and its backup) failed.
+    bound_excess : float
+        How far an applied control lies outside ``|v|, |w| <= u_bound`` (0 if none).
+    mpc : MPCResult
+        The closed loop of :func:`thesislib.mpc.run_mpc` on the state ``(q, q_d)``.
+    """
+
+    t: np.ndarray
+    q: np.ndarray
+    q_d: np.ndarray
+    e: np.ndarray
+    u: np.ndarray
+    fine_t: np.ndarray = field(repr=False)
+    fine_q: np.ndarray = field(repr=False)
+    fine_q_d: np.ndarray = field(repr=False)
+    obstacles: tuple
+    margins: tuple
+    min_clearance: float
+    clearance_certificate: float
+    fallback_steps: int
+    bound_excess: float
+    mpc: MPCResult = field(repr=False)
+
+    @property
+    def collided(self) -> bool:
+        """Whether the certified clearance is not positive."""
+        return self.clearance_certificate <= 0
+
+
+def track(q0, t_final: float = 10.0, q_d0=(0.0, 0.0, 0.0), obstacles=None,
+          optimizer: SampledDataMPC | None = None, plant_substeps: int = 10,
+          **options) -> ObstacleTrackingRun:
+    """Track the reference of Section 2.3.2 by MPC among disc obstacles (Section 9.2).
+
+    The robot starts at ``q0``, the reference at ``q_d0`` and moves at the optimiser's
+    constant ``(v_d, w_d)``; the loop is :func:`thesislib.mpc.run_mpc` on
+    :func:`tracking_pair`, the plant simulated by ``plant_substeps`` RK4 steps per interval.
+    The obstacles are checked as :func:`~thesislib.unicycle_mpc.stabilize` checks them:
+    discs only, no more than a prebuilt optimiser's slots, options beside it that it was built
+    with, and a disc that covers the start (with its clearance) refused.  A disc that covers
+    the *reference* at some time is accepted: the robot must leave the reference and come back
+    to it.  (:func:`~thesislib.unicycle_mpc.stabilize` refuses a disc that comes near the goal,
+    which could then not be reached safely; a reference that runs through a disc is what
+    tracking among obstacles is about.)
+
+    Parameters
+    ----------
+    q0 : array_like, shape (3,)
+        Initial robot pose ``(x, y, theta)``.
+    t_final : float, default 10.0
+        Length of the run (s), a multiple of the sampling time.
+    q_d0 : array_like, shape (3,), default (0, 0, 0)
+        The reference's pose at ``t = 0``.
+    obstacles : Disc or sequence of Disc, optional
+        The discs, at rest or at constant velocity, known to the controller.
+    optimizer : SampledDataMPC, optional
+        From :func:`tracking_mpc`, built once for many runs; built here from ``options`` with
+        a slot per disc otherwise.
+    plant_substeps : int, default 10
+        RK4 steps per sampling interval of the plant simulation.
+    **options
+        The options of :func:`tracking_mpc` (``v_d``, ``w_d``, ``delta``, ``Tp``, ...); beside
+        an ``optimizer``, an option must equal what it was built with.
+
+    Returns
+    -------
+    ObstacleTrackingRun
+
+    Raises
+    ------
+    ValueError
+        For a bad pose or option, an unknown option or one that contradicts the prebuilt
+        ``optimizer``, an optimiser not from :func:`tracking_mpc` or with fewer slots than
+        discs, an obstacle that is not a Disc, or a disc that covers the start with its
+        clearance.
+
+    Examples
+    --------
+    >>> run = track([0.0, 0.0, 0.0], 6.0, obstacles=[Disc((1.2, 0.15), 0.15)], jit=False)
+    >>> run.collided, bool(run.min_clearance > 0.05)
+    (False, True)
+    """
+    q0 = unicycle.wrap(real_array(q0, "q0", shape=(3,)))
+    q_d0 = unicycle.wrap(real_array(q_d0, "q_d0", shape=(3,)))
+    unknown = set(options) - set(_TRACKING_OPTIONS)
+    if unknown:
+        raise ValueError(f"unknown options {sorted(unknown)}; track takes the options of "
+                         f"tracking_mpc: {', '.join(_TRACKING_OPTIONS)}")
+    discs = () if obstacles is None else as_obstacles(obstacles, "obstacles", kinds=(Disc,))
+    if optimizer is None:
+        optimizer = tracking_mpc(obstacle_slots=len(discs), **options)
+    else:
+        built = _tracking_options(optimizer)
+        for name, value in options.items():
+            given = tuple(value) if isinstance(value, list | tuple | np.ndarray) else value
+            if given != built[name]:
+                raise ValueError(f"{name}={value!r} contradicts the prebuilt optimizer, built with "
+                                 f"{name}={built[name]!r}; pass one or the other")
+    parameters = tracking_parameters(optimizer, discs)
+    plant_substeps = positive_integer(plant_substeps, "plant_substeps")
+    steps_of(t_final, optimizer.delta, "t_final", "delta")
+    margins = tuple(disc_clearance(optimizer, d) for d in discs)
+    for disc, margin in zip(discs, margins, strict=True):
+        if disc.distance(q0[:2], 0.0) <= margin:
+            raise ValueError(f"obstacles: {disc} covers the start {q0[:2].tolist()} (with the "
+                             f"clearance {margin:.3g} m); move the obstacle or the start")
+    loop = _SceneTracker(optimizer, parameters) if parameters.size else optimizer
+    run = run_mpc(loop, np.r_[q0, q_d0], t_final, plant_substeps=plant_substeps)
+    assert run.fine_q is not None and run.fine_t is not None
+    fine_q, fine_t = run.fine_q[:, :3], run.fine_t
+    if discs:
+        clearances = np.array([disc.distance(fine_q, fine_t) for disc in discs])
+        h = optimizer.delta / plant_substeps
+        speed = np.repeat(np.abs(run.u[:, 0]), plant_substeps)    # the unicycle's planar speed
+        slack = (speed[None, :] + np.array([d.speed for d in discs])[:, None]) * h / 2
+        ends = np.minimum(clearances[:, :-1], clearances[:, 1:])
+        least, certificate = float(clearances.min()), float(np.min(ends - slack))
+    else:
+        least = certificate = math.inf
+    return ObstacleTrackingRun(
+        t=run.t, q=run.q[:, :3], q_d=run.q[:, 3:], e=tracking_error(run.q[:, :3], run.q[:, 3:]),
+        u=run.u, fine_t=fine_t, fine_q=fine_q, fine_q_d=run.fine_q[:, 3:], obstacles=discs,
+        margins=margins, min_clearance=least, clearance_certificate=certificate,
+        fallback_steps=int(run.fallback.sum()), bound_excess=run.bound_excess, mpc=run)
+
+
+#: The options of :func:`tracking_mpc` that :func:`track` passes on.
+_TRACKING_OPTIONS = ("v_d", "w_d", "obstacle_slots", "delta", "Tp", "u_bound", "Q", "R",
+                     "allowance", "solver", "jit")
+
+
+@dataclass(frozen=True)
+class TrackingScene:
+    """A start, a reference and the discs in its way.
+
+    Attributes
+    ----------
+    q0, q_d0 : numpy.ndarray, shape (3,)
+        Robot and reference poses at ``t = 0``.
+    v_d, w_d : float
+        The reference's constant inputs.
+    obstacles : tuple of Disc
+    """
+
+    q0: np.ndarray
+    q_d0: np.ndarray
+    v_d: float
+    w_d: float
+    obstacles: tuple
+
+
+def random_tracking_scene(rng: np.random.Generator, n_static: int = 1, n_moving: int = 1,
+                          radius=(0.1, 0.2), offset: float = 0.05, speed=(0.1, 0.3),
+                          window=(2.0, 5.0), keep_clear: float = 0.3,
+                          reference=TRACK_REFERENCE, q0=None, q_d0=(0.0, 0.0, 0.0)
+                          ) -> TrackingScene:
+    """Draw discs across a reference trajectory at constant ``(v_d, w_d)``.
+
+    Each static disc sits where the reference is at a time drawn uniformly in ``window``,
+    moved up to ``offset`` aside (normal to the reference's heading); each moving disc crosses
+    the reference at right angles at the point and the time so drawn, at a speed drawn in
+    ``speed``.  So every disc covers the reference at some time.  A disc within
+    ``keep_clear`` of the start at ``t = 0`` is redrawn.
+
+    Parameters
+    ----------
+    rng : numpy.random.Generator
+    n_static, n_moving : int, default 1 and 1
+        Numbers of static and moving discs.
+    radius : (float, float), default (0.1, 0.2)
+        Range of the radii (m).
+    offset : float, default 0.05
+        Largest distance (m) of a static disc's centre from the reference.
+    speed : (float, float), default (0.1, 0.3)
+        Range of the moving discs' speeds (m/s).
+    window : (float, float), default (2.0, 5.0)
+        Range of the times (s) at which the reference meets a disc.
+    keep_clear : float, default 0.3
+        Distance (m) every disc keeps from the start at ``t = 0``.
+    reference : (float, float), default TRACK_REFERENCE
+        ``(v_d, w_d)``.
+    q0 : array_like, shape (3,), optional
+        The robot's start; default ``q_d0`` (on the reference).
+    q_d0 : array_like, shape (3,), default (0, 0, 0)
+        The reference's pose at ``t = 0``.
+
+    Returns
+    -------
+    TrackingScene
+
+    Raises
+    ------
+    ValueError
+        For bad input, or when 1000 draws place no disc clear of the start.
+    """
+    if not isinstance(rng, np.random.Generator):
+        raise ValueError(f"rng must be a numpy.random.Generator; got {short(rng)}")
+    n_static = nonnegative_integer(n_static, "n_static")
+    n_moving = nonnegative_integer(n_moving, "n_moving")
+    offset = nonnegative_number(offset, "offset")
+    keep_clear = nonnegative_number(keep_clear, "keep_clear")
+    v_d, w_d = real_array(reference, "reference", shape=(2,)).tolist()
+    q_d0 = unicycle.wrap(real_array(q_d0, "q_d0", shape=(3,)))
+    q0 = q_d0.copy() if q0 is None else unicycle.wrap(real_array(q0, "q0", shape=(3,)))
+    r_lo, r_hi = (positive_number(r, "radius") for r in radius)
+    s_lo, s_hi = (positive_number(s, "speed") for s in speed)
+    lo, hi = (positive_number(w, "window") for w in window)
+    for name, (a, b) in (("radius", (r_lo, r_hi)), ("speed", (s_lo, s_hi)), ("window", (lo, hi))):
+        if a > b:
+            raise ValueError(f"{name} must be an increasing pair; got ({a}, {b})")
+    discs: list[Disc] = []
+    for kind, count in (("static", n_static), ("moving", n_moving)):
+        for _ in range(count):
+            for _ in range(_SCENE_DRAWS):
+                when = rng.uniform(lo, hi)
+                x, y, theta = unicycle_exact(q_d0, v_d, w_d, [when])[0]
+                aside = np.array([-np.sin(theta), np.cos(theta)])
+                if kind == "static":
+                    disc = Disc((x, y) + rng.uniform(-offset, offset) * aside,
+                                rng.uniform(r_lo, r_hi))
+                else:
+                    velocity = rng.choice([-1.0, 1.0]) * rng.uniform(s_lo, s_hi) * aside
+                    disc = Disc((x, y) - when * velocity, rng.uniform(r_lo, r_hi),
+                                velocity=velocity)
+                if float(disc.distance(q0[:2], 0.0)) > keep_clear:
+                    discs.append(disc)
+                    break
+            else:
+                raise ValueError(f"{_SCENE_DRAWS} draws placed no {kind} disc keep_clear="
+                                 f"{keep_clear} m from the start; lower keep_clear")
+    return TrackingScene(q0=q0, q_d0=q_d0, v_d=float(v_d), w_d=float(w_d),
+                         obstacles=tuple(discs))
+
+
+@dataclass(frozen=True)
+class TrackingObstacleOutcome:
+    """What one tracking run among discs did, against the same run blind to them.
+
+    Attributes
+    ----------
+    min_clearance : float
+        Smallest distance (m) to a disc over the fine plant trajectory.
+    clearance_certificate : float
+        The lower bound at every instant (:class:`ObstacleTrackingRun`).
+    blind_clearance : float
+        Smallest distance (m) to a disc of the run whose controller ignores the discs
+        (negative: it drives through one).
+    fallback_steps : int
+        Steps where the optimiser failed and the loop fell back.
+    largest_error : float
+        Largest position error ``|(e1, e2)|`` (m) over the run: how far the robot left the
+        reference.
+    final_error : float
+        Largest position error (m) over the last ``settle`` seconds.
+    back : bool
+        Whether the robot is back on the reference at the end: position error within
+        ``tolerance`` and heading error within ``heading_tolerance`` over the last ``settle``
+        seconds.
+    passed : float
+        When (s) the obstacles are passed: the last instant at which the reference itself is
+        within a disc's margin (a robot on the reference would break a constraint).
+    recovery_time : float
+        From ``passed`` to the first sampling instant from which the error stays within the
+        tolerances to the end (s); ``inf`` if it never does.
+    bound_excess : float
+        How far an applied control lies outside the bounds (0 if none).
+    """
+
+    min_clearance: float
+    clearance_certificate: float
+    blind_clearance: float
+    fallback_steps: int
+    largest_error: float
+    final_error: float
+    back: bool
+    passed: float
+    recovery_time: float
+    bound_excess: float
+
+    @property
+    def collided(self) -> bool:
+        """Whether the certified clearance is not positive."""
+        return self.clearance_certificate <= 0
+
+
+def tracking_obstacle_run(scene: TrackingScene, optimizer: SampledDataMPC,
+                          t_final: float = 10.0, settle: float = 2.0, tolerance: float = 0.05,
+                          heading_tolerance: float = 0.1,
+                          blind: ObstacleTrackingRun | None = None) -> TrackingObstacleOutcome:
+    """Track a scene's reference among its discs (:func:`track`), and blind to them; score.
+
+    Parameters
+    ----------
+    scene : TrackingScene
+    optimizer : SampledDataMPC
+        From :func:`tracking_mpc`, for the scene's reference, with a slot per disc.
+    t_final : float, default 10.0
+        Length of the runs (s).
+    settle : float, default 2.0
+        The final window (s) in which the robot must be back on the reference.
+    tolerance : float, default 0.05
+        Position error (m) that counts as on the reference.
+    heading_tolerance : float, default 0.1
+        Heading error (rad) that counts as on the reference.
+    blind : ObstacleTrackingRun, optional
+        The run without discs from ``scene.q0`` along the scene's reference over ``t_final``
+        (the same optimiser), when computed once for many scenes of one start; run here
+        otherwise.
+
+    Returns
+    -------
+    TrackingObstacleOutcome
+
+    Raises
+    ------
+    ValueError
+        For bad input, an optimiser for another reference, or a ``blind`` run of another
+        start, reference or length.
+    """
+    if not isinstance(scene, TrackingScene):
+        raise ValueError(f"scene must be a TrackingScene; got {short(scene)}")
+    built = _tracking_options(optimizer)
+    if (built["v_d"], built["w_d"]) != (scene.v_d, scene.w_d):
+        raise ValueError(f"optimizer tracks (v_d, w_d) = ({built['v_d']}, {built['w_d']}), the "
+                         f"scene's reference ({scene.v_d}, {scene.w_d}); build it for the scene")
+    t_final = positive_number(t_final, "t_final")
+    settle = positive_number(settle, "settle")
+    tolerance = positive_number(tolerance, "tolerance")
+    heading_tolerance = positive_number(heading_tolerance, "heading_tolerance")
+    if settle > t_final:
+        raise ValueError(f"settle={settle} must not exceed t_final={t_final}")
+    run = track(scene.q0, t_final, scene.q_d0, obstacles=scene.obstacles, optimizer=optimizer)
+    if blind is None:
+        blind = track(scene.q0, t_final, scene.q_d0, optimizer=optimizer)
+    elif not (isinstance(blind, ObstacleTrackingRun) and blind.t.shape == run.t.shape
+              and np.allclose(blind.q[0], scene.q0) and np.allclose(blind.q_d, run.q_d)):
+        raise ValueError("blind must be the ObstacleTrackingRun of a run from scene.q0 along the "
+                         f"scene's reference over t_final={t_final} s")
+    blind_clearance = min((float(np.min(d.distance(blind.fine_q, blind.fine_t)))
+                           for d in scene.obstacles), default=math.inf)
+    distance = np.hypot(run.e[:, 0], run.e[:, 1])
+    within = (distance <= tolerance) & (np.abs(run.e[:, 2]) <= heading_tolerance)
+    covered = np.zeros(run.fine_t.shape, dtype=bool)
+    for disc, margin in zip(run.obstacles, run.margins, strict=True):
+        covered |= disc.distance(run.fine_q_d, run.fine_t) <= margin
+    passed = float(run.fine_t[np.flatnonzero(covered)[-1]]) if covered.any() else 0.0
+    outside = np.flatnonzero(~within)
+    since = 0 if outside.size == 0 else outside[-1] + 1
+    recovery = max(float(run.t[since]) - passed, 0.0) if since < len(run.t) else math.inf
+    final = run.t >= run.t[-1] - settle - 1e-9
+    return TrackingObstacleOutcome(
+        min_clearance=run.min_clearance, clearance_certificate=run.clearance_certificate,
+        blind_clearance=blind_clearance, fallback_steps=run.fallback_steps,
+        largest_error=float(distance.max()), final_error=float(distance[final].max()),
+        back=bool(within[final].all()), passed=passed, recovery_time=recovery,
+        bound_excess=run.bound_excess)
