@@ -117,8 +117,7 @@ def _class_arguments(cls) -> list[str]:
         signature = inspect.signature(cls)
     except (TypeError, ValueError):
         return []
-    return [name for name, p in signature.parameters.items()
-            if p.kind not in (p.VAR_POSITIONAL, p.VAR_KEYWORD)]
+    return list(signature.parameters)       # ``*names`` and ``**options`` as functions have
 
 
 @functools.cache
@@ -1087,6 +1086,8 @@ class RightParameters:
         First number.
     b : float, default 1.0
         Second number.
+    *more : float
+        Ignored.
 
     Attributes
     ----------
@@ -1094,7 +1095,7 @@ class RightParameters:
         ``a + b``.
     """
 
-    def __init__(self, a, b=1.0):
+    def __init__(self, a, b=1.0, *more):
         self.a, self.b = a, b
         self.total = a + b
 
