@@ -9,8 +9,8 @@ from scipy.linalg import expm
 
 from thesislib import formation as fm
 from thesislib.explicit import solve_online
-from thesislib.geometry import rotation_matrix
 from thesislib.models import unicycle_exact
+from thesislib.obstacles import Disc, Rectangle
 
 DESIGN = fm.FormationLayerDesign()
 
@@ -113,6 +113,29 @@ def test_tree_validation(edges, message):
         fm.Formation(vehicles=("a", "b", "c"), edges=edges)
 
 
+def test_targets_are_the_places_of_the_vehicles_for_a_reference_pose():
+    # the book's Figure 8.1 diamond (spacing 2 m), moved to x = 16: exact
+    np.testing.assert_array_equal(fm.Formation.diamond(spacing=2.0).targets((16.0, 0.0, 0.0)),
+                                  [[16.0, 0.0], [14.0, 2.0], [14.0, -2.0], [12.0, 0.0]])
+    # independently: each target seen from the reference pose is the vehicle's desired position
+    rng = np.random.default_rng(5)
+    shape = fm.Formation.v_shape(7, spacing=1.3)
+    for pose in rng.uniform([-10, -10, -4], [10, 10, 4], size=(20, 3)):
+        targets = shape.targets(pose)
+        assert targets.shape == (7, 2)
+        for vehicle, place in zip(shape.vehicles, targets, strict=True):
+            z = fm.relative_pose((*place, pose[2]), pose)
+            np.testing.assert_allclose(z, [*shape.desired_position(vehicle), 0.0], atol=1e-12)
+        # distances between the places do not depend on the pose (a rigid motion)
+        np.testing.assert_allclose(np.linalg.norm(targets[:, None] - targets[None], axis=2),
+                                   np.linalg.norm(shape.desired_positions()[:, None]
+                                                  - shape.desired_positions()[None], axis=2),
+                                   atol=1e-12)
+    for bad in ((0.0, 0.0), (0.0, 0.0, np.nan), "pose"):
+        with pytest.raises(ValueError, match="pose"):
+            shape.targets(bad)
+
+
 def test_tree_bad_input():
     with pytest.raises(ValueError, match="margin"):
         fm.Edge("ref", "a", (0, 0), (0.5, -1))
@@ -193,8 +216,13 @@ def test_design_bad_input():
         fm.zero_order_hold(np.eye(2), np.ones((2, 1)), 0.0)
     with pytest.raises(ValueError, match="control_weight"):
         fm.TrajectoryLayerDesign(control_weight=-1.0)
-    with pytest.raises(ValueError, match="radius"):
-        fm.CircularObstacle((0, 0), 0.0)
+    with pytest.raises(ValueError, match="loop must be a LoopOptions"):
+        fm.simulate(fm.Formation.diamond(), placement(fm.Formation.diamond()), (3, 0, 0), 1.0,
+                    loop={"trajectory_period": 2})
+    with pytest.raises(ValueError, match="align_at_goal needs stop_at_goal"):
+        fm.LoopOptions(stop_at_goal=False, align_at_goal=True)
+    with pytest.raises(ValueError, match="stop_at_goal"):
+        fm.LoopOptions(stop_at_goal=1)
 
 
 # --- the two-layer loop ------------------------------------------------------------------------
@@ -235,7 +263,7 @@ def test_seeded_run_keeps_the_boxes_and_reaches_the_goal(seeded_run):
 
 
 def test_obstacle_constraints_keep_every_vehicle_clear(diamond, laws):
-    obstacle = fm.CircularObstacle((8.0, 0.7), 0.5)
+    obstacle = Disc((8.0, 0.7), 0.5)
     run = fm.simulate(diamond, placement(diamond), goal=(16.0, 4.0, 0.245), t_final=14.0,
                       laws=laws, obstacles=[obstacle])
     assert run.obstacle_distance() > 0.0
@@ -250,6 +278,57 @@ def test_obstacle_constraints_keep_every_vehicle_clear(diamond, laws):
                                                  np.sin(theta) * c1 + np.cos(theta) * c2])
         distance = np.linalg.norm(slot - goal_frame_centre, axis=1)
         assert np.all(distance >= obstacle.radius + clearance - 1e-6)
+
+
+class Wall:
+    """An obstacle of the test's own: the half-plane ``y >= level`` (the protocol's methods)."""
+
+    moving = False
+
+    def __init__(self, level):
+        self.level = level
+
+    def distance(self, points, t=0.0):
+        return self.level - np.asarray(points, dtype=float)[..., 1]
+
+    def closest_approach(self, point, t_start, t_end):
+        return float(self.distance(point))
+
+    def segment_clearance(self, a, b, t_start=0.0, t_end=None):
+        return float(min(self.distance(a), self.distance(b)))
+
+    def meets(self, piece):
+        raise NotImplementedError
+
+    def bounding_box(self):
+        raise NotImplementedError
+
+    def constraint(self, position, t, clearance, ops=np):
+        return position[1] - (self.level - clearance)
+
+
+def test_the_trajectory_layer_takes_any_obstacle_of_the_protocol(diamond):
+    # a rectangle and a shape of the test's own, each through its own constraint
+    goal = (10.0, 0.0, 0.0)
+    slots = fm.formation_slots(diamond)
+    wall = Wall(3.5)
+    block = Rectangle(4.0, 5.0, -0.6, 3.0)
+    layer = fm.TrajectoryLayer(goal, fm.TrajectoryLayerDesign(jit=False), [block, wall], slots)
+    plan = layer.solve(0.0, (0.0, 0.0, 0.0))
+    assert plan.success
+    # the plan's slots, moved to the world, keep every clearance (measured by distance)
+    back = fm.relative_pose(np.zeros(3), goal)          # the world origin in the goal's frame
+    for q in plan.q[1:]:
+        world = fm.relative_pose(q, back)               # the reference's world pose
+        for c1, c2, clearance in slots:
+            place = world[:2] + np.array([[np.cos(world[2]), -np.sin(world[2])],
+                                          [np.sin(world[2]), np.cos(world[2])]]) @ (c1, c2)
+            assert float(block.distance(place)) >= clearance - 1e-6
+            assert float(wall.distance(place)) >= clearance - 1e-6
+    # the formation without the block would drive straight through it
+    free = fm.TrajectoryLayer(goal, fm.TrajectoryLayerDesign(jit=False)).solve(0.0, (0, 0, 0))
+    ahead = [fm.relative_pose(q, back)[:2] for q in free.q]
+    assert min(float(block.distance(p)) for p in ahead) < 0
 
 
 def test_simulate_bad_input(diamond, laws):
@@ -312,7 +391,7 @@ def test_a_prebuilt_trajectory_layer_cannot_drop_the_obstacles_or_change_the_goa
     layer = fm.TrajectoryLayer((3, 0, 0), slots=fm.formation_slots(diamond))
     with pytest.raises(ValueError, match="obstacles contradict the prebuilt trajectory_layer"):
         fm.simulate(diamond, start, (3, 0, 0), 6.0, laws=laws, trajectory_layer=layer,
-                    obstacles=[fm.CircularObstacle((1.5, 0.3), 0.4)])
+                    obstacles=[Disc((1.5, 0.3), 0.4)])
     with pytest.raises(ValueError, match="built for the goal"):
         fm.simulate(diamond, start, (3, 0, 0), 6.0, laws=laws,
                     trajectory_layer=fm.TrajectoryLayer((-3, 0, 0), slots=fm.formation_slots(diamond)))
@@ -343,11 +422,14 @@ def test_prebuilt_laws_cannot_bypass_the_wheel_limits_or_the_zones(diamond, laws
 def test_obstacles_covering_the_start_or_the_goal_are_refused(diamond, laws):
     start = fm.scattered_placement(diamond)
     with pytest.raises(ValueError, match="covers the start"):
-        fm.simulate(diamond, start, (3, 0, 0), 3.0, laws=laws, obstacles=[fm.CircularObstacle((0.0, 0.0),
-                                                                                              0.4)])
+        fm.simulate(diamond, start, (3, 0, 0), 3.0, laws=laws, obstacles=[Disc((0.0, 0.0), 0.4)])
     with pytest.raises(ValueError, match="covers the goal"):
-        fm.simulate(diamond, start, (3, 0, 0), 3.0, laws=laws, obstacles=[fm.CircularObstacle((3.0, 0.0),
-                                                                                              0.4)])
+        fm.simulate(diamond, start, (3, 0, 0), 3.0, laws=laws, obstacles=[Disc((3.0, 0.0), 0.4)])
+    with pytest.raises(ValueError, match="covers the goal"):     # a rectangle, by its distance
+        fm.simulate(diamond, start, (3, 0, 0), 3.0, laws=laws,
+                    obstacles=[Rectangle(1.0, 2.0, 1.5, 2.5)])
+    with pytest.raises(ValueError, match=r"obstacles\[0\] must be an obstacle"):
+        fm.simulate(diamond, start, (3, 0, 0), 3.0, laws=laws, obstacles=[((8.0, 0.7), 0.5)])
 
 
 def test_run_goal_does_not_share_memory_with_the_argument(diamond, laws):
@@ -363,13 +445,11 @@ def test_run_goal_does_not_share_memory_with_the_argument(diamond, laws):
     (lambda F: fm.formation_laws(F, forbidden_zones={"A": (np.array([[1.0, 0, 0], [-1, 0, 0]]),
                                                            np.array([-100.0, -100.0]))}), "infeasible"),
     (lambda F: fm.Formation("AB", ()), "vehicles"),
-    (lambda F: fm.CircularObstacle((0, 0), "1"), "radius"),
-    (lambda F: fm.CircularObstacle((0, 1j), 1.0), "centre"),
     (lambda F: fm.simulate(F, {"L": (0, 0, 1j), "A": (0, 0, 0), "B": (0, 0, 0), "C": (0, 0, 0)},
                            (1, 0, 0), 1.0), "q0s"),
     (lambda F: fm.simulate(F, fm.scattered_placement(F), (1, 0, 0), None), "t_final"),
-    (lambda F: fm.simulate(F, fm.scattered_placement(F), (1, 0, 0), 1.0, plant_substeps=2.5),
-     "plant_substeps"),
+    (lambda F: fm.simulate(F, fm.scattered_placement(F), (1, 0, 0), 1.0,
+                           loop=fm.LoopOptions(plant_substeps=2.5)), "plant_substeps"),
     (lambda F: fm.simulate(F, fm.scattered_placement(F), (1, 0, 0), 1.0, progress=3), "progress"),
     (lambda F: fm.zero_order_hold([[0.0]], [[1.0]], "0.1"), "h"),
 ])
@@ -385,7 +465,7 @@ def test_final_alignment_removes_the_frozen_lateral_errors():
     goal = np.array([16.0, 4.0, 0.245])
     frozen = fm.simulate(diamond, q0s, goal, 30.0, laws=laws, check_online=False)
     aligned = fm.simulate(diamond, q0s, goal, 30.0, laws=laws, check_online=False,
-                          align_at_goal=True)
+                          loop=fm.LoopOptions(align_at_goal=True))
     before = max(np.hypot(*frozen.vehicles[v].error[-1, :2]) for v in diamond.order)
     after = max(np.hypot(*aligned.vehicles[v].error[-1, :2]) for v in diamond.order)
     assert before > 0.2          # (7.13) at v_n = 0 cannot remove them
@@ -417,7 +497,7 @@ def test_period_one_with_a_reused_layer_is_the_loop_of_every_sample(diamond, law
     layer = fm.TrajectoryLayer(GOAL, slots=fm.formation_slots(diamond))
     for _ in range(2):   # the same layer twice: a reused layer carries nothing over
         run = fm.simulate(diamond, placement(diamond), GOAL, 20.0, laws=laws, trajectory_layer=layer,
-                          trajectory_period=1)
+                          loop=fm.LoopOptions(trajectory_period=1))
         assert run.trajectory_period == 1
         np.testing.assert_array_equal(run.reference, seeded_run.reference)
         np.testing.assert_array_equal(run.u_reference, seeded_run.u_reference)
@@ -432,7 +512,7 @@ def test_period_one_with_a_reused_layer_is_the_loop_of_every_sample(diamond, law
 def held_run(diamond, laws):
     layer = RecordingLayer(GOAL, slots=fm.formation_slots(diamond))
     run = fm.simulate(diamond, placement(diamond), GOAL, 6.0, laws=laws, trajectory_layer=layer,
-                      trajectory_period=5, check_online=False)
+                      loop=fm.LoopOptions(trajectory_period=5), check_online=False)
     return run, layer.plans
 
 
@@ -484,7 +564,8 @@ def test_transmitted_bytes_count_the_arrays_the_vehicles_receive(diamond, held_r
 @pytest.mark.parametrize("period", [0, 2.5, "5", 33, True])
 def test_trajectory_period_is_checked(diamond, laws, period):
     with pytest.raises(ValueError, match="trajectory_period"):
-        fm.simulate(diamond, placement(diamond), GOAL, 1.0, laws=laws, trajectory_period=period)
+        fm.simulate(diamond, placement(diamond), GOAL, 1.0, laws=laws,
+                    loop=fm.LoopOptions(trajectory_period=period))
 
 
 def test_transmitted_bytes_refuses_what_it_cannot_count(diamond, laws, seeded_run):
@@ -493,8 +574,8 @@ def test_transmitted_bytes_refuses_what_it_cannot_count(diamond, laws, seeded_ru
     with pytest.raises(ValueError, match="run must carry"):
         fm.transmitted_bytes(dataclasses.replace(seeded_run, messages={}))
     # every vehicle at its place of the goal's formation: the layer stops at the first sample
-    at_goal = {v: (*(np.array(GOAL[:2]) + rotation_matrix(GOAL[2]) @ diamond.desired_position(v)),
-                   GOAL[2]) for v in diamond.vehicles}
+    at_goal = {v: (*place, GOAL[2]) for v, place in zip(diamond.vehicles, diamond.targets(GOAL),
+                                                         strict=True)}
     parked = fm.simulate(diamond, at_goal, GOAL, 0.2, laws=laws, reference_start=GOAL)
     assert parked.arrival_time == 0.0
     with pytest.raises(ValueError, match="no sample was steered"):

@@ -142,7 +142,7 @@ def test_formation_refuses_an_obstacle_inside_the_clearance_at_the_start():
     form = formation.Formation.diamond()
     q0 = formation.scattered_placement(form)
     x, y, th = q0["L"]
-    obstacle = formation.CircularObstacle((x + 0.35 * math.cos(th), y + 0.35 * math.sin(th)), 0.2)
+    obstacle = Disc((x + 0.35 * math.cos(th), y + 0.35 * math.sin(th)), 0.2)
     with pytest.raises(ValueError, match="inside the clearance"):
         formation.simulate(form, q0, (8.0, 0.0, 0.0), 10.0, check_online=False,
                            obstacles=[obstacle], trajectory=formation.TrajectoryLayerDesign(jit=False))
@@ -151,7 +151,7 @@ def test_formation_refuses_an_obstacle_inside_the_clearance_at_the_start():
 def test_formation_fallback_among_obstacles_stops_instead_of_k_aux():
     form = formation.Formation.diamond()
     q0 = formation.scattered_placement(form)
-    obstacle = formation.CircularObstacle((4.0, 1.5), 0.4)
+    obstacle = Disc((4.0, 1.5), 0.4)
     layer = formation.TrajectoryLayer((10.0, 0.0, 0.0), formation.TrajectoryLayerDesign(jit=False),
                                       [obstacle], formation.formation_slots(form))
     assert layer.fallback_law(np.array([1.0, 0.0, 0.0])).tolist() == [0.0, 0.0]
@@ -279,16 +279,6 @@ def test_a_creep_speed_beyond_u_bound_is_refused():
         stabilizer(u_bound=0.05, jit=False)
 
 
-def test_trajectory_layer_running_cost_agrees_on_numpy_and_casadi():
-    import casadi as ca
-
-    layer = formation.TrajectoryLayer((8.0, 1.0, 0.5), formation.TrajectoryLayerDesign(jit=False))
-    q, u = np.array([1.0, -2.0, 3.0]), np.array([0.3, -0.2])
-    qs, us = ca.SX.sym("q", 3), ca.SX.sym("u", 2)
-    symbolic = ca.Function("L", [qs, us], [layer.running_cost(qs, us, ca)])
-    assert float(symbolic(q, u)) == pytest.approx(layer.running_cost(q, u, np), rel=1e-12)
-
-
 def test_formations_refuse_two_vehicles_on_one_place():
     with pytest.raises(ValueError, match="one place"):
         formation.Formation(("A", "B"), (formation.Edge("ref", "A", (1.0, 0.0)),
@@ -350,8 +340,7 @@ def test_formation_on_random_obstacles_keeps_the_wheel_limits_and_the_obstacles(
     q0 = formation.scattered_placement(form, seed=seed + 1)
     goal = (10.0, 0.0, 0.0)
     # a disc across the way, clear of the start's slots and of the goal's
-    obstacle = formation.CircularObstacle((rng.uniform(3.5, 5.0), rng.uniform(-0.8, 0.8)),
-                                          rng.uniform(0.2, 0.4))
+    obstacle = Disc((rng.uniform(3.5, 5.0), rng.uniform(-0.8, 0.8)), rng.uniform(0.2, 0.4))
     run = formation.simulate(form, q0, goal, 14.0, check_online=False, obstacles=[obstacle],
                              trajectory=formation.TrajectoryLayerDesign(jit=False))
     bound = formation.TrajectoryLayerDesign().bound
