@@ -115,9 +115,9 @@ def test_safety_review_reproducers(call, argument):
 def test_a_model_the_test_problem_is_not_stated_for_is_refused():
     # L (5.7) and the terminal cost read (x, y, theta): a four-state car would be optimised for
     # a cost of its first three states and reported as solved
-    with pytest.raises(ValueError, match="model must have the unicycle's pose"):
+    with pytest.raises(ValueError, match="stated for the unicycle's pose"):
         ocp.DirectMethod(model=models.car_like(), N=10)
-    with pytest.raises(ValueError, match="model must have the unicycle's pose"):
+    with pytest.raises(ValueError, match="stated for the unicycle's pose"):
         ocp.DirectMethod(model=models.double_integrator, N=10, u_min=(-1,), u_max=(1,))
     mismatched = ocp.DirectMethod(model=models.mismatched_unicycle(radius_ratio=1.1), N=10)
     assert mismatched.model.n == 3

@@ -45,6 +45,11 @@ class TargetSet:
         Radius (m) of the position ball.
     heading : float, default 0.1
         Bound (rad) on the wrapped heading.
+
+    Raises
+    ------
+    ValueError
+        If ``radius`` or ``heading`` is not a positive number.
     """
 
     radius: float = 0.05
@@ -65,6 +70,11 @@ class TargetSet:
         Returns
         -------
         bool
+
+        Raises
+        ------
+        ValueError
+            If ``q`` is not three finite numbers.
         """
         x, y, theta = _state(q)
         return bool(np.hypot(x, y) <= self.radius and abs(wrap_angle(theta)) <= self.heading)
@@ -111,6 +121,11 @@ class KAuxParameters:
     w_max : float, default 1.0
         Bound on ``|w|`` (rad/s): ``-(pi/4) a`` reaches ``pi^2/4`` for a heading error ``a``
         of ``pi``, so ``w`` is clipped to ``[-w_max, w_max]``.
+
+    Raises
+    ------
+    ValueError
+        If ``gain``, ``creep_speed``, ``target_radius`` or ``w_max`` is not a positive number.
     """
 
     gain: float = np.pi / 4
@@ -121,11 +136,6 @@ class KAuxParameters:
     def __post_init__(self):
         for name in ("gain", "creep_speed", "target_radius", "w_max"):
             object.__setattr__(self, name, positive_number(getattr(self, name), name))
-
-
-def _wrap(angle: float) -> float:
-    """Scalar wrap to (-pi, pi] (same convention as geometry.wrap_angle)."""
-    return math.pi - (math.pi - angle) % (2.0 * math.pi)
 
 
 def _phi(x: float, y: float) -> float:
@@ -150,9 +160,9 @@ def k_aux_scalar(x: float, y: float, theta: float,
     """
     p = parameters
     if math.hypot(x, y) <= p.target_radius:
-        v, error = 0.0, _wrap(theta)
+        v, error = 0.0, wrap_angle(float(theta))
     else:
-        v, error = p.creep_speed, _wrap(theta - _phi(x, y))
+        v, error = p.creep_speed, wrap_angle(float(theta - _phi(x, y)))
     return v, min(max(-p.gain * error, -p.w_max), p.w_max)
 
 
@@ -179,13 +189,14 @@ def k_aux(q, parameters: KAuxParameters = KAuxParameters()) -> np.ndarray:
     -------
     numpy.ndarray, shape (2,)
         The control ``(v, w)``.
+
+    Raises
+    ------
+    ValueError
+        If ``q`` is not three finite numbers.
     """
     x, y, theta = _state(q)
     return np.array(k_aux_scalar(float(x), float(y), float(theta), parameters))
-
-
-def _wrap_casadi(angle):
-    return ca.atan2(ca.sin(angle), ca.cos(angle))
 
 
 def k_aux_casadi(q, parameters: KAuxParameters = KAuxParameters()):
@@ -210,8 +221,8 @@ def k_aux_casadi(q, parameters: KAuxParameters = KAuxParameters()):
     x, y, theta = q[0], q[1], q[2]
     r2 = x**2 + y**2
     inside = r2 <= p.target_radius**2
-    far_error = _wrap_casadi(theta - ca.atan2(-y, -x))
-    error = ca.if_else(inside, _wrap_casadi(theta), far_error)
+    far_error = wrap_angle(theta - ca.atan2(-y, -x), ca)
+    error = ca.if_else(inside, wrap_angle(theta, ca), far_error)
     w = ca.fmin(ca.fmax(-p.gain * error, -p.w_max), p.w_max)
     v = ca.if_else(inside, 0.0, p.creep_speed)
     return ca.vertcat(v, w)
@@ -233,6 +244,11 @@ def k_aux_law(parameters: KAuxParameters = KAuxParameters()):
     -------
     callable
         ``law(q, ops=numpy) -> (v, w)``.
+
+    Raises
+    ------
+    ValueError
+        If ``parameters`` is not a :class:`KAuxParameters`.
     """
     if not isinstance(parameters, KAuxParameters):
         raise ValueError(f"parameters must be a KAuxParameters; got {parameters!r}")
@@ -269,6 +285,11 @@ def default_sigma_aux(q, target: TargetSet = TargetSet(), facing_tolerance: floa
     -------
     numpy.ndarray, shape (2,)
         ``(sigma_1, sigma_2)``.
+
+    Raises
+    ------
+    ValueError
+        If ``q`` is not three finite numbers.
     """
     x, y, theta = (float(v) for v in _state(q))
     return np.array(_sigma_aux_scalar(x, y, theta, target.radius, facing_tolerance))
@@ -276,9 +297,9 @@ def default_sigma_aux(q, target: TargetSet = TargetSet(), facing_tolerance: floa
 
 def _sigma_aux_scalar(x, y, theta, radius, facing_tolerance):
     r = math.hypot(x, y)
-    a = _wrap(theta - _phi(x, y))
+    a = wrap_angle(float(theta - _phi(x, y)))
     sigma_1 = min(r - radius, math.cos(a) - math.cos(facing_tolerance))
-    sigma_2 = -a if r > radius else -_wrap(theta)
+    sigma_2 = -a if r > radius else -wrap_angle(float(theta))
     return sigma_1, sigma_2
 
 
@@ -307,6 +328,13 @@ class BangBangFeedback:
         Include the fixed part ``sigma_aux`` of (5.15); without it ``sigma = Lambda [1; q]``,
         the pure switching surfaces for which scaling a row of Lambda by a positive number
         changes nothing (Section 5.3's normalisation argument).
+
+    Raises
+    ------
+    ValueError
+        If ``u_min`` or ``u_max`` is not two finite numbers or ``u_min > u_max``, ``target`` is
+        not a :class:`TargetSet`, ``facing_tolerance`` is not a positive number, or ``with_aux``
+        is not a bool.
     """
 
     u_min: tuple[float, float] = (0.0, -1.0)
@@ -346,6 +374,11 @@ class BangBangFeedback:
         Returns
         -------
         numpy.ndarray, shape (2,)
+
+        Raises
+        ------
+        ValueError
+            If ``q`` is not three finite numbers or ``Lambda`` not a finite 2 x 4 matrix.
         """
         Lambda = self._lambda(Lambda)
         q = _state(q)
@@ -376,7 +409,7 @@ class BangBangFeedback:
             ``(v, w)``.
         """
         t = self.target
-        if math.hypot(x, y) <= t.radius and abs(_wrap(theta)) <= t.heading:
+        if math.hypot(x, y) <= t.radius and abs(wrap_angle(float(theta))) <= t.heading:
             return 0.0, 0.0
         s1, s2 = (_sigma_aux_scalar(x, y, theta, t.radius, self.facing_tolerance)
                   if self.with_aux else (0.0, 0.0))
@@ -419,6 +452,12 @@ def normalize_switching_parameters(Lambda) -> tuple[np.ndarray, np.ndarray]:
         ``Lambda_j / |lambda_j0|`` for the rows with ``lambda_j0 != 0``, the other rows as given.
     scales : numpy.ndarray, shape (m,)
         The positive factors applied (1 for rows left alone).
+
+    Raises
+    ------
+    ValueError
+        If ``Lambda`` is not a finite matrix with a constant column and at least one state
+        column.
     """
     Lambda = real_array(Lambda, "Lambda", ndim=2)
     if Lambda.shape[1] < 2:

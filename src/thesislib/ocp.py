@@ -29,14 +29,22 @@ from __future__ import annotations
 
 import functools
 import math
+from collections.abc import Callable
 from dataclasses import dataclass, field
 
 import casadi as ca
 import numpy as np
 
-from ._validate import nonnegative_integer, positive_integer, positive_number, real_array
+from ._validate import (
+    callable_or_none,
+    check_law,
+    nonnegative_integer,
+    positive_integer,
+    positive_number,
+    real_array,
+)
 from .feedback import KAuxParameters, k_aux
-from .models import KinematicModel, rk4_step, unicycle
+from .models import KinematicModel, cost_interval, unicycle
 from .nlp import NLPConstraints, NLPSolver, check_solver
 
 __all__ = [
@@ -275,12 +283,19 @@ class DirectMethod:
     u_min, u_max : sequence of float
         Control bounds, enforced at every grid interval.
     model : KinematicModel
-        The plant (default: the unicycle (5.1)). The test problem's L (5.7), terminal cost (5.8)
-        and k_aux guess are stated for a pose ``(x, y, theta)`` and two controls, so the model
-        must have them (for example the plants of :func:`~thesislib.models.mismatched_unicycle`
-        or the car with a curvature input).
+        The plant (default: the unicycle (5.1)).
+    running_cost : callable, default :func:`running_cost`
+        ``running_cost(q, u, ops)``, the L of the Bolza problem; the default is the thesis' L
+        (5.5), stated for a pose ``(x, y, theta)``.
+    terminal_cost : callable, optional
+        ``terminal_cost(q, ops)``, the W of the Bolza problem; default the thesis' W (5.6),
+        :func:`terminal_cost` with ``smoothing``.  With the thesis' L and W the model must
+        have the unicycle's pose ``(x, y, theta)`` (theta its only angle) and two controls
+        (the unicycle, the plants of :func:`~thesislib.models.mismatched_unicycle`, the car
+        with a curvature input); another model needs its own costs.
     kaux_parameters : KAuxParameters
-        The k_aux that produces the initial guess (5.10)/(5.12).
+        The k_aux that produces the initial guess (5.10)/(5.12) on such a pose model; on other
+        models the guess is the control closest to zero within the bounds.
     solver : {"ipopt", "fatrop", "sqp"}, default "ipopt"
         The NLP solver (:mod:`thesislib.nlp`); FATROP needs piecewise-constant controls posed
         simultaneously (the stage structure).  The real-time iteration ``"rti"`` is for MPC
@@ -288,21 +303,41 @@ class DirectMethod:
     solver_options : dict, optional
         Extra options of the solver itself (``{"max_iter": 500}`` for IPOPT, ...).
     smoothing : float
-        See :func:`terminal_cost`.
+        See :func:`terminal_cost` (used by the default W only).
     polynomial_basis : {"scaled", "raw"}
         Monomials in ``t / T`` (default) or in ``t`` as printed in (5.13).
 
     Raises
     ------
     ValueError
-        On an unknown option, a malformed number or bound, ``solver="rti"``, or a model
-        without the unicycle's pose and two controls.
+        On an unknown option, a malformed number or bound, ``solver="rti"``, the thesis' L or W
+        on a model without the unicycle's pose and two controls, or a cost that does not fit
+        the model (it indexes a state or control the model lacks, or does not return one
+        number).
+    TypeError
+        For a cost that is not called as ``running_cost(q, u, ops)`` or
+        ``terminal_cost(q, ops)`` (the library's ``ops`` convention).
+
+    Examples
+    --------
+    The test problem with the thesis' costs, and a cost of one's own on the same grid:
+
+    >>> method = DirectMethod("piecewise_constant", T=4.0, N=20, integrator="rk4")
+    >>> bool(method.solve(TEST_PROBLEM_Q0).success)
+    True
+    >>> def effort(q, u, ops):
+    ...     return q[0] ** 2 + q[1] ** 2 + 0.1 * (u[0] ** 2 + u[1] ** 2)
+    >>> own = DirectMethod("piecewise_constant", T=4.0, N=20, integrator="rk4",
+    ...                    running_cost=effort, terminal_cost=lambda q, ops: 10 * q[1] ** 2)
+    >>> bool(own.solve(TEST_PROBLEM_Q0).success)
+    True
     """
 
     def __init__(self, parameterization: str = "piecewise_constant", T: float = 20.0,
                  N: int = 100, integrator: str = "euler", formulation: str | None = None,
                  degree: int = 3, u_min=(-1.0, -1.0), u_max=(1.0, 1.0),
-                 model: KinematicModel = unicycle,
+                 model: KinematicModel = unicycle, running_cost: Callable = running_cost,
+                 terminal_cost: Callable | None = None,
                  kaux_parameters: KAuxParameters = KAuxParameters(),
                  solver: str = "ipopt", solver_options: dict | None = None,
                  smoothing: float = 1e-10,
@@ -321,14 +356,10 @@ class DirectMethod:
         degree = nonnegative_integer(degree, "degree")
         if not isinstance(model, KinematicModel):
             raise ValueError(f"model must be a KinematicModel; got {model!r}")
-        if model.n != 3 or model.m != 2 or tuple(model.angles) != (2,):
-            # L (5.7), the terminal cost (5.8) and the k_aux guess are functions of a pose
-            # (x, y, theta) and two controls: another model would be solved for a cost that
-            # means nothing for it, and reported as a success
-            raise ValueError(
-                f"model must have the unicycle's pose (x, y, theta), theta its only angle, and "
-                f"two controls: the test problem (5.7) is stated for them; {model.name} has "
-                f"n={model.n}, m={model.m}, angles={tuple(model.angles)}")
+        if not (np.isfinite(smoothing) and smoothing >= 0):
+            raise ValueError(f"smoothing must be a non-negative number; got {smoothing!r}")
+        self.running_cost, self.terminal_cost = _costs(model, running_cost, terminal_cost,
+                                                       smoothing)
         self.u_min = real_array(u_min, "u_min", finite=False)
         self.u_max = real_array(u_max, "u_max", finite=False)
         if self.u_min.shape != (model.m,) or self.u_max.shape != (model.m,):
@@ -358,16 +389,17 @@ class DirectMethod:
     # Building
     # ------------------------------------------------------------------------------------
     def _build_step(self) -> ca.Function:
-        """One grid step of the augmented (Mayer) dynamics [q; z]' = [f(q, u); L(q, u)]."""
+        """One grid step of the augmented (Mayer) dynamics [q; z]' = [f(q, u); L(q, u)]: an
+        Euler step, or the library's one RK4 interval (:func:`~thesislib.models.cost_interval`)."""
         n, m, h = self.model.n, self.model.m, self.h
         x = ca.SX.sym("x", n + 1)
         u = ca.SX.sym("u", m)
-
-        def rhs(state):
-            q = state[:n]
-            return ca.vertcat(self.model.f_casadi(q, u), running_cost(q, u, ca))
-
-        x_next = x + h * rhs(x) if self.integrator == "euler" else rk4_step(rhs, x, h)
+        q = x[:n]
+        if self.integrator == "euler":
+            x_next = x + h * ca.vertcat(self.model.f_casadi(q, u), self.running_cost(q, u, ca))
+        else:
+            q_next, cost = cost_interval(self.model, self.running_cost, h)(q, u)
+            x_next = ca.vertcat(q_next, x[n] + cost)
         return ca.Function("step", [x, u], [x_next])
 
     def _n_parameters(self) -> int:
@@ -428,7 +460,7 @@ class DirectMethod:
             if self.parameterization != "piecewise_constant":   # bounds at the grid points
                 constraints.between(u_k, self.u_min, self.u_max)
             state = X[:, k + 1] if simultaneous else x_next
-        objective = state[n] + terminal_cost(state[:n], ca, self.smoothing)
+        objective = state[n] + self.terminal_cost(state[:n], ca)
         self._trajectory = ca.Function("trajectory", [w, q0], [
             X if simultaneous else self._replay_symbolic(P, q0), ca.horzcat(*controls)])
         self._replay_parameters = ca.Function("replay", [P, q0], [self._replay_symbolic(P, q0)])
@@ -495,7 +527,8 @@ class DirectMethod:
         return states
 
     def kaux_guess(self, q0):
-        """The initial guess of the thesis: k_aux applied at the grid points (5.10)/(5.12).
+        """The initial guess of the thesis: k_aux applied at the grid points (5.10)/(5.12) (on a
+        model without the unicycle's pose: the control closest to zero within the bounds).
 
         Parameters
         ----------
@@ -510,9 +543,11 @@ class DirectMethod:
         states = np.empty((self.N + 1, self.model.n + 1))
         states[0] = np.r_[q0, 0.0]
         controls = np.empty((self.N, self.model.m))
+        pose = _is_pose_model(self.model)
         for k in range(self.N):
-            controls[k] = np.clip(k_aux(states[k, :3], self.kaux_parameters), self.u_min,
-                                  self.u_max)
+            u = (k_aux(states[k, :3], self.kaux_parameters) if pose
+                 else np.zeros(self.model.m))
+            controls[k] = np.clip(u, self.u_min, self.u_max)
             states[k + 1] = np.asarray(self._step(states[k], controls[k])).ravel()
         return controls, states
 
@@ -536,9 +571,10 @@ class DirectMethod:
             # Least-squares fit of the k_aux controls (step 1(b) of the algorithm of (5.13)).
             return fit_polynomial(self.t[:-1], controls, self.degree,
                                   self.polynomial_scale).ravel(order="F")
-        regressors = np.column_stack([states[:-1, :3], np.ones(self.N)])
+        n = self.model.n
+        regressors = np.column_stack([states[:-1, :n], np.ones(self.N)])
         coefficients, *_ = np.linalg.lstsq(regressors, controls, rcond=None)
-        K, F = coefficients[:3].T, coefficients[3]
+        K, F = coefficients[:n].T, coefficients[n]
         return np.r_[K.ravel(order="F"), F]
 
     def _decision_vector(self, q0, parameters) -> np.ndarray:
@@ -567,6 +603,11 @@ class DirectMethod:
         Returns
         -------
         numpy.ndarray, shape (N, m)
+
+        Raises
+        ------
+        ValueError
+            If ``q0`` does not have ``n`` finite entries.
         """
         q0 = _initial_state(q0, self.model.n)
         parameters = np.asarray(parameters, dtype=float).ravel()
@@ -586,10 +627,15 @@ class DirectMethod:
         Returns
         -------
         float
+
+        Raises
+        ------
+        ValueError
+            If ``q0`` does not have ``n`` finite entries.
         """
         q0 = _initial_state(q0, self.model.n)
         states = self._states_from_parameters(q0, np.asarray(parameters, dtype=float))
-        return float(states[-1, -1] + terminal_cost(states[-1, :3], np, self.smoothing))
+        return float(states[-1, -1] + self.terminal_cost(states[-1, : self.model.n], np))
 
     def solve(self, q0, initial_parameters=None) -> OCPResult:
         """Solve from ``q0``.
@@ -606,6 +652,12 @@ class DirectMethod:
         OCPResult
             ``cost`` is NaN when the solver did not return a finite point (``success`` is then
             False).
+
+        Raises
+        ------
+        ValueError
+            If ``q0`` does not have ``n`` finite entries, or ``initial_parameters`` is not finite
+            or has the wrong number of entries.
         """
         q0 = _initial_state(q0, self.model.n, self.model)
         parameters0 = (self.guess_parameters(q0) if initial_parameters is None
@@ -632,12 +684,15 @@ class DirectMethod:
         )
 
 
-def continuous_cost(q0, t, controls, substeps: int = 50, model: KinematicModel = unicycle):
+def continuous_cost(q0, t, controls, substeps: int = 50, model: KinematicModel = unicycle,
+                    running_cost: Callable = running_cost,
+                    terminal_cost: Callable | None = None):
     """Cost of piecewise-constant controls on the *continuous* problem (5.7).
 
     The controls are held on the intervals of the grid ``t`` and the plant is integrated with
-    ``substeps`` RK4 steps per interval, so results on different grids and integrators can be
-    compared on the same footing.
+    ``substeps`` RK4 steps per interval (:func:`~thesislib.models.cost_interval`, the library's
+    one interval of ``[f; L]``), so results on different grids and integrators can be compared
+    on the same footing.
 
     Parameters
     ----------
@@ -651,17 +706,23 @@ def continuous_cost(q0, t, controls, substeps: int = 50, model: KinematicModel =
         RK4 steps per interval.
     model : KinematicModel, default unicycle
         The plant.
+    running_cost : callable, default :func:`running_cost`
+        ``running_cost(q, u, ops)``, L; default the thesis' (5.5).
+    terminal_cost : callable, optional
+        ``terminal_cost(q, ops)``, W; default the thesis' (5.6), :func:`terminal_cost`.
 
     Returns
     -------
     float
-        ``integral of L(q) dt + W(q(T))`` with (5.5) and (5.6); not finite if the
-        integration diverges.
+        ``integral of L dt + W(q(T))``; not finite if the integration diverges.
 
     Raises
     ------
     ValueError
-        If ``t`` is not increasing or ``controls`` does not have one row per interval.
+        If ``t`` is not increasing, ``controls`` does not have one row per interval, or a cost
+        does not fit the model (see :class:`DirectMethod`).
+    TypeError
+        For a cost that does not follow the ``ops`` convention.
     """
     if not isinstance(model, KinematicModel):
         raise ValueError(f"model must be a KinematicModel; got {model!r}")
@@ -671,15 +732,71 @@ def continuous_cost(q0, t, controls, substeps: int = 50, model: KinematicModel =
         raise ValueError("t must be an increasing 1-D grid of at least two times")
     controls = real_array(controls, "controls", shape=(t.size - 1, model.m))
     substeps = positive_integer(substeps, "substeps")
+    L, W = _costs(model, running_cost, terminal_cost, 0.0)
     total, q = 0.0, q0.copy()
     for k, u in enumerate(controls):
-        h = (t[k + 1] - t[k]) / substeps
-        for _ in range(substeps):
-            def rhs(x, u=u):
-                return np.r_[model.f(x[:-1], u), running_cost(x[:-1])]
-            x = rk4_step(rhs, np.r_[q, 0.0], h)
-            q, total = x[:-1], total + x[-1]
-    return float(total + terminal_cost(q))
+        q_next, cost = _interval(model, L, float(t[k + 1] - t[k]), substeps)(q, u)
+        q, total = np.asarray(q_next, dtype=float).ravel(), total + float(cost)
+    return float(total + W(q, np))
+
+
+@functools.lru_cache(maxsize=64)
+def _interval(model: KinematicModel, running_cost: Callable, h: float,
+              substeps: int) -> ca.Function:
+    """:func:`~thesislib.models.cost_interval`, built once per model, cost, length and steps."""
+    return cost_interval(model, running_cost, h, substeps)
+
+
+def _is_pose_model(model: KinematicModel) -> bool:
+    """Whether ``model`` has the unicycle's pose ``(x, y, theta)``, theta its only angle, and two
+    controls: the states and controls the thesis' L, W and k_aux are stated for."""
+    return model.n == 3 and model.m == 2 and tuple(model.angles) == (2,)
+
+
+def _thesis_terminal_cost(smoothing: float) -> Callable:
+    """The thesis' W (5.6) with ``smoothing``, in the ``terminal_cost(q, ops)`` convention."""
+    if smoothing == 0.0:
+        return _plain_terminal_cost
+    return functools.partial(_smoothed_terminal_cost, smoothing=smoothing)
+
+
+def _plain_terminal_cost(q, ops=np):
+    return terminal_cost(q, ops)
+
+
+def _smoothed_terminal_cost(q, ops=np, smoothing: float = 0.0):
+    return terminal_cost(q, ops, smoothing)
+
+
+def _costs(model: KinematicModel, running, terminal, smoothing: float) -> tuple:
+    """The running and terminal cost of a problem on ``model``, checked on CasADi symbols:
+    ``(running, terminal)``, the thesis' L and W (with ``smoothing``) where None or the
+    module's own are given."""
+    callable_or_none(running, "running_cost")
+    callable_or_none(terminal, "terminal_cost")
+    running = running_cost if running is None else running
+    thesis = running is running_cost or terminal is None or terminal is terminal_cost
+    if thesis and not _is_pose_model(model):
+        # L (5.5), W (5.6) and the k_aux guess are functions of a pose (x, y, theta): on
+        # another model they would be optimised as a cost that means nothing for it
+        raise ValueError(
+            f"the thesis' running and terminal costs (5.5)-(5.6) are stated for the unicycle's "
+            f"pose (x, y, theta), theta its only angle, and two controls; {model.name} has "
+            f"n={model.n}, m={model.m}, angles={tuple(model.angles)}: give running_cost(q, u, "
+            f"ops) and terminal_cost(q, ops) for it")
+    if terminal is None or terminal is terminal_cost:
+        terminal = _thesis_terminal_cost(smoothing)
+    q, u = ca.SX.sym("q", model.n), ca.SX.sym("u", model.m)
+    for law, name, signature, arguments in (
+            (running, "running_cost", "running_cost(q, u, ops)", (q, u, ca)),
+            (terminal, "terminal_cost", "terminal_cost(q, ops)", (q, ca))):
+        try:
+            check_law(law, name, signature, arguments, 1, scalar=True)
+        except (IndexError, RuntimeError) as error:
+            raise ValueError(f"{name} does not fit the model {model.name} ({model.n} states, "
+                             f"{model.m} controls): called on its symbols as {signature} it "
+                             f"raised {type(error).__name__}: {error}") from None
+    return running, terminal
 
 
 def _initial_state(q0, n: int, model: KinematicModel | None = None) -> np.ndarray:
@@ -734,6 +851,14 @@ def solve_direct(parameterization: str, q0=TEST_PROBLEM_Q0, T: float = 20.0, N: 
     ------
     ValueError
         On an unknown option or a malformed argument.
+
+    Examples
+    --------
+    The test problem of Section 5.3.1 with piecewise-constant controls on the thesis' grid:
+
+    >>> result = solve_direct("piecewise_constant")
+    >>> bool(result.success), result.final_distance < 0.05
+    (True, True)
     """
     q0 = _initial_state(q0, unicycle.n, unicycle)
     if parameterization not in PARAMETERIZATIONS:

@@ -139,6 +139,12 @@ def sc5a_margin(q, design: StabilizingDesign = StabilizingDesign()) -> float:
     -------
     float
         SC5a holds at ``q`` when the margin is ``<= 0``.
+
+    Raises
+    ------
+    ValueError
+        If ``q`` is not three finite numbers or ``design`` not a
+        :class:`~thesislib.unicycle_mpc.StabilizingDesign`.
     """
     q = _state(q)
     design = _design(design)
@@ -225,6 +231,12 @@ def sampled_weight(design: StabilizingDesign = StabilizingDesign(), samples: int
         ``"outside"`` and ``"inside"``: the largest weight needed away from the turning ball and
         in it (``nan`` where the sample has no state there); ``"increasing"``: the number of
         states where k_aux does not decrease W (no weight helps there).
+
+    Raises
+    ------
+    ValueError
+        If ``design`` is not a :class:`~thesislib.unicycle_mpc.StabilizingDesign`, or the
+        sample size or seed is invalid (see :func:`sample_terminal_set`).
     """
     design = _design(design)
     unit = StabilizingDesign(terminal_weight=1.0, heading_tolerance=design.heading_tolerance,
@@ -345,6 +357,11 @@ def sample_target_set(count: int, design: StabilizingDesign = StabilizingDesign(
     -------
     numpy.ndarray, shape (count, 3)
         Every state lies in Sigma and in S.
+
+    Raises
+    ------
+    ValueError
+        If ``count`` is not a positive integer or ``seed`` not a valid seed.
     """
     design = _design(design)
     count = positive_integer(count, "count")
@@ -389,6 +406,11 @@ def target_margin(design: StabilizingDesign = StabilizingDesign(), radii: int = 
         ``"max"``: the largest margin; ``"at"``: the state (array) where it is reached;
         ``"rim"``: ``radius ** 2``, the margin at ``theta = 0`` on Sigma's rim, where the grid
         finds the maximum for the thesis' and the book's designs.
+
+    Raises
+    ------
+    ValueError
+        If ``radii``, ``headings`` or ``directions`` is not a positive integer.
     """
     design = _design(design)
     radii, headings, directions = (positive_integer(radii, "radii"),
@@ -472,6 +494,12 @@ def value_decrease(result) -> np.ndarray:
     Returns
     -------
     numpy.ndarray, shape (K - 1,)
+
+    Raises
+    ------
+    ValueError
+        If ``result`` lacks ``predicted_costs`` and ``interval_costs`` of one entry per
+        sampling interval, at least two.
     """
     costs = np.asarray(getattr(result, "predicted_costs", None), dtype=float)
     paid = np.asarray(getattr(result, "interval_costs", None), dtype=float)
@@ -569,6 +597,12 @@ def differentiability_defect(q, design: StabilizingDesign = StabilizingDesign(),
     Returns
     -------
     float
+
+    Raises
+    ------
+    ValueError
+        If ``q`` is not three finite numbers, ``design`` not a
+        :class:`~thesislib.unicycle_mpc.StabilizingDesign` or ``step`` not a positive number.
     """
     design = _design(design)
     q = _state(q)
@@ -662,6 +696,13 @@ def invariance_violation(q, design: StabilizingDesign = StabilizingDesign(),
     Returns
     -------
     float
+
+    Raises
+    ------
+    ValueError
+        If ``q`` is not three finite numbers, ``design`` not a
+        :class:`~thesislib.unicycle_mpc.StabilizingDesign`, or ``duration`` or ``hold`` not a
+        positive number.
     """
     design = _design(design)
     x, y, theta = (float(v) for v in _state(q))
@@ -961,6 +1002,11 @@ def suboptimality_index(C: float, sigma: float, N: int) -> float:
     float
         ``alpha_N`` (negative where the bound certifies nothing).
 
+    Raises
+    ------
+    ValueError
+        If ``C < 1``, ``sigma`` is not in ``(0, 1)`` or ``N < 2``.
+
     Examples
     --------
     >>> round(suboptimality_index(1.0, 0.5, 2), 6)   # no overshoot: alpha_2 = 1 - sigma^2
@@ -999,6 +1045,12 @@ def exponential_controllability(c, sigmas=None) -> tuple[np.ndarray, np.ndarray]
     sigmas, C : numpy.ndarray
         Each pair ``(C, sigma)`` bounds ``c_n <= C sigma^n`` for every measured ``n`` (and
         ``C >= 1``).
+
+    Raises
+    ------
+    ValueError
+        If ``c`` is not a non-empty 1-D array of non-negative ratios or ``sigmas`` do not lie
+        in ``(0, 1)``.
     """
     c = real_array(c, "c")
     if c.ndim != 1 or c.size < 1 or np.any(c < 0):
@@ -1057,6 +1109,12 @@ def stage_cost_ratios(interval, law, states, steps: int, u_min, u_max) -> np.nda
     Returns
     -------
     numpy.ndarray, shape (steps,)
+
+    Raises
+    ------
+    ValueError
+        If ``interval`` or ``law`` is not callable, ``states`` or the bounds are not finite,
+        ``steps`` is not a positive integer, or a state has ``l*(x) <= 1e-12``.
     """
     if not callable(interval) or not callable(law):
         raise ValueError("interval and law must be callable")

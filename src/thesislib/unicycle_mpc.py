@@ -78,6 +78,12 @@ class HeadingTerminalSet:
         ``> 0`` adds every state with ``||(x, y)|| <= ball_radius`` whatever its heading: the
         ball where k_aux turns on the spot, which the thesis' S leaves out (so that k_aux leaves
         S there at once; see :mod:`thesislib.stability`).
+
+    Raises
+    ------
+    ValueError
+        If ``tolerance`` is not in ``(0, pi)``, ``ball_radius`` is negative or not a number, or
+        ``target`` is not a :class:`~thesislib.feedback.TargetSet`.
     """
 
     tolerance: float = 0.1
@@ -196,6 +202,12 @@ class StabilizingDesign:
         The auxiliary law (6.5), tail and fallback of the MPC.
     target : TargetSet
         Sigma.
+
+    Raises
+    ------
+    ValueError
+        If ``terminal_weight`` or ``corner`` is negative or not a number, ``heading_tolerance``
+        is not in ``(0, pi)``, or ``kaux`` or ``target`` is of the wrong type.
     """
 
     terminal_weight: float = 1.0
@@ -305,6 +317,14 @@ class BangBangMPC:
     tail : {"k_aux", "bang_bang"}
         The law on ``[t + Tc, t + Tp]``: k_aux as in (5.21), or the bang-bang feedback with
         ``Lambda = 0`` (a bang-bang version of k_aux that turns at full rate).
+
+    Raises
+    ------
+    ValueError
+        For an unknown ``tail``, a ``feedback`` or ``terminal_set`` of the wrong type, horizons
+        that are not multiples of ``delta`` (or ``Tc > Tp``), a ``max_evaluations`` that is not
+        a positive integer, ``quadrature_points`` other than 3 or 5, or a ``penalty`` that is
+        not positive.
     """
 
     #: The vehicle these feedbacks are defined for (2 x 4 switching parameters).
@@ -439,6 +459,11 @@ class BangBangMPC:
         -------
         Plan
             ``success`` says whether the prediction reaches the terminal set.
+
+        Raises
+        ------
+        ValueError
+            If ``q`` is not three finite numbers.
         """
         q = unicycle.wrap(real_array(q, "q", shape=(3,)))
         if previous is not None and previous.warm is not None:
@@ -477,6 +502,11 @@ class BangBangMPC:
         Returns
         -------
         SwitchingSearch
+
+        Raises
+        ------
+        ValueError
+            If ``q`` is not three finite numbers or ``start`` not ``Nc x 2 x 4`` finite numbers.
         """
         q = unicycle.wrap(real_array(q, "q", shape=(3,)))
         start = real_array(start, "start").reshape(self.Nc, 2, 4)
@@ -584,7 +614,7 @@ def stabilize(q0, t_final: float = 20.0, delta: float | None = None, Tp: float |
         ("delta", delta), ("Tp", Tp), ("Tc", Tc), ("u_bound", u_bound), ("substeps", substeps),
         ("design", design), ("solver", solver), ("jit", jit), ("margin", margin))
         if value is not None}
-    discs = () if obstacles is None else _discs(obstacles)
+    discs = () if obstacles is None else as_obstacles(obstacles, kinds=(Disc,))
     if optimizer is None:
         optimizer = stabilizer(**given, obstacle_slots=len(discs),
                                max_obstacle_speed=max((d.speed for d in discs), default=0.0))
@@ -651,8 +681,14 @@ def obstacle_parameters(obstacles, slots: int) -> np.ndarray:
     Returns
     -------
     numpy.ndarray, shape (5 slots,)
+
+    Raises
+    ------
+    ValueError
+        If ``obstacles`` are not :class:`~thesislib.obstacles.Disc` objects, or ``slots`` is not
+        a non-negative integer at least their number.
     """
-    discs = _discs(obstacles)
+    discs = as_obstacles(obstacles, kinds=(Disc,))
     slots = nonnegative_integer(slots, "slots")
     if len(discs) > slots:
         raise ValueError(f"slots={slots} is fewer than the {len(discs)} obstacles")
@@ -673,11 +709,6 @@ class _SceneOptimizer:
 
     def solve(self, t: float, q, previous: Plan | None) -> Plan:
         return self._optimizer.solve(t, q, previous, parameters=self._parameters)
-
-
-def _discs(obstacles) -> tuple:
-    """The obstacles as a tuple of :class:`~thesislib.obstacles.Disc` (what a slot holds)."""
-    return as_obstacles(obstacles, kinds=(Disc,))
 
 
 def _check_clear_of(discs, q0, clearance: float, t_final: float) -> None:

@@ -889,7 +889,7 @@ class DoMPCOptimizer:
     Parameters
     ----------
     optimizer : SampledDataMPC
-        The book's optimiser (:func:`thesislib.mpc.stabilizer`) whose interval, horizon,
+        The book's optimiser (:func:`thesislib.unicycle_mpc.stabilizer`) whose interval, horizon,
         bounds and design the do-mpc problem copies.
 
     Raises
@@ -906,7 +906,8 @@ class DoMPCOptimizer:
             raise ValueError(f"optimizer must be a SampledDataMPC; got {short(optimizer)}")
         design = getattr(optimizer, "design", None)
         if design is None:
-            raise ValueError("optimizer must come from thesislib.mpc.stabilizer (it has the design)")
+            raise ValueError("optimizer must come from thesislib.unicycle_mpc.stabilizer (it has the "
+                             "design)")
         self._book = optimizer
         self.delta, self.model = optimizer.delta, optimizer.model
         self.running_cost = optimizer.running_cost

@@ -298,8 +298,14 @@ class SampledDataMPC:
     Raises
     ------
     ValueError
-        For bad arguments, and a control horizon shorter than the prediction horizon without a
-        tail law.
+        For bad arguments, a control horizon shorter than the prediction horizon without a
+        tail law, and a law, cost or constraint that returns a result of the wrong kind or size
+        when called on CasADi symbols.
+    TypeError
+        For a law, cost or constraint that cannot be called as the ``ops`` convention says
+        (``running_cost(q, u, ops)``, ``terminal_cost(q, ops)``, ``tail(q, ops)``,
+        ``state_constraint(q, ops)``, ``timed_constraint(q, t, p, ops)``): the message names
+        the argument and the convention.
 
     Examples
     --------
@@ -472,6 +478,12 @@ class SampledDataMPC:
         float
             The largest entry of ``state_constraint(q, numpy)`` and ``timed_constraint(q, t,
             numpy)``, or 0 where every entry is ``<= 0`` (and without such constraints).
+
+        Raises
+        ------
+        ValueError
+            For a state of the wrong size or not finite, a time that is not a number, or missing
+            or malformed ``parameters`` of the timed constraint.
         """
         q = real_array(q, "q", shape=(self.model.n,))
         t = real_number(t, "t")
@@ -611,7 +623,7 @@ class SampledDataMPC:
                 u_k = U[k]
             else:
                 assert self.tail is not None  # Nc < Np only with a tail (checked in __init__)
-                u_k = self._saturate(ca.vertcat(self.tail(X[k], ca)))
+                u_k = self._saturate(_as_casadi(self.tail(X[k], ca)))
             controls.append(u_k)
             x_next, cost = self._step(X[k], u_k)
             objective = objective + cost
@@ -680,6 +692,11 @@ class SampledDataMPC:
         -------
         numpy.ndarray, shape (Np + 1, n + 1)
             States at the sampling instants, the accumulated running cost in the last column.
+
+        Raises
+        ------
+        ValueError
+            If the tail law returns other than ``m`` finite numbers.
         """
         states = np.empty((self.Np + 1, self.model.n + 1))
         states[0] = np.r_[q, 0.0]
@@ -743,6 +760,13 @@ class SampledDataMPC:
         -------
         Plan
             ``success`` says whether the solver found a solution.
+
+        Raises
+        ------
+        ValueError
+            For a state of the wrong size or not finite, a time that is not a number, missing or
+            malformed ``parameters``, a ``previous`` plan of a problem of another size, or a
+            ``candidate_law`` that returns other than ``m`` controls.
         """
         q = self.model.wrap(real_array(q, "q", shape=(self.model.n,)))
         w0, lam_x0, lam_g0 = self._initial_guess(q, previous)

@@ -5,6 +5,12 @@
 :class:`~thesislib.mpc.SampledDataMPC` needs of any S.  All follow the library's ``ops``
 convention: ``cost(q, u, ops)``, ``cost(q, ops)``, with ``ops`` the module (``numpy`` or
 ``casadi``) to compute with.
+
+Angles are read from the model: give ``model=`` and the errors of the states the model names
+as angles (:attr:`~thesislib.models.KinematicModel.angles`) are wrapped to ``(-pi, pi]`` by
+:func:`~thesislib.geometry.wrap_angle`, so that a turn by ``2 pi`` costs nothing; the model
+also fixes the sizes the weights and references must have.  ``angles=`` names them by hand
+(for a cost built without a model).
 """
 
 from __future__ import annotations
@@ -12,14 +18,15 @@ from __future__ import annotations
 import math
 import numbers
 from collections.abc import Callable
-from dataclasses import dataclass
-from typing import Protocol, runtime_checkable
+from dataclasses import dataclass, field
+from typing import Any, Protocol, runtime_checkable
 
 import casadi as ca
 import numpy as np
 
 from .._validate import real_array, short
 from ..geometry import wrap_angle
+from ..models import KinematicModel
 
 __all__ = [
     "TerminalSet",
@@ -91,31 +98,50 @@ class BoxTerminalSet:
         The centre of the box, one entry per state.
     half_widths : sequence of float
         Positive half-widths, ``inf`` for an unconstrained state.
-    angles : tuple of int
+    angles : tuple of int, optional
         States that are angles: their difference to the centre is wrapped to ``(-pi, pi]``.
+        Default: the ``model``'s angles, or none without a model.
+    model : KinematicModel, optional
+        The vehicle: its ``angles`` are the box's, and the centre must have its ``n`` entries.
+
+    Raises
+    ------
+    ValueError
+        For a centre or half-widths of the wrong size, a half-width that is not positive, bad
+        angle indices, or angles that contradict the model's.
+
+    Examples
+    --------
+    >>> from thesislib import models
+    >>> S = BoxTerminalSet((0.0, 0.0, 0.0), (0.1, 0.1, 0.2), model=models.unicycle)
+    >>> S.angles, S.contains([0.05, 0.0, 2 * math.pi + 0.1])
+    ((2,), True)
     """
 
     centre: tuple
     half_widths: tuple
-    angles: tuple = ()
+    angles: tuple | None = None
+    model: Any = field(default=None, repr=False, compare=False)
 
     def __post_init__(self):
         centre = real_array(self.centre, "centre", ndim=1)
         widths = real_array(self.half_widths, "half_widths", shape=(len(centre),), finite=False)
         if np.any(widths <= 0):
             raise ValueError(f"half_widths must be positive; got {self.half_widths}")
-        object.__setattr__(self, "angles", _angle_indices(self.angles, len(centre)))
+        object.__setattr__(self, "angles", _model_angles(self.angles, self.model, len(centre),
+                                                        "centre"))
         object.__setattr__(self, "centre", tuple(centre.tolist()))
         object.__setattr__(self, "half_widths", tuple(widths.tolist()))
 
     def _offsets(self, q, ops):
         out = []
+        angles = self.angles or ()
         for i, (c, w) in enumerate(zip(self.centre, self.half_widths, strict=True)):
             if math.isinf(w):
                 continue
             d = q[i] - c
-            if i in self.angles:
-                d = ca.atan2(ca.sin(d), ca.cos(d)) if ops is ca else wrap_angle(float(d))
+            if i in angles:
+                d = wrap_angle(d if ops is ca else float(d), ops)
             out.append((d, w))
         return out
 
@@ -176,7 +202,7 @@ class BoxTerminalSet:
         return self.violation(q) <= 0.0
 
 
-def quadratic_cost(Q, R, q_ref=None, u_ref=None, angles=()) -> Callable:
+def quadratic_cost(Q, R, q_ref=None, u_ref=None, angles=None, model=None) -> Callable:
     """A running cost ``(q - q_ref)' Q (q - q_ref) + (u - u_ref)' R (u - u_ref)``.
 
     Parameters
@@ -187,14 +213,25 @@ def quadratic_cost(Q, R, q_ref=None, u_ref=None, angles=()) -> Callable:
         Symmetric positive semidefinite control weight.
     q_ref, u_ref : array_like, optional
         The references (default zero).
-    angles : tuple of int
-        States that are angles: their error is wrapped (``atan2(sin, cos)``) so that a turn by
-        ``2 pi`` costs nothing.
+    angles : tuple of int, optional
+        States that are angles: their error is wrapped (:func:`~thesislib.geometry.wrap_angle`)
+        so that a turn by ``2 pi`` costs nothing.  Default: the ``model``'s angles, or none
+        without a model.
+    model : KinematicModel, optional
+        The vehicle the cost is for: its ``angles`` are wrapped, and ``Q`` and ``R`` must be
+        ``n x n`` and ``m x m`` for it.
 
     Returns
     -------
     callable
         ``cost(q, u, ops)`` in the library's ``ops`` convention.
+
+    Raises
+    ------
+    ValueError
+        For a weight that is not a symmetric positive semidefinite matrix, a reference or a
+        weight of the wrong size (for the model too), bad angle indices, or angles that
+        contradict the model's.
 
     Examples
     --------
@@ -202,11 +239,23 @@ def quadratic_cost(Q, R, q_ref=None, u_ref=None, angles=()) -> Callable:
     >>> L = quadratic_cost(np.eye(3), 0.1 * np.eye(2))
     >>> float(L(np.array([1.0, 0.0, 0.0]), np.array([0.0, 1.0]), np))
     1.1
+
+    With the model, its heading is wrapped (a full turn costs nothing):
+
+    >>> from thesislib import models
+    >>> L = quadratic_cost(np.eye(3), np.eye(2), model=models.unicycle)
+    >>> round(float(L(np.array([0.0, 0.0, 2 * np.pi]), np.zeros(2), np)), 12)
+    0.0
     """
     Q, R = _weight(Q, "Q"), _weight(R, "R")
+    if model is not None:
+        _check_model(model)
+        if len(R) != model.m:
+            raise ValueError(f"R must be {model.m} x {model.m} for {model.name} ({model.m} "
+                             f"controls); got shape {R.shape}")
     q_ref = np.zeros(len(Q)) if q_ref is None else real_array(q_ref, "q_ref", shape=(len(Q),))
     u_ref = np.zeros(len(R)) if u_ref is None else real_array(u_ref, "u_ref", shape=(len(R),))
-    angles = _angle_indices(angles, len(Q))
+    angles = _model_angles(angles, model, len(Q), "Q")
 
     def cost(q, u, ops=np):
         return _quadratic(Q, [_error(q, i, q_ref[i], i in angles, ops) for i in range(len(Q))]) + \
@@ -215,7 +264,7 @@ def quadratic_cost(Q, R, q_ref=None, u_ref=None, angles=()) -> Callable:
     return cost
 
 
-def quadratic_terminal_cost(P, q_ref=None, angles=()) -> Callable:
+def quadratic_terminal_cost(P, q_ref=None, angles=None, model=None) -> Callable:
     """A terminal cost ``(q - q_ref)' P (q - q_ref)``, ``cost(q, ops)``; see
     :func:`quadratic_cost`.
 
@@ -225,22 +274,77 @@ def quadratic_terminal_cost(P, q_ref=None, angles=()) -> Callable:
         Symmetric positive semidefinite weight.
     q_ref : array_like, optional
         The reference (default zero).
-    angles : tuple of int
-        States that are angles (their error is wrapped).
+    angles : tuple of int, optional
+        States that are angles (their error is wrapped).  Default: the ``model``'s angles, or
+        none without a model.
+    model : KinematicModel, optional
+        The vehicle: its ``angles`` are wrapped, and ``P`` must be ``n x n`` for it.
 
     Returns
     -------
     callable
         ``cost(q, ops)``.
+
+    Raises
+    ------
+    ValueError
+        As :func:`quadratic_cost`.
     """
     P = _weight(P, "P")
     q_ref = np.zeros(len(P)) if q_ref is None else real_array(q_ref, "q_ref", shape=(len(P),))
-    angles = _angle_indices(angles, len(P))
+    angles = _model_angles(angles, model, len(P), "P")
 
     def cost(q, ops=np):
         return _quadratic(P, [_error(q, i, q_ref[i], i in angles, ops) for i in range(len(P))])
 
     return cost
+
+
+def _model_angles(angles, model, n: int, name: str) -> tuple:
+    """The indices of the angles among ``n`` states: ``angles`` if given, else the model's.
+
+    The one reading of "which states are angles" of the costs and terminal sets.
+
+    Parameters
+    ----------
+    angles : sequence of int or None
+        Indices given by hand, or None.
+    model : KinematicModel or None
+        The vehicle, whose ``angles`` are the default and whose ``n`` the size must match.
+    n : int
+        Number of states of the weight or set.
+    name : str
+        What has the ``n`` entries (for the error message).
+
+    Returns
+    -------
+    tuple of int
+
+    Raises
+    ------
+    ValueError
+        For indices outside ``[0, n)``, repeated or not integers, a model that is not a
+        :class:`~thesislib.models.KinematicModel`, ``n`` other than the model's number of
+        states, or ``angles`` other than the model's.
+    """
+    if model is None:
+        return () if angles is None else _angle_indices(angles, n)
+    _check_model(model)
+    if n != model.n:
+        raise ValueError(f"{name} must have {model.n} rows for {model.name} ({model.n} states); "
+                         f"got {n}")
+    if angles is None:
+        return tuple(model.angles)
+    indices = _angle_indices(angles, n)
+    if set(indices) != set(model.angles):
+        raise ValueError(f"angles={indices} contradicts the model, whose angles are "
+                         f"{tuple(model.angles)}: give one or the other")
+    return indices
+
+
+def _check_model(model) -> None:
+    if not isinstance(model, KinematicModel):
+        raise ValueError(f"model must be a KinematicModel; got {short(model)}")
 
 
 def _angle_indices(angles, n: int) -> tuple:
@@ -272,9 +376,7 @@ def _weight(W, name):
 
 def _error(q, i, ref, angle, ops):
     d = q[i] - ref
-    if angle:
-        return ca.atan2(ca.sin(d), ca.cos(d)) if ops is ca else np.arctan2(np.sin(d), np.cos(d))
-    return d
+    return wrap_angle(d, ops) if angle else d
 
 
 def _quadratic(W, d):

@@ -14,11 +14,13 @@ from __future__ import annotations
 import math
 from dataclasses import dataclass, field
 
+import casadi as ca
 import numpy as np
 
 from .._threads import single_threaded_call
 from .._validate import (
     callable_or_none,
+    check_law,
     law_output,
     nonnegative_integer,
     positive_integer,
@@ -166,6 +168,11 @@ class MPCResult:
         Returns
         -------
         float
+
+        Raises
+        ------
+        ValueError
+            If ``target`` has no ``contains(q)`` method.
         """
         if not callable(getattr(target, "contains", None)):
             raise ValueError(f"target must have a contains(q) method; got {short(target)}")
@@ -188,6 +195,12 @@ def _check_optimizer(optimizer) -> None:
                          f"fallback_law, running_cost); {short(optimizer)} lacks {missing}")
     if not isinstance(optimizer.model, KinematicModel):
         raise ValueError("optimizer.model must be a KinematicModel")
+    # the plant integrates the running cost: a wrong signature is refused here, naming the
+    # ops convention, not deep inside the interval's construction
+    model = optimizer.model
+    check_law(optimizer.running_cost, "optimizer.running_cost",
+              "running_cost(q, u, ops)", (ca.SX.sym("q", model.n), ca.SX.sym("u", model.m), ca),
+              1, scalar=True)
 
 
 class PlanFollower:
@@ -348,6 +361,11 @@ class Recorder:
     *names : str
         The fields every record holds.
 
+    Raises
+    ------
+    ValueError
+        If no field is named or a name is not a non-empty string.
+
     Examples
     --------
     >>> record = Recorder("t", "u")
@@ -393,6 +411,11 @@ class Recorder:
         Returns
         -------
         numpy.ndarray
+
+        Raises
+        ------
+        ValueError
+            If ``name`` is not a field.
         """
         return np.array(self._column(name), dtype=dtype)
 
@@ -407,6 +430,11 @@ class Recorder:
         Returns
         -------
         tuple
+
+        Raises
+        ------
+        ValueError
+            If ``name`` is not a field.
         """
         return tuple(self._column(name))
 
@@ -492,6 +520,25 @@ def run_mpc(optimizer: Optimizer, q0, t_final: float, plant: KinematicModel | No
         a plant without further inputs), a plan or fallback law whose control is not ``m``
         finite numbers, or a disturbance, measurement, actuation or exogenous input that
         returns a non-finite value of the wrong shape.
+    TypeError
+        If ``optimizer.running_cost`` cannot be called as ``running_cost(q, u, ops)`` (the
+        ``ops`` convention; the plant integrates it).
+
+    Examples
+    --------
+    The double integrator parked by a bounded force, with a plant of its own (a mass 10 %
+    heavier than the model's):
+
+    >>> import numpy as np
+    >>> from thesislib import models
+    >>> from thesislib.mpc import SampledDataMPC, quadratic_cost
+    >>> controller = SampledDataMPC(models.double_integrator, quadratic_cost(np.eye(2), np.eye(1)),
+    ...                             delta=0.1, Tp=2.0, u_min=(-1.0,), u_max=(1.0,), jit=False)
+    >>> heavier = models.KinematicModel("heavier", ("position", "velocity"), ("force",),
+    ...                                 lambda q, u, ops: [q[1], u[0] / 1.1])
+    >>> run = run_mpc(controller, [1.0, 0.0], 6.0, plant=heavier)
+    >>> bool(np.all(np.abs(run.u) <= 1.0)), bool(np.linalg.norm(run.q[-1]) < 0.05)
+    (True, True)
     """
     _check_optimizer(optimizer)
     delta = positive_number(optimizer.delta, "optimizer.delta")
