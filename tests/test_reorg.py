@@ -8,7 +8,7 @@ import pytest
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
-from thesislib import models, reorg
+from thesislib import reorg
 from thesislib._validate import real_array
 from thesislib.geometry import Piece
 from thesislib.obstacles import Disc, Rectangle
@@ -781,33 +781,45 @@ def test_execute_many_equals_execute_one_plan_at_a_time(mode):
         assert run.align_time == alone.align_time
 
 
+def _arc(q, v, w, taus):
+    """The unicycle's arc written independently of ``models.unicycle_flow`` (which the
+    execution uses): ``v / w (sin - sin)`` for a turn, a straight line for ``w = 0``."""
+    theta = q[2] + w * taus
+    if abs(w) * taus[-1] < 1e-5:   # v / w (sin - sin) cancels: the chord to O((w t)^2)
+        middle = q[2] + w * taus / 2
+        return np.column_stack([q[0] + v * taus * np.cos(middle),
+                                q[1] + v * taus * np.sin(middle), theta])
+    return np.column_stack([q[0] + v / w * (np.sin(theta) - np.sin(q[2])),
+                            q[1] - v / w * (np.cos(theta) - np.cos(q[2])), theta])
+
+
 def _exact_flow(q0, u, dt, samples):
-    """The continuous-time unicycles under the held controls, by the closed form
-    (``models.unicycle_exact``, independent of the RK4 step of the execution) chained from the
-    first state: the exact states (K, N, 3), and the positions at ``samples + 1`` instants of
-    every step (samples + 1, K - 1, N, 2)."""
+    """The continuous-time unicycles under the held controls, by the closed form (``_arc``)
+    chained from the first state: the exact states (K, N, 3), and the positions at
+    ``samples + 1`` instants of every step (samples + 1, K - 1, N, 2)."""
     states = np.empty((len(u) + 1, *q0.shape))
     states[0] = q0
     taus = np.linspace(0.0, dt, samples + 1)
     dense = np.empty((samples + 1, len(u), q0.shape[0], 2))
     for k in range(len(u)):
         for i in range(q0.shape[0]):
-            arc = models.unicycle_exact(states[k, i], u[k, i, 0], u[k, i, 1], taus)
+            arc = _arc(states[k, i], u[k, i, 0], u[k, i, 1], taus)
             dense[:, k, i], states[k + 1, i] = arc[:, :2], arc[-1]
     return states, dense
 
 
 def _check_against_the_exact_flow(run, dt, samples):
-    """The samples within ``integration_error`` of the exact states, and the certificate a
-    lower bound of the exact least distance between the samples; returns that distance."""
+    """The samples are the exact states (to rounding: a small turn's v / w form loses digits),
+    and the certificate a lower bound of the exact least distance between the samples;
+    returns that distance and the samples' drift from the exact states."""
     exact, dense = _exact_flow(run.q[0], run.u, dt, samples)
     drift = np.linalg.norm(exact[..., :2] - run.q[..., :2], axis=-1).max()
-    assert drift <= run.integration_error + 1e-11                # RK4 within its bound
+    assert drift <= 1e-9
     np.testing.assert_allclose(exact[..., 2], run.q[..., 2], rtol=0, atol=1e-11)
     i, j = np.triu_indices(run.q.shape[1], 1)
     least = float(np.linalg.norm(dense[:, :, i] - dense[:, :, j], axis=-1).min())
     assert run.separation_certificate <= least + 1e-11           # a lower bound between samples
-    assert least <= run.min_separation + 2 * run.integration_error + 1e-11
+    assert least <= run.min_separation + 1e-9
     return least, drift
 
 
@@ -819,17 +831,15 @@ def test_the_certificate_bounds_the_distance_between_the_samples(mode):
             continue
         least, _ = _check_against_the_exact_flow(run, 0.05, 40)
         assert least - run.separation_certificate < 1e-3         # and a tight one
-        assert run.integration_error < 1e-8
         verdict = run.keeps(1.0)
         assert verdict == (True if run.separation_certificate >= 1.0 else
-                           False if run.min_separation + 2 * run.integration_error < 1.0
+                           False if run.min_separation < 1.0
                            else None)
 
 
 def test_a_coarse_certificate_still_holds_where_turning_bends_the_chords():
-    # a tight circle at a large step: the chords cut inside the arcs, the bound subtracts it,
-    # and RK4 leaves the exact arcs by an amount its bound must cover
+    # a tight circle at a large step: the chords cut inside the arcs, and the bound subtracts it
     plan = reorg.reorganize([(0.0, 0.0), (0.0, 2.5)], [(3.0, 0.0), (3.0, 2.5)])
     run = reorg.execute(plan, [np.pi / 2, -np.pi / 2], mode="track", dt=0.2)
     _, drift = _check_against_the_exact_flow(run, 0.2, 200)
-    assert 1e-9 < drift <= run.integration_error < 1e-4
+    assert drift <= 1e-9

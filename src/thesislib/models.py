@@ -39,6 +39,7 @@ __all__ = [
     "FeedbackRun",
     "simulate",
     "unicycle_exact",
+    "unicycle_flow",
     "simulate_feedback",
     "rk4_step",
     "cost_interval",
@@ -786,24 +787,51 @@ def unicycle_exact(q0, v: float, w: float, t) -> np.ndarray:
         If ``q0``, ``v``, ``w`` or ``t`` holds NaN, infinity or a non-number, or ``t`` is not
         one-dimensional.
     """
-    x0, y0, th0 = _as_finite(q0, "q0", 3)
+    q0 = np.asarray(_as_finite(q0, "q0", 3), dtype=float)
     v, w = real_array([v, w], "v and w", shape=(2,))
     t = np.atleast_1d(real_array(t, "t"))
     if t.ndim != 1:
         raise ValueError(f"t must have shape (K,); got {t.shape}")
-    theta = th0 + w * t
-    if abs(w) < 1e-3:
-        # sin(th) - sin(th0) = 2 cos(th0 + w t / 2) sin(w t / 2): no cancellation for a small
-        # w (v / w times a difference of nearly equal sines loses digits), and a straight
-        # segment at w = 0, where sinc(0) = 1
-        half = w * t / 2
-        along = v * t * np.sinc(half / np.pi)
-        x = x0 + along * np.cos(th0 + half)
-        y = y0 + along * np.sin(th0 + half)
-    else:
-        x = x0 + (v / w) * (np.sin(theta) - np.sin(th0))
-        y = y0 - (v / w) * (np.cos(theta) - np.cos(th0))
-    return np.column_stack([x, y, theta])
+    return unicycle_flow(np.broadcast_to(q0, (len(t), 3)), v, w, t)
+
+
+def unicycle_flow(q, v, w, dt) -> np.ndarray:
+    """The exact flow of the unicycle (2.17) over ``dt`` with ``(v, w)`` held, for many poses
+    at once: the one closed form of the library.
+
+    The pose moves along an arc whose chord has length ``v dt sin(w dt / 2) / (w dt / 2)``
+    along the heading ``theta + w dt / 2`` (``numpy.sinc``: no cancellation for a small turn,
+    and a straight segment at ``w = 0``).  No argument checks: the callers (a closed loop's
+    step, :func:`unicycle_exact`) check once.
+
+    Parameters
+    ----------
+    q : numpy.ndarray, shape (..., 3)
+        Poses ``(x, y, theta)``.
+    v, w : float or numpy.ndarray broadcasting against ``q[..., 0]``
+        Forward speed (m/s) and turn rate (rad/s), held.
+    dt : float or numpy.ndarray broadcasting against ``q[..., 0]``
+        Durations (s).
+
+    Returns
+    -------
+    numpy.ndarray, shape (..., 3)
+        The poses after ``dt``; the heading is not wrapped.
+
+    Examples
+    --------
+    >>> unicycle_flow(np.zeros(3), 1.0, np.pi / 2, 1.0).round(12).tolist()
+    [0.636619772368, 0.636619772368, 1.570796326795]
+    """
+    q = np.asarray(q, dtype=float)
+    phi = w * dt
+    chord = v * dt * np.sinc(phi / (2 * np.pi))
+    middle = q[..., 2] + phi / 2
+    out = np.empty(np.broadcast_shapes(q.shape, np.shape(middle) + (3,)))
+    out[..., 0] = q[..., 0] + chord * np.cos(middle)
+    out[..., 1] = q[..., 1] + chord * np.sin(middle)
+    out[..., 2] = q[..., 2] + phi
+    return out
 
 
 def simulate_feedback(model: KinematicModel, q0, feedback, t_final: float, dt: float,

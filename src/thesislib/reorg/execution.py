@@ -2,9 +2,10 @@
 
 The plan of :func:`~thesislib.reorg.reorganize` is holonomic; :func:`execute` has unicycles
 (2.17), :data:`thesislib.models.unicycle`, follow it with the tracking law of Kanayama et al.
-on the error (2.39), :func:`thesislib.tracking.tracking_error`, integrated by the library's
-one RK4 step :func:`thesislib.models.rk4_step` under controls held on each step, and
-certifies the separation in continuous time (:class:`Execution`).
+on the error (2.39), :func:`thesislib.tracking.tracking_error`, moved by the library's one
+closed form of the unicycle's flow :func:`thesislib.models.unicycle_flow` under controls held
+on each step (so every sample is an exact state), and certifies the separation in continuous
+time (:class:`Execution`).
 """
 
 from __future__ import annotations
@@ -15,7 +16,7 @@ import numpy as np
 
 from .._validate import positive_number, real_array
 from ..geometry import wrap_angle
-from ..models import rk4_step, unicycle
+from ..models import unicycle_flow
 from ..tracking import tracking_error
 from .paths import Motion
 from .problem import Reorganization
@@ -52,27 +53,20 @@ class Execution:
         How long the vehicles turned on the spot before the plan's clock started (s); 0 in
         mode "track".
     min_separation : float
-        Smallest distance between two vehicles over the samples (m): within
-        ``2 * integration_error`` of an upper bound of the least distance in continuous time.
+        Smallest distance between two vehicles over the samples (m), which are exact states
+        of the continuous-time motion: an upper bound of its least distance.
     separation_certificate : float
         A lower bound of the distance between two vehicles at *every* instant of
         ``[0, t[-1]]`` of the continuous-time motion under the controls applied (m).  On a step
         each vehicle moves with its control held, along an arc, which stays within
-        ``|v w| dt^2 / 8`` of the chord between its two exact states; those are within
-        ``integration_error`` of the samples.  The bound is the least, over the steps and the
-        pairs, of the exact closest approach of the two chords of samples less both vehicles'
-        deviations from them.  With ``min_separation`` it brackets the true least distance.
+        ``|v w| dt^2 / 8`` of the chord between its two exact states (the samples).  The bound
+        is the least, over the steps and the pairs, of the exact closest approach of the two
+        chords less both vehicles' deviations from them.  With ``min_separation`` it
+        brackets the true least distance.
     max_deviation : float
         Largest distance from a vehicle to its planned position (m).
     arrival_error : float
         Largest distance from a vehicle to its target at the end (m).
-    integration_error : float, default 0.0
-        A bound (m) on the distance from a sample to the exact state of the continuous-time
-        unicycle under the same held controls, the sum over the steps of the error of the RK4
-        step (:func:`thesislib.models.rk4_step`).  Under a held ``(v, w)`` the heading is
-        linear in time, which RK4 integrates exactly, and the position step is Simpson's rule
-        on ``v (cos theta, sin theta)``, whose error is at most
-        ``sqrt(2) |v| w^4 dt^5 / 2880``.
     """
 
     t: np.ndarray
@@ -85,7 +79,6 @@ class Execution:
     separation_certificate: float
     max_deviation: float
     arrival_error: float
-    integration_error: float = 0.0
 
     def separation(self) -> np.ndarray:
         """Smallest distance between two vehicles at each instant.
@@ -109,8 +102,7 @@ class Execution:
         -------
         bool or None
             True when ``separation_certificate`` proves it for continuous time, False when
-            a sample is closer by more than its integration error (two exact states are
-            closer), None when neither is proved.
+            two vehicles are closer at a sample (an exact state), None when neither holds.
 
         Raises
         ------
@@ -120,7 +112,7 @@ class Execution:
         separation = positive_number(separation, "separation")
         if self.separation_certificate >= separation:
             return True
-        if self.min_separation + 2 * self.integration_error < separation:
+        if self.min_separation < separation:
             return False
         return None
 
@@ -134,19 +126,18 @@ def _pairwise_minimum(points) -> np.ndarray:
     return np.linalg.norm(points[:, i] - points[:, j], axis=-1).min(axis=1)
 
 
-def _continuous_certificate(q, u, dt: float, drift) -> float:
+def _continuous_certificate(q, u, dt: float) -> float:
     """A lower bound of the least pairwise distance of unicycles between their samples.
 
-    ``q`` (K, N, 3) are the samples, within ``drift`` (K, N) of the exact states, and ``u``
+    ``q`` (K, N, 3) are the exact states at the samples (the closed-form flow) and ``u``
     (K - 1, N, 2) the controls held on each step.  On a step, vehicle ``i`` moves along an arc
     with ``|p''| = |v_i w_i|``, so it stays within ``|v_i w_i| dt^2 / 8`` of the chord between
-    its exact states (the error of linear interpolation), and that chord within the larger
-    drift of its two ends of the chord between the samples; the chords of samples of two
-    vehicles have a relative motion linear in time, whose closest approach to zero is exact.
+    its states (the error of linear interpolation); the chords of two vehicles have a relative
+    motion linear in time, whose closest approach to zero is exact.
     """
     n = q.shape[1]
     if n < 2 or len(u) == 0:
-        return float((_pairwise_minimum(q[:, :, :2]) - 2 * drift.max(axis=1)).min())
+        return float(_pairwise_minimum(q[:, :, :2]).min())
     i, j = np.triu_indices(n, 1)
     r = q[:, i, :2] - q[:, j, :2]
     r0, d = r[:-1], r[1:] - r[:-1]
@@ -155,24 +146,8 @@ def _continuous_certificate(q, u, dt: float, drift) -> float:
         s = np.where(dd > 0, -np.einsum("kpc,kpc->kp", r0, d) / np.where(dd > 0, dd, 1.0), 0.0)
     s = np.clip(s, 0.0, 1.0)
     closest = np.linalg.norm(r0 + s[..., None] * d, axis=-1)
-    bend = dt**2 / 8 * np.abs(u[..., 0] * u[..., 1]) + drift[1:]   # drift grows: the later end
+    bend = dt**2 / 8 * np.abs(u[..., 0] * u[..., 1])
     return float((closest - bend[:, i] - bend[:, j]).min())
-
-
-def _rk4_error(u, dt: float) -> np.ndarray:
-    """Bound of the position error of one RK4 step of the unicycle under held ``u`` (..., 2):
-    Simpson's rule on ``v (cos theta, sin theta)``, ``sqrt(2) |v| w^4 dt^5 / 2880``."""
-    return np.sqrt(2.0) * np.abs(u[..., 0]) * u[..., 1] ** 4 * dt**5 / 2880
-
-
-def _unicycle_step(state, v, w, dt: float) -> np.ndarray:
-    """One RK4 step (:func:`thesislib.models.rk4_step`) of the unicycle (2.17),
-    :data:`thesislib.models.unicycle`, for every vehicle of ``state`` (..., 3) with its
-    ``(v, w)`` held."""
-    shape = state.shape
-    controls = np.stack([np.ravel(v), np.ravel(w)])
-    step = rk4_step(lambda x: unicycle.f(x, controls), state.reshape(-1, 3).T, dt)
-    return step.T.reshape(shape)
 
 
 def _reference(path: Motion, t: np.ndarray, eps: float = 1e-4):
@@ -237,11 +212,11 @@ def execute(plan: Reorganization, headings, mode: str = "track", dt: float = 0.0
       which it arrives, less than ``speed dt``), and the vehicles stand apart at their starts
       while they turn.  Arcs need ``speed / radius <= w_max``.
 
-    The control is held on each step of ``dt`` and the unicycle integrated by one RK4 step,
-    :func:`thesislib.models.rk4_step` (under a constant ``(v, w)`` it moves along an arc,
-    which RK4 follows to ``Execution.integration_error``), so
-    ``Execution.separation_certificate`` bounds the distance of the continuous-time system
-    between the samples too.  :func:`execute_many` runs many plans at once.
+    The control is held on each step of ``dt`` and the unicycle moved by its exact flow,
+    :func:`thesislib.models.unicycle_flow` (under a constant ``(v, w)`` it moves along an
+    arc), so the samples are states of the continuous-time system and
+    ``Execution.separation_certificate`` bounds the distance between the samples too.
+    :func:`execute_many` runs many plans at once.
 
     Parameters
     ----------
@@ -416,20 +391,18 @@ def _simulate(plans, headings, v_max, mode, dt, w_max, gains, settle) -> list:
         v = np.where(turning, 0.0, v)
         w = np.where(turning, np.clip(wrap_angle(first - theta) / dt, -w_max, w_max), w)
         u[k, ..., 0], u[k, ..., 1] = v, w
-        q[k + 1] = _unicycle_step(state, v, w, dt)
+        q[k + 1] = unicycle_flow(state, v, w, dt)
     runs = []
     for b, plan in enumerate(plans):
         last = int(steps[b]) + 1
         q_b, u_b, reference = q[:last, b], u[: last - 1, b], p_d[:last, b]
         targets = np.array([path.end for path in plan.paths])
-        drift = np.concatenate([np.zeros((1, n)), np.cumsum(_rk4_error(u_b, dt), axis=0)])
         runs.append(Execution(
             t=t[:last].copy(), q=q_b.copy(), reference=reference.copy(), u=u_b.copy(),
             mode=mode, align_time=float(align[b]),
             min_separation=float(_pairwise_minimum(q_b[:, :, :2]).min()),
-            separation_certificate=_continuous_certificate(q_b, u_b, dt, drift),
+            separation_certificate=_continuous_certificate(q_b, u_b, dt),
             max_deviation=float(np.linalg.norm(q_b[:, :, :2] - reference, axis=-1).max()),
-            arrival_error=float(np.linalg.norm(q_b[-1, :, :2] - targets, axis=-1).max()),
-            integration_error=float(drift[-1].max())))
+            arrival_error=float(np.linalg.norm(q_b[-1, :, :2] - targets, axis=-1).max())))
     return runs
 
