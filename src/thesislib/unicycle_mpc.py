@@ -697,6 +697,16 @@ def obstacle_parameters(obstacles, slots: int) -> np.ndarray:
     return np.array(rows, dtype=float).ravel()
 
 
+class _DiscSlot:
+    """Obstacle slot ``j`` of :func:`stabilizer`: a disc whose centre, velocity and radius are
+    entries of the problem's parameters ``p`` (symbols inside the NLP, numbers outside), for
+    :meth:`~thesislib.obstacles.Disc.constraint`, which reads only these three attributes."""
+
+    def __init__(self, p, j: int):
+        cx, cy, vx, vy, radius = (p[OBSTACLE_PARAMETERS * j + i] for i in range(OBSTACLE_PARAMETERS))
+        self.centre, self.velocity, self.radius = (cx, cy), (vx, vy), radius
+
+
 class _SceneOptimizer:
     """A prebuilt optimiser bound to one scene's parameters for one run (the Optimizer
     protocol of :func:`run_mpc`)."""
@@ -816,12 +826,9 @@ def stabilizer(delta: float = 0.1, Tp: float = DEFAULT_TP, Tc: float | None = No
         return design.terminal_cost(q, ops, 1e-10)
 
     def obstacle_constraint(q, t, p, ops):
-        rows = []
-        for j in range(slots):
-            cx, cy, vx, vy, radius = (p[OBSTACLE_PARAMETERS * j + i] for i in range(5))
-            dx, dy = q[0] - (cx + vx * t), q[1] - (cy + vy * t)
-            rows.append((radius + margin) ** 2 - dx**2 - dy**2)
-        return rows
+        # each slot's disc where it is at t, by the obstacle protocol's own constraint
+        return [Disc.constraint(_DiscSlot(p, j), q[:2], t, margin, ops)
+                for j in range(slots)]
 
     def brake(q):
         return np.zeros(2)
