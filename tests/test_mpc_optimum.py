@@ -90,11 +90,12 @@ def test_the_first_control_is_the_finite_horizon_lqr(delta, Tp, substeps):
         x0 = np.array(q0)
         plan = controller.solve(0.0, x0)
         assert plan.success
-        np.testing.assert_allclose(plan.u[0], -gains[0] @ x0, rtol=1e-7, atol=1e-9)
-        assert plan.cost == pytest.approx(x0 @ P_0 @ x0, rel=1e-9)
+        # (measured: 2e-15 apart; the NLP of a convex LQ problem is solved exactly)
+        np.testing.assert_allclose(plan.u[0], -gains[0] @ x0, rtol=1e-10, atol=1e-11)
+        assert plan.cost == pytest.approx(x0 @ P_0 @ x0, rel=1e-11)
         # and the whole plan: u_k = -K_k x_k along the predicted states
         for k in range(steps):
-            np.testing.assert_allclose(plan.u[k], -gains[k] @ plan.q[k], rtol=1e-6, atol=1e-8)
+            np.testing.assert_allclose(plan.u[k], -gains[k] @ plan.q[k], rtol=1e-9, atol=1e-10)
 
 
 def test_a_wrong_horizon_in_the_reference_breaks_the_agreement():
