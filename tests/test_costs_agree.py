@@ -197,7 +197,7 @@ def test_formation_layer_cost_agrees():
 COVERED = {
     "ocp.running_cost", "ocp.terminal_cost",
     "StabilizingDesign.terminal_cost", "BangBangMPC.running_cost",
-    "TrajectoryLayer.running_cost",
+    "TrajectoryLayer.running_cost", "PathFollowingOptimizer.running_cost",
 }
 #: cost factories, whose returned ``cost(q, u, ops)`` / ``cost(q, ops)`` is checked above
 FACTORIES = {"quadratic_cost", "quadratic_terminal_cost"}
@@ -235,3 +235,19 @@ def test_every_cost_with_an_ops_path_is_checked_here():
     assert not [name for owner, name, _ in _public_callables()
                 if owner in ("pathfollow", "PathFollowingMPC", "WholePathProblem")
                 and "cost" in name]
+
+
+def test_the_path_following_loop_cost_is_zero_on_both_paths():
+    """``PathFollowingOptimizer.running_cost`` is zero (the cost (6.21) is on the error to a
+    moving reference, which L(q, u) cannot see), with NumPy and with CasADi."""
+    import casadi as ca
+
+    from thesislib import pathfollow
+
+    controller = pathfollow.PathFollowingMPC(pathfollow.figure_eight())
+    optimizer = pathfollow.PathFollowingOptimizer(controller, tau_start=0.0)
+    rng = np.random.default_rng(3)
+    for _ in range(20):
+        q, u = rng.normal(size=3), rng.normal(size=2)
+        assert float(optimizer.running_cost(q, u, np)) == 0.0
+        assert float(ca.DM(optimizer.running_cost(ca.DM(q), ca.DM(u), ca))) == 0.0

@@ -228,3 +228,32 @@ def speed_pairs(v, w, v_name: str, w_name: str) -> tuple[np.ndarray, np.ndarray]
         raise ValueError(f"{v_name} and {w_name} must be scalars or 1-D arrays of one shape; "
                          f"got {v_array.shape} and {w_array.shape}")
     return v_array, w_array
+
+
+def same_option(built, value) -> bool:
+    """Whether an option given beside a prebuilt object equals the one it was built with:
+    None only equals None, strings and booleans compare exactly, numbers and arrays within
+    1e-12 (relative and absolute), anything else (a design dataclass) by ``==``."""
+    if built is None or value is None:
+        return built is value
+    if isinstance(built, str | bool) or isinstance(value, str | bool):
+        return bool(built == value)
+    try:
+        first, second = np.asarray(built, dtype=float), np.asarray(value, dtype=float)
+    except (TypeError, ValueError):
+        return bool(built == value)
+    return first.shape == second.shape and bool(np.allclose(first, second, rtol=1e-12,
+                                                            atol=1e-12))
+
+
+def check_prebuilt(given: dict, built: dict, prebuilt: str) -> None:
+    """The one check of "a prebuilt object or the options to build it": every option in
+    ``given`` must be one the prebuilt object records in ``built`` and equal to it
+    (:func:`same_option`), otherwise a ValueError names the option and both values."""
+    for name, value in given.items():
+        if name not in built:
+            raise ValueError(f"{name!r} is not an option the prebuilt {prebuilt} records; pass "
+                             "it to the constructor instead")
+        if not same_option(built[name], value):
+            raise ValueError(f"{name}={value!r} contradicts the prebuilt {prebuilt}, built with "
+                             f"{name}={built[name]!r}; pass one or the other")

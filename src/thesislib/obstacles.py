@@ -36,6 +36,7 @@ __all__ = [
     "Disc",
     "Rectangle",
     "as_obstacles",
+    "disc_constraint",
 ]
 
 
@@ -374,9 +375,7 @@ class Disc:
         -------
         float or casadi expression
         """
-        dx = position[0] - (self.centre[0] + self.velocity[0] * t)
-        dy = position[1] - (self.centre[1] + self.velocity[1] * t)
-        return (self.radius + clearance) ** 2 - dx**2 - dy**2
+        return disc_constraint(self.parameters(), position, t, clearance, ops)
 
 
 @dataclass(frozen=True)
@@ -650,6 +649,40 @@ class Rectangle:
         outside = ops.sqrt(ox**2 + oy**2 + floor)
         inside = ops.fmin(ops.fmax(ex, ey), 0.0)
         return clearance - (outside + inside)
+
+
+def disc_constraint(parameters, position, t, clearance, ops=np):
+    """``(radius + clearance)^2 - |position - centre(t)|^2`` for a disc given by its five
+    numbers, ``<= 0`` outside: the one formula of a disc's constraint.
+
+    :meth:`Disc.constraint` calls it with the disc's own numbers; a problem built once for
+    many scenes (an MPC's obstacle slots) calls it with the slot's parameter symbols.
+
+    Parameters
+    ----------
+    parameters : sequence of 5 numbers or casadi expressions
+        ``(centre x, centre y, velocity x, velocity y, radius)``, as :meth:`Disc.parameters`.
+    position : array_like or casadi expression, shape (2,)
+    t : float or casadi expression
+        Time (s).
+    clearance : float or casadi expression
+        Distance (m) to keep from the boundary.
+    ops : module, default numpy
+        ``numpy`` or ``casadi`` (not used: the formula is plain arithmetic).
+
+    Returns
+    -------
+    float or casadi expression
+
+    Examples
+    --------
+    >>> disc_constraint((0.0, 0.0, 1.0, 0.0, 1.0), (3.0, 0.0), 1.0, 0.5)
+    -1.75
+    """
+    cx, cy, vx, vy, radius = (parameters[k] for k in range(5))
+    dx = position[0] - (cx + vx * t)
+    dy = position[1] - (cy + vy * t)
+    return (radius + clearance) ** 2 - dx**2 - dy**2
 
 
 def as_obstacles(obstacles, name: str = "obstacles", static: bool = False,

@@ -50,6 +50,7 @@ from scipy.linalg import eigh, solve_discrete_are
 from ._threads import single_threaded_call
 from ._validate import (
     callable_or_none,
+    check_prebuilt,
     nonnegative_integer,
     nonnegative_number,
     positive_integer,
@@ -1478,18 +1479,6 @@ def _same_path(first: Path, second: Path) -> bool:
     return bool(np.allclose(first.point(taus), second.point(taus), rtol=0.0, atol=1e-12))
 
 
-def _same_option(built, value) -> bool:
-    if built is None or value is None:
-        return built is value
-    if isinstance(built, str) or isinstance(value, str):
-        return built == value
-    try:
-        return bool(np.allclose(np.asarray(built, dtype=float), np.asarray(value, dtype=float),
-                                rtol=1e-12, atol=1e-12))
-    except (TypeError, ValueError):
-        return False
-
-
 @single_threaded_call
 def follow(path: Path, q0, t_final: float, seed: int = 0, noise: NoiseModel | None | bool = True,
            controller: PathFollowingMPC | None = None, plant_substeps: int = 10,
@@ -1574,9 +1563,7 @@ def follow(path: Path, q0, t_final: float, seed: int = 0, noise: NoiseModel | No
             built = getattr(controller, name, None)
             if name not in _CONTROLLER_OPTIONS:
                 raise ValueError(f"{name!r} is not an option of PathFollowingMPC")
-            if not _same_option(built, value):
-                raise ValueError(f"{name}={value!r} contradicts the prebuilt controller, built "
-                                 f"with {name}={built!r}; pass one or the other")
+            check_prebuilt({name: value}, {name: built}, "controller")
     delta = controller.delta
     steps = steps_of(t_final, delta, "t_final", "delta")
     plant_substeps = positive_integer(plant_substeps, "plant_substeps")

@@ -22,6 +22,7 @@ import numpy as np
 from scipy.optimize import minimize
 
 from ._validate import (
+    check_prebuilt,
     nonnegative_integer,
     nonnegative_number,
     positive_integer,
@@ -35,7 +36,7 @@ from .feedback import BangBangFeedback, KAuxParameters, TargetSet, k_aux_law, k_
 from .geometry import wrap_angle
 from .models import KinematicModel, unicycle
 from .mpc import MPCResult, Plan, SampledDataMPC, horizon_steps, run_mpc
-from .obstacles import Disc, as_obstacles
+from .obstacles import Disc, as_obstacles, disc_constraint
 from .ocp import running_cost as thesis_running_cost
 from .ocp import terminal_cost
 
@@ -697,16 +698,6 @@ def obstacle_parameters(obstacles, slots: int) -> np.ndarray:
     return np.array(rows, dtype=float).ravel()
 
 
-class _DiscSlot:
-    """Obstacle slot ``j`` of :func:`stabilizer`: a disc whose centre, velocity and radius are
-    entries of the problem's parameters ``p`` (symbols inside the NLP, numbers outside), for
-    :meth:`~thesislib.obstacles.Disc.constraint`, which reads only these three attributes."""
-
-    def __init__(self, p, j: int):
-        cx, cy, vx, vy, radius = (p[OBSTACLE_PARAMETERS * j + i] for i in range(OBSTACLE_PARAMETERS))
-        self.centre, self.velocity, self.radius = (cx, cy), (vx, vy), radius
-
-
 class _SceneOptimizer:
     """A prebuilt optimiser bound to one scene's parameters for one run (the Optimizer
     protocol of :func:`run_mpc`)."""
@@ -827,7 +818,8 @@ def stabilizer(delta: float = 0.1, Tp: float = DEFAULT_TP, Tc: float | None = No
 
     def obstacle_constraint(q, t, p, ops):
         # each slot's disc where it is at t, by the obstacle protocol's own constraint
-        return [Disc.constraint(_DiscSlot(p, j), q[:2], t, margin, ops)
+        return [disc_constraint(p[OBSTACLE_PARAMETERS * j: OBSTACLE_PARAMETERS * (j + 1)],
+                                q[:2], t, margin, ops)
                 for j in range(slots)]
 
     def brake(q):
@@ -868,10 +860,4 @@ def _check_prebuilt(optimizer, given: dict) -> None:
         raise ValueError(f"options {sorted(given)} were given beside a prebuilt optimizer that "
                          "does not record its options; pass them to the optimiser's constructor "
                          "instead")
-    for name, value in given.items():
-        exact = name in ("design", "solver", "jit")
-        same = value == built[name] if exact else math.isclose(
-            float(value), float(built[name]), rel_tol=1e-12, abs_tol=1e-12)
-        if not same:
-            raise ValueError(f"{name}={value!r} contradicts the prebuilt optimizer, built with "
-                             f"{name}={built[name]!r}; pass one or the other")
+    check_prebuilt(given, built, "optimizer")

@@ -42,7 +42,7 @@ from ..geometry import closest_point
 from ..lqr import sampled_data_lqr
 from ..models import KinematicModel, mismatched_unicycle, unicycle, unicycle_exact
 from ..mpc import MPCResult, Plan, SampledDataMPC, run_mpc
-from ..obstacles import Disc, as_obstacles
+from ..obstacles import Disc, as_obstacles, disc_constraint
 from ..ocp import running_cost
 from ..pathfollow import Path, PathFollowingMPC, PathFollowingResult, figure_eight, follow
 from ..tracking import linearized_error_model, tracking_error
@@ -798,7 +798,7 @@ def tracking_mpc(v_d: float = 0.5, w_d: float = 0.2,
         rows = []
         for j in range(slots):
             slot = p[_SLOT * j: _SLOT * (j + 1)]
-            rows.append(_DiscSlot(slot).constraint(q[:2], t, slot[5], ops))
+            rows.append(disc_constraint(slot[:5], q[:2], t, slot[5], ops))
         return rows
 
     def linear_feedback(q):
@@ -825,18 +825,6 @@ def tracking_mpc(v_d: float = 0.5, w_d: float = 0.2,
 #: Parameters per obstacle slot of :func:`tracking_mpc`: centre (2), velocity (2), radius and
 #: the clearance kept from it.
 _SLOT = 6
-
-
-class _DiscSlot:
-    """One obstacle slot of :func:`tracking_mpc`: a disc whose centre, velocity and radius are
-    parameters of the NLP.  Its constraint is :meth:`Disc.constraint`'s own arithmetic, which
-    reads only these three attributes, applied to the symbols."""
-
-    def __init__(self, p):
-        self.centre, self.velocity, self.radius = (p[0], p[1]), (p[2], p[3]), p[4]
-
-    def constraint(self, position, t, clearance, ops):
-        return Disc.constraint(self, position, t, clearance, ops)  # type: ignore[arg-type]
 
 
 def tracking_parameters(optimizer: SampledDataMPC, obstacles=()) -> np.ndarray:

@@ -20,6 +20,7 @@ import numpy as np
 from .._threads import single_threaded_call
 from .._validate import (
     callable_or_none,
+    check_prebuilt,
     nonnegative_number,
     positive_integer,
     real_array,
@@ -408,9 +409,8 @@ def _prebuilt_design(given, built, name: str, prebuilt: str):
     """The design of a prebuilt part of the loop: the one check of "a prebuilt object or the
     options to build it" in this package.  ``given`` (the design argument beside the prebuilt
     object) must be None or equal to the one it was built with."""
-    if given is not None and given != built:
-        raise ValueError(f"{name}={given} contradicts the prebuilt {prebuilt}, built with "
-                         f"{built}: pass one or the other")
+    if given is not None:
+        check_prebuilt({name: given}, {name: built}, prebuilt)
     return built
 
 
