@@ -16,6 +16,7 @@ from ._validate import positive_integer, real_array, real_number, short
 
 __all__ = [
     "wrap_angle",
+    "wrap_array",
     "heading_to",
     "rotation_matrix",
     "rotate",
@@ -71,12 +72,28 @@ def wrap_angle(angle, ops=np):
         # (Python's float % rounds as np.mod does: fmod, then the divisor's sign)
         scalar = math.pi - (math.pi - angle) % (2.0 * math.pi)
         return math.pi if scalar <= -math.pi else scalar
-    angle = real_array(angle, "angle")
+    wrapped = wrap_array(real_array(angle, "angle"))
+    return wrapped if wrapped.ndim else float(wrapped)
+
+
+def wrap_array(angle: np.ndarray) -> np.ndarray:
+    """:func:`wrap_angle`'s arithmetic on a float array, without its checks (for callers that
+    checked their arrays already, such as :meth:`thesislib.models.KinematicModel.wrap`).
+
+    Parameters
+    ----------
+    angle : numpy.ndarray
+        Angles (rad); NaN stays NaN.
+
+    Returns
+    -------
+    numpy.ndarray
+        The wrapped angles, in ``(-pi, pi]``.
+    """
     wrapped = np.pi - np.mod(np.pi - angle, 2.0 * np.pi)
     # just above pi, pi - angle rounds to -2 pi + pi - angle = 2 pi in np.mod, and the result
     # to -pi, outside (-pi, pi]: that is pi
-    wrapped = np.where(wrapped <= -np.pi, np.pi, wrapped)
-    return wrapped if wrapped.ndim else float(wrapped)
+    return np.where(wrapped <= -np.pi, np.pi, wrapped)
 
 
 def _symbolic(value) -> bool:

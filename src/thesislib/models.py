@@ -26,6 +26,7 @@ import numpy as np
 import sympy as sp
 
 from ._validate import positive_integer, positive_number, real_array, steps_of
+from .geometry import wrap_array
 
 __all__ = [
     "KinematicModel",
@@ -168,8 +169,7 @@ class KinematicModel:
         """
         q = np.array(q, dtype=float)
         for i in self.angles:
-            wrapped = np.pi - np.mod(np.pi - q[..., i], 2.0 * np.pi)
-            q[..., i] = np.where(wrapped <= -np.pi, np.pi, wrapped)   # just above pi: not -pi
+            q[..., i] = wrap_array(q[..., i])
         return q
 
     @property

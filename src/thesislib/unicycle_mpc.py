@@ -171,7 +171,7 @@ class HeadingTerminalSet:
         x, y, theta = q[0], q[1], q[2]
         along = x * ca.cos(theta) + y * ca.sin(theta)
         heading = ca.fmax(along, math.cos(self.tolerance) ** 2 * (x**2 + y**2) - along**2)
-        wrapped = ca.atan2(ca.sin(theta), ca.cos(theta))
+        wrapped = wrap_angle(theta, ca)
         sigma = ca.fmax(x**2 + y**2 - self.target.radius**2, wrapped**2 - self.target.heading**2)
         least = ca.fmin(heading, sigma)
         if self.ball_radius > 0:
