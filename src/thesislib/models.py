@@ -43,6 +43,7 @@ __all__ = [
     "unicycle_flow",
     "simulate_feedback",
     "rk4_step",
+    "first_entry",
     "cost_interval",
 ]
 
@@ -639,6 +640,55 @@ def cost_interval(model: KinematicModel, running_cost, h, substeps: int = 1, *,
     return ca.Function(name, [q, u], [first, state[n]])
 
 
+def first_entry(t, q, target, stay: bool = True) -> float:
+    """First sample time from which the state is in ``target`` (and stays until the end, if
+    ``stay``): the one "entry" rule of the library's runs.
+
+    Parameters
+    ----------
+    t : array_like, shape (K,)
+        Sample times (s).
+    q : array_like, shape (K, n)
+        States at those times.
+    target : object
+        Anything with a ``contains(q) -> bool`` method (a
+        :class:`~thesislib.feedback.TargetSet`, a terminal set).
+    stay : bool, default True
+        Require the state to stay in ``target`` until the last sample.
+
+    Returns
+    -------
+    float
+        The time (s); ``inf`` if there is none.
+
+    Raises
+    ------
+    ValueError
+        If ``target`` has no ``contains`` method.
+
+    Examples
+    --------
+    >>> class Positive:
+    ...     def contains(self, q):
+    ...         return q[0] > 0
+    >>> first_entry([0.0, 1.0, 2.0, 3.0], [[-1.0], [1.0], [-1.0], [1.0]], Positive())
+    3.0
+    >>> first_entry([0.0, 1.0, 2.0, 3.0], [[-1.0], [1.0], [-1.0], [1.0]], Positive(), stay=False)
+    1.0
+    """
+    if not callable(getattr(target, "contains", None)):
+        raise ValueError(f"target must have a contains(q) method; got {target!r}")
+    inside = np.array([bool(target.contains(state)) for state in np.asarray(q)], dtype=bool)
+    if stay:
+        outside = np.flatnonzero(~inside)
+        if outside.size == 0:
+            return float(t[0])
+        k = int(outside[-1]) + 1
+        return float(t[k]) if k < len(t) else math.inf
+    hits = np.flatnonzero(inside)
+    return float(t[hits[0]]) if hits.size else math.inf
+
+
 @dataclass(frozen=True)
 class Trajectory:
     """A simulated trajectory, the result of :func:`simulate`.
@@ -678,13 +728,7 @@ class Trajectory:
         ValueError
             If ``target`` has no ``contains`` method.
         """
-        if not callable(getattr(target, "contains", None)):
-            raise ValueError("target must have a contains(q) method")
-        inside = np.array([target.contains(q) for q in self.q])
-        if inside.all():
-            return float(self.t[0])
-        k = int(np.flatnonzero(~inside)[-1]) + 1
-        return float(self.t[k]) if k < len(self.t) else math.inf
+        return first_entry(self.t, self.q, target)
 
 
 @dataclass(frozen=True)

@@ -29,7 +29,7 @@ from .._validate import (
     short,
     steps_of,
 )
-from ..models import KinematicModel, cost_interval
+from ..models import KinematicModel, cost_interval, first_entry
 from .controller import Optimizer, Plan
 
 __all__ = [
@@ -174,17 +174,7 @@ class MPCResult:
         ValueError
             If ``target`` has no ``contains(q)`` method.
         """
-        if not callable(getattr(target, "contains", None)):
-            raise ValueError(f"target must have a contains(q) method; got {short(target)}")
-        inside = np.array([target.contains(q) for q in self.q])
-        if stay:
-            outside = np.flatnonzero(~inside)
-            if outside.size == 0:
-                return float(self.t[0])
-            k = outside[-1] + 1
-            return float(self.t[k]) if k < len(self.t) else math.inf
-        hits = np.flatnonzero(inside)
-        return float(self.t[hits[0]]) if hits.size else math.inf
+        return first_entry(self.t, self.q, target, stay)
 
 
 def _check_optimizer(optimizer) -> None:
