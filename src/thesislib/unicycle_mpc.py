@@ -693,7 +693,7 @@ def obstacle_parameters(obstacles, slots: int) -> np.ndarray:
     slots = nonnegative_integer(slots, "slots")
     if len(discs) > slots:
         raise ValueError(f"slots={slots} is fewer than the {len(discs)} obstacles")
-    rows = [(*d.centre, *d.velocity, d.radius) for d in discs]
+    rows = [disc.parameters() for disc in discs]
     rows += [(_FAR, _FAR, 0.0, 0.0, 0.0)] * (slots - len(discs))
     return np.array(rows, dtype=float).ravel()
 
