@@ -25,7 +25,7 @@ import warnings
 import casadi as ca
 import numpy as np
 
-from thesislib import feedback, formation, models, mpc, nlp, ocp, pathfollow, unicycle_mpc
+from thesislib import feedback, formation, models, mpc, nlp, pathfollow, unicycle_mpc
 
 warnings.filterwarnings("ignore", module="do_mpc")
 # do-mpc's setup calls NumPy on CasADi values, which CasADi 3.8 warns about once.
@@ -92,48 +92,21 @@ for solver, jit in variants:
     if solver == "fatrop" and jit is None:
         default_name, default_steps, default_run = name, steps, run
 
-# do-mpc on the same OCP.
+# do-mpc on the same OCP, through the book's own adapter (the one chapter 9 compares with):
+# do-mpc sums its stage cost at the sampling instants (the library integrates L over each
+# interval) and has no terminal constraint, so S (6.6) is missing from its problem.
 try:
-    import do_mpc
+    from thesislib.book.peers import DoMPCOptimizer
+
+    do_mpc_optimizer = DoMPCOptimizer(unicycle_mpc.stabilizer())
 except ImportError:  # pragma: no cover - do-mpc is pinned in environment.txt
-    do_mpc = None
-if do_mpc is not None:
-    model = do_mpc.model.Model("discrete")
-    x = model.set_variable("_x", "q", shape=(3, 1))
-    u = model.set_variable("_u", "u", shape=(2, 1))
-    step = unicycle_mpc.stabilizer().interval            # the same RK4 interval of (6.1) as the library
-    model.set_rhs("q", step(x, u)[0])
-    model.setup()
-    controller = do_mpc.controller.MPC(model)
-    controller.settings.n_horizon = int(round(unicycle_mpc.DEFAULT_TP / DELTA))
-    controller.settings.t_step = DELTA
-    controller.settings.store_full_solution = False
-    controller.settings.supress_ipopt_output()
-    q_sym = model.x["q"]
-    # do-mpc sums its stage cost at the sampling instants (the library integrates L over each
-    # interval) and has no terminal constraint, so S (6.6) is missing from its problem.
-    controller.set_objective(lterm=DELTA * ocp.running_cost(q_sym),
-                             mterm=unicycle_mpc.THESIS_DESIGN.terminal_cost(q_sym, ca, 1e-10))
-    controller.set_rterm(u=0.0)
-    controller.bounds["lower", "_u", "u"] = -1.0
-    controller.bounds["upper", "_u", "u"] = 1.0
-    controller.setup()
-    controller.x0 = Q0.reshape(-1, 1)
-    controller.set_initial_guess()
-    state, steps, start = Q0.copy(), [], time.perf_counter()
-    cost, entry = 0.0, np.inf
-    for k in range(int(round(T_FINAL / DELTA))):
-        tic = time.perf_counter()
-        control_k = np.asarray(controller.make_step(state.reshape(-1, 1))).ravel()
-        steps.append(time.perf_counter() - tic)
-        trajectory = models.simulate(models.unicycle, state, control_k[None, :], DELTA, 20)
-        cost += ocp.continuous_cost(state, [0.0, DELTA], control_k[None, :]) - float(
-            ocp.terminal_cost(trajectory.final))
-        state = trajectory.final
-        if entry == np.inf and SIGMA.contains(state):
-            entry = (k + 1) * DELTA
+    do_mpc_optimizer = None
+if do_mpc_optimizer is not None:
+    steps = timed(do_mpc_optimizer)
+    start = time.perf_counter()
+    run = mpc.run_mpc(do_mpc_optimizer, Q0, T_FINAL)
     figures["do-mpc"] = line("do-mpc 5.1 (IPOPT, no S)", steps, time.perf_counter() - start,
-                             entry, cost)
+                             run.first_entry(SIGMA), run.closed_loop_cost)
 
 # A plain CasADi script: the same stage-wise NLP written out by hand, IPOPT, no library.
 design = unicycle_mpc.THESIS_DESIGN
