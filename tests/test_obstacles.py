@@ -212,3 +212,26 @@ def test_as_obstacles_checks_what_it_is_given():
         as_obstacles([moving], kinds=(Rectangle,))
     with pytest.raises(ValueError, match="bounding_box is decided for an obstacle at rest"):
         moving.bounding_box()
+
+
+def test_as_obstacles_refuses_a_class_for_an_obstacle():
+    """A class has the protocol's attribute names, so the runtime check alone would take it."""
+    from thesislib.obstacles import as_obstacles
+    with pytest.raises(ValueError, match="is the class Disc, not an obstacle"):
+        as_obstacles([Disc])
+    with pytest.raises(ValueError, match="must be a sequence of obstacles"):
+        as_obstacles(Rectangle)
+
+
+def test_sampled_clearance_is_below_the_exact_clearance_between_samples():
+    from thesislib.obstacles import sampled_clearance
+    rng = np.random.default_rng(5)
+    disc = Disc((0.0, 0.0), 0.4, velocity=(0.3, -0.1))
+    t = np.linspace(0.0, 2.0, 21)
+    points = np.column_stack([np.linspace(-1.5, 1.5, 21), 0.5 + 0.1 * rng.normal(size=21)])
+    speeds = np.linalg.norm(np.diff(points, axis=0), axis=1) / 0.1
+    least, bound = sampled_clearance([disc], points, t, speeds, 0.1)
+    exact = min(disc.segment_clearance(points[k], points[k + 1], t[k], t[k + 1]) for k in range(20))
+    assert bound <= exact <= least
+    with pytest.raises(ValueError, match="one entry per step"):
+        sampled_clearance([disc], points, t, speeds[:-1], 0.1)

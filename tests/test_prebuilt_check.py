@@ -16,12 +16,19 @@ class _Design:
     weight: float = 1.0
 
 
+@dataclasses.dataclass
+class _Arrays:
+    weights: np.ndarray = dataclasses.field(default_factory=lambda: np.ones(3))
+
+
 @pytest.mark.parametrize(("built", "value", "same"), [
     (None, None, True), (None, 0.0, False), (0.0, None, False),
     ("fatrop", "fatrop", True), ("fatrop", "ipopt", False), (True, True, True), (True, False, False),
     (0.1, 0.1 + 1e-15, True), (0.1, 0.1 + 1e-9, False),
     ((1.0, 2.0), np.array([1.0, 2.0]), True), ((1.0, 2.0), (1.0, 2.0, 3.0), False),
+    (True, 1, False), (1.0, True, False),
     (_Design(), _Design(), True), (_Design(), _Design(2.0), False),
+    (_Design(), _Design(1.0 + 1e-15), True), (_Arrays(), _Arrays(), True),
 ])
 def test_same_option(built, value, same):
     assert same_option(built, value) is same

@@ -7,6 +7,7 @@ wrong argument never surfaces as a ``TypeError`` deep in NumPy, CasADi or a solv
 
 from __future__ import annotations
 
+import dataclasses
 import math
 import numbers
 import reprlib
@@ -232,12 +233,20 @@ def speed_pairs(v, w, v_name: str, w_name: str) -> tuple[np.ndarray, np.ndarray]
 
 def same_option(built, value) -> bool:
     """Whether an option given beside a prebuilt object equals the one it was built with:
-    None only equals None, strings and booleans compare exactly, numbers and arrays within
-    1e-12 (relative and absolute), anything else (a design dataclass) by ``==``."""
+    None only equals None, a boolean only an equal boolean, strings exactly, numbers and arrays
+    within 1e-12 (relative and absolute), dataclasses (a design) field by field by these rules,
+    anything else by ``==``."""
     if built is None or value is None:
         return built is value
-    if isinstance(built, str | bool) or isinstance(value, str | bool):
-        return bool(built == value)
+    if isinstance(built, bool | np.bool_) or isinstance(value, bool | np.bool_):
+        return (isinstance(built, bool | np.bool_) and isinstance(value, bool | np.bool_)
+                and bool(built) == bool(value))
+    if isinstance(built, str) or isinstance(value, str):
+        return built == value
+    if dataclasses.is_dataclass(built) or dataclasses.is_dataclass(value):
+        return (type(built) is type(value)
+                and all(same_option(getattr(built, f.name), getattr(value, f.name))
+                        for f in dataclasses.fields(built)))
     try:
         first, second = np.asarray(built, dtype=float), np.asarray(value, dtype=float)
     except (TypeError, ValueError):

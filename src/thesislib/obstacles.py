@@ -37,6 +37,7 @@ __all__ = [
     "Rectangle",
     "as_obstacles",
     "disc_constraint",
+    "sampled_clearance",
 ]
 
 
@@ -721,13 +722,17 @@ def as_obstacles(obstacles, name: str = "obstacles", static: bool = False,
     >>> as_obstacles([(0, 1, 0, 1)], rectangles_from_tuples=True)
     (Rectangle(x_min=0.0, x_max=1.0, y_min=0.0, y_max=1.0),)
     """
-    if isinstance(obstacles, Obstacle):
+    if isinstance(obstacles, Obstacle) and not isinstance(obstacles, type):
         obstacles = (obstacles,)
-    if not isinstance(obstacles, Iterable) or isinstance(obstacles, str | bytes):
+    if (isinstance(obstacles, type) or not isinstance(obstacles, Iterable)
+            or isinstance(obstacles, str | bytes)):
         raise ValueError(f"{name} must be a sequence of obstacles (thesislib.obstacles.Disc, "
                          f"Rectangle or another Obstacle); got {short(obstacles)}")
     result = []
     for k, item in enumerate(tuple(obstacles)):
+        if isinstance(item, type):
+            raise ValueError(f"{name}[{k}] is the class {item.__name__}, not an obstacle: build "
+                             f"one, e.g. {item.__name__}(...)")
         if not isinstance(item, Obstacle) and rectangles_from_tuples:
             try:
                 bounds = real_array(item, f"{name}[{k}]", shape=(4,))
@@ -747,3 +752,58 @@ def as_obstacles(obstacles, name: str = "obstacles", static: bool = False,
                              "accepted here")
         result.append(item)
     return tuple(result)
+
+
+def sampled_clearance(obstacles, points, t, speeds, step: float) -> tuple[float, float]:
+    """The clearance of a finely sampled motion: the least distance at the samples, and a lower
+    bound that holds between them too (the one certificate of the library's closed loops).
+
+    Over a step of length ``step`` the moving point goes at most ``speeds[k] step / 2`` from
+    the nearer end of the step (in time) and an obstacle at most ``speed step / 2`` (a disc at
+    constant velocity; 0 for one at rest), so the distance stays above the nearer end's
+    distance less the sum.
+
+    Parameters
+    ----------
+    obstacles : sequence of Obstacle
+        Not empty; a moving one needs a ``speed`` attribute (:class:`Disc` has one).
+    points : numpy.ndarray, shape (K + 1, >=2)
+        The positions at the samples (a pose's first two entries).
+    t : numpy.ndarray, shape (K + 1,)
+        Their times (s).
+    speeds : numpy.ndarray, shape (K,)
+        A bound of the point's speed over each step (m/s).
+    step : float
+        The steps' length (s).
+
+    Returns
+    -------
+    (float, float)
+        The least sampled distance, and the certificate (m).
+
+    Raises
+    ------
+    ValueError
+        If ``obstacles`` is empty or ``speeds`` does not have one entry per step.
+
+    Examples
+    --------
+    >>> t = np.linspace(0.0, 1.0, 11)
+    >>> points = np.column_stack([t - 0.5, np.full(11, 1.0)])
+    >>> least, bound = sampled_clearance([Disc((0.0, 0.0), 0.5)], points, t, np.ones(10), 0.1)
+    >>> round(least, 12), round(bound, 12)
+    (0.5, 0.45)
+    """
+    obstacles = as_obstacles(obstacles)
+    if not obstacles:
+        raise ValueError("obstacles must not be empty")
+    speeds = np.asarray(speeds, dtype=float)
+    if speeds.shape != (len(t) - 1,):
+        raise ValueError(f"speeds must have one entry per step, shape ({len(t) - 1},); got "
+                         f"{speeds.shape}")
+    gaps = np.array([obstacle.distance(points, t) for obstacle in obstacles])
+    ends = np.minimum(gaps[:, :-1], gaps[:, 1:])
+    own = np.array([float(getattr(obstacle, "speed", 0.0)) if obstacle.moving else 0.0
+                    for obstacle in obstacles])
+    slack = (speeds[None, :] + own[:, None]) * step / 2
+    return float(gaps.min()), float(np.min(ends - slack))

@@ -66,7 +66,8 @@ from .geometry import closest_point
 from .lqr import _stabilisable, care, check_lq
 from .models import KinematicModel, rk4_step, unicycle, unicycle_exact
 from .mpc import MPCResult, Plan, Recorder, run_mpc
-from .obstacles import Disc, as_obstacles
+from .mpc.loop import fine_step_speeds
+from .obstacles import Disc, as_obstacles, sampled_clearance
 from .tracking import discretized_error_model, linearized_error_model, tracking_error
 
 __all__ = [
@@ -1598,31 +1599,14 @@ def follow(path: Path, q0, t_final: float, seed: int = 0, noise: NoiseModel | No
     fine_t = h * np.arange(run.fine_q.shape[0])
     clearance = certificate = math.inf
     if discs:
-        gaps = np.array([disc.distance(run.fine_q, fine_t) for disc in discs])
-        ends = np.minimum(gaps[:, :-1], gaps[:, 1:])
-        speeds = _step_speeds(plant, run, plant_substeps)
-        slack = (speeds[None, :] + np.array([d.speed for d in discs])[:, None]) * h / 2
-        clearance, certificate = float(gaps.min()), float(np.min(ends - slack))
+        clearance, certificate = sampled_clearance(
+            discs, run.fine_q, fine_t, fine_step_speeds(plant, run, plant_substeps), h)
     return PathFollowingResult(t=run.t, q=run.q, u=run.u, reference=optimizer.record.array("reference"),
                                tau=optimizer.record.array("tau"), nu=optimizer.record.array("nu"),
                                distance=distance, solve_times=run.solve_times,
                                statuses=run.statuses, obstacles=discs, min_clearance=clearance,
                                clearance_certificate=certificate, fallback=run.fallback,
                                fine_t=fine_t, fine_q=run.fine_q, loop=run)
-
-
-def _step_speeds(plant: KinematicModel, run: MPCResult, substeps: int) -> np.ndarray:
-    """The plant's largest planar speed over each fine step of ``run``, under the inputs held
-    on its sampling interval (the control and, where the loop had them, the exogenous inputs),
-    at the step's two ends: the state the plant was in, wrapped at the sampling instants."""
-    assert run.fine_q is not None
-    inputs = run.u if run.exogenous is None else np.column_stack([run.u, run.exogenous])
-    held = np.repeat(inputs, substeps, axis=0).T
-    before = run.fine_q[:-1].copy()
-    before[::substeps] = run.q[:-1]          # each interval starts from the wrapped state
-    start = np.asarray(plant.f(before.T, held), dtype=float)[:2]
-    end = np.asarray(plant.f(run.fine_q[1:].T, held), dtype=float)[:2]
-    return np.maximum(np.hypot(*start), np.hypot(*end))
 
 
 @dataclass(frozen=True)

@@ -34,9 +34,10 @@ from ._validate import (
 )
 from .feedback import BangBangFeedback, KAuxParameters, TargetSet, k_aux_law, k_aux_scalar
 from .geometry import wrap_angle
-from .models import KinematicModel, unicycle
+from .models import unicycle
 from .mpc import MPCResult, Plan, SampledDataMPC, horizon_steps, run_mpc
-from .obstacles import Disc, as_obstacles, disc_constraint
+from .mpc.loop import fine_step_speeds
+from .obstacles import Disc, as_obstacles, disc_constraint, sampled_clearance
 from .ocp import running_cost as thesis_running_cost
 from .ocp import terminal_cost
 
@@ -640,24 +641,10 @@ def stabilize(q0, t_final: float = 20.0, delta: float | None = None, Tp: float |
                   progress=progress, **loop)
     if not discs:
         return run
-    clearances = np.array([disc.distance(run.fine_q, run.fine_t) for disc in discs])
-    h = optimizer.delta / plant_substeps
-    speeds = _step_speeds(loop.get("plant", optimizer.model), run, plant_substeps)
-    # over each fine step: the nearer end's clearance less half the relative displacement
-    ends = np.minimum(clearances[:, :-1], clearances[:, 1:])
-    slack = (speeds[None, :] + np.array([d.speed for d in discs])[:, None]) * h / 2
-    return replace(run, obstacles=discs, min_clearance=float(clearances.min()),
-                   clearance_certificate=float(np.min(ends - slack)))
-
-
-def _step_speeds(plant: KinematicModel, run: MPCResult, substeps: int) -> np.ndarray:
-    """The plant's largest planar speed over each fine step of ``run``, under the control
-    applied on its sampling interval (at the step's two ends)."""
-    controls = np.repeat(run.u, substeps, axis=0).T
-    assert run.fine_q is not None
-    before = np.asarray(plant.f(run.fine_q[:-1].T, controls), dtype=float)[:2]
-    after = np.asarray(plant.f(run.fine_q[1:].T, controls), dtype=float)[:2]
-    return np.maximum(np.linalg.norm(before, axis=0), np.linalg.norm(after, axis=0))
+    speeds = fine_step_speeds(loop.get("plant", optimizer.model), run, plant_substeps)
+    least, certificate = sampled_clearance(discs, run.fine_q, run.fine_t, speeds,
+                                           optimizer.delta / plant_substeps)
+    return replace(run, obstacles=discs, min_clearance=least, clearance_certificate=certificate)
 
 
 #: Parameters per obstacle slot of :func:`stabilizer`: centre (2), velocity (2), radius.

@@ -28,6 +28,7 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from .._validate import (
+    check_prebuilt,
     nonnegative_integer,
     nonnegative_number,
     positive_integer,
@@ -42,7 +43,7 @@ from ..geometry import closest_point
 from ..lqr import sampled_data_lqr
 from ..models import KinematicModel, mismatched_unicycle, unicycle, unicycle_exact
 from ..mpc import MPCResult, Plan, SampledDataMPC, run_mpc
-from ..obstacles import Disc, as_obstacles, disc_constraint
+from ..obstacles import Disc, as_obstacles, disc_constraint, sampled_clearance
 from ..ocp import running_cost
 from ..pathfollow import Path, PathFollowingMPC, PathFollowingResult, figure_eight, follow
 from ..tracking import linearized_error_model, tracking_error
@@ -774,7 +775,8 @@ def tracking_mpc(v_d: float = 0.5, w_d: float = 0.2,
     v_d, w_d = real_number(v_d, "v_d"), real_number(w_d, "w_d")
     if v_d == 0:
         raise ValueError("v_d must not be zero: the linearised error model (2.44) of a reference "
-                         "at rest is not stabilisable (Lemma 14 needs v_d != 0)")
+                         "at rest is not stabilisable (it needs v_d != 0; Lemma 14 assumes both "
+                         "v_d and w_d non-zero)")
     slots = nonnegative_integer(obstacle_slots, "obstacle_slots")
     delta, u_bound = positive_number(delta, "delta"), positive_number(u_bound, "u_bound")
     allowance = nonnegative_number(allowance, "allowance")
@@ -1027,6 +1029,9 @@ def track(q0, t_final: float = 10.0, q_d0=(0.0, 0.0, 0.0), obstacles=None,
     """
     q0 = unicycle.wrap(real_array(q0, "q0", shape=(3,)))
     q_d0 = unicycle.wrap(real_array(q_d0, "q_d0", shape=(3,)))
+    if "obstacle_slots" in options:
+        raise ValueError("obstacle_slots is set by track from the obstacles given (one slot "
+                         "each); pass a prebuilt optimizer for more slots")
     unknown = set(options) - set(_TRACKING_OPTIONS)
     if unknown:
         raise ValueError(f"unknown options {sorted(unknown)}; track takes the options of "
@@ -1035,12 +1040,8 @@ def track(q0, t_final: float = 10.0, q_d0=(0.0, 0.0, 0.0), obstacles=None,
     if optimizer is None:
         optimizer = tracking_mpc(obstacle_slots=len(discs), **options)
     else:
-        built = _tracking_options(optimizer)
-        for name, value in options.items():
-            given = tuple(value) if isinstance(value, list | tuple | np.ndarray) else value
-            if given != built[name]:
-                raise ValueError(f"{name}={value!r} contradicts the prebuilt optimizer, built with "
-                                 f"{name}={built[name]!r}; pass one or the other")
+        check_prebuilt({name: value for name, value in options.items() if value is not None},
+                       _tracking_options(optimizer), "optimizer")
     parameters = tracking_parameters(optimizer, discs)
     plant_substeps = positive_integer(plant_substeps, "plant_substeps")
     steps_of(t_final, optimizer.delta, "t_final", "delta")
@@ -1054,12 +1055,9 @@ def track(q0, t_final: float = 10.0, q_d0=(0.0, 0.0, 0.0), obstacles=None,
     assert run.fine_q is not None and run.fine_t is not None
     fine_q, fine_t = run.fine_q[:, :3], run.fine_t
     if discs:
-        clearances = np.array([disc.distance(fine_q, fine_t) for disc in discs])
-        h = optimizer.delta / plant_substeps
         speed = np.repeat(np.abs(run.u[:, 0]), plant_substeps)    # the unicycle's planar speed
-        slack = (speed[None, :] + np.array([d.speed for d in discs])[:, None]) * h / 2
-        ends = np.minimum(clearances[:, :-1], clearances[:, 1:])
-        least, certificate = float(clearances.min()), float(np.min(ends - slack))
+        least, certificate = sampled_clearance(discs, fine_q, fine_t, speed,
+                                               optimizer.delta / plant_substeps)
     else:
         least = certificate = math.inf
     return ObstacleTrackingRun(
@@ -1206,7 +1204,8 @@ class TrackingObstacleOutcome:
         within a disc's margin (a robot on the reference would break a constraint).
     recovery_time : float
         From ``passed`` to the first sampling instant from which the error stays within the
-        tolerances to the end (s); ``inf`` if it never does.
+        tolerances to the end (s); 0 when that instant comes before ``passed``, ``inf`` if it
+        never comes.
     bound_excess : float
         How far an applied control lies outside the bounds (0 if none).
     """

@@ -33,6 +33,7 @@ from ..models import KinematicModel, cost_interval, first_entry
 from .controller import Optimizer, Plan
 
 __all__ = [
+    "fine_step_speeds",
     "MPCResult",
     "PlanFollower",
     "control_bounds",
@@ -629,3 +630,39 @@ def run_mpc(optimizer: Optimizer, q0, t_final: float, plant: KinematicModel | No
         exogenous=None if exogenous is None else steps_record.array("exogenous", dtype=float
                                                                     ).reshape(done, plant.m - m),
     )
+
+
+def fine_step_speeds(plant: KinematicModel, run: MPCResult, substeps: int) -> np.ndarray:
+    """The plant's largest planar speed over each fine step of ``run``, under the inputs held
+    on its sampling interval (the control and any exogenous inputs), at the step's two ends:
+    the speed bound of :func:`thesislib.obstacles.sampled_clearance`.
+
+    Parameters
+    ----------
+    plant : KinematicModel
+        The plant the run simulated; its first two states are the position.
+    run : MPCResult
+        A closed loop with its fine trajectory.
+    substeps : int
+        Fine steps per sampling interval (the run's ``plant_substeps``).
+
+    Returns
+    -------
+    numpy.ndarray, shape (K,)
+
+    Raises
+    ------
+    ValueError
+        If the run has no fine trajectory.
+    """
+    if run.fine_q is None:
+        raise ValueError("run has no fine trajectory (fine_q)")
+    # the inputs held on each interval: the control and, where the loop had them, the
+    # exogenous inputs; each interval starts from the state the plant was in (wrapped)
+    inputs = run.u if run.exogenous is None else np.column_stack([run.u, run.exogenous])
+    held = np.repeat(inputs, substeps, axis=0).T
+    before = run.fine_q[:-1].copy()
+    before[::substeps] = run.q[:-1]
+    start = np.asarray(plant.f(before.T, held), dtype=float)[:2]
+    end = np.asarray(plant.f(run.fine_q[1:].T, held), dtype=float)[:2]
+    return np.maximum(np.hypot(*start), np.hypot(*end))
