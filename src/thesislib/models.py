@@ -85,7 +85,7 @@ class KinematicModel:
     -----
     The functions of ``ops`` that a right-hand side (and a cost ``L(q, u, ops)``, a terminal
     cost or a constraint) may use, each under the same name in the three modules; the test
-    ``tests/test_ops.py`` checks that each exists and agrees with :mod:`math` on all three:
+    ``tests/test_ops.py`` checks that each exists and agrees with ``math`` on all three:
 
     ==========================================  =====  ======  =====
     ``ops.``                                    NumPy  CasADi  SymPy

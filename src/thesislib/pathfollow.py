@@ -318,7 +318,7 @@ class NoiseModel:
         """The noise ``(e1, ..., e5)`` of each of ``steps`` sampling intervals.
 
         Drawn in order from ``numpy.random.default_rng(seed)``, normal with mean zero and the
-        :attr:`variances`: the same numbers however many steps are drawn at once.
+        ``variances``: the same numbers however many steps are drawn at once.
 
         Parameters
         ----------

@@ -306,7 +306,7 @@ class BangBangMPC:
     ----------
     feedback : BangBangFeedback
     delta, Tc, Tp : float
-        As for :class:`SampledDataMPC`.
+        As for :class:`~thesislib.mpc.SampledDataMPC`.
     terminal_set : HeadingTerminalSet
     penalty : float
         Weight of the terminal-set violation.
@@ -583,15 +583,15 @@ def stabilize(q0, t_final: float = 20.0, delta: float | None = None, Tp: float |
     optimizer : SampledDataMPC, optional
         Built once by :func:`stabilizer`, to run many initial states without rebuilding it.
     stop, progress : callable, optional
-        As for :func:`run_mpc`.
+        As for :func:`~thesislib.mpc.run_mpc`.
     **loop
         ``plant``, ``disturbance``, ``measurement``, ``actuation`` and ``delay`` of
-        :func:`run_mpc` (noise, model mismatch and computation delay).
+        :func:`~thesislib.mpc.run_mpc` (noise, model mismatch and computation delay).
 
     Returns
     -------
     MPCResult
-        The closed loop of :func:`run_mpc`; with obstacles, ``min_clearance`` and
+        The closed loop of :func:`~thesislib.mpc.run_mpc`; with obstacles, ``min_clearance`` and
         ``clearance_certificate`` say how close the fine plant trajectory came to them.
 
     Raises
@@ -687,7 +687,7 @@ def obstacle_parameters(obstacles, slots: int) -> np.ndarray:
 
 class _SceneOptimizer:
     """A prebuilt optimiser bound to one scene's parameters for one run (the Optimizer
-    protocol of :func:`run_mpc`)."""
+    protocol of :func:`~thesislib.mpc.run_mpc`)."""
 
     def __init__(self, optimizer: SampledDataMPC, parameters: np.ndarray):
         self._optimizer, self._parameters = optimizer, parameters
@@ -738,7 +738,7 @@ def stabilizer(delta: float = 0.1, Tp: float = DEFAULT_TP, Tc: float | None = No
     Parameters
     ----------
     delta, Tp, Tc : float
-        Sampling time and horizons (s), see :class:`SampledDataMPC`.
+        Sampling time and horizons (s), see :class:`~thesislib.mpc.SampledDataMPC`.
     u_bound : float
         ``|v|, |w| <= u_bound``.
     substeps : int
@@ -746,10 +746,10 @@ def stabilizer(delta: float = 0.1, Tp: float = DEFAULT_TP, Tc: float | None = No
     design : StabilizingDesign
         Terminal cost, terminal set and k_aux (tail and fallback).
     solver : {"fatrop", "ipopt", "sqp", "rti"}, default "fatrop"
-        The NLP solver, see :class:`SampledDataMPC`.
+        The NLP solver, see :class:`~thesislib.mpc.SampledDataMPC`.
     jit : bool or None, default None
         Compile the problem's functions (``None``: when a C compiler is found), see
-        :class:`SampledDataMPC`.
+        :class:`~thesislib.mpc.SampledDataMPC`.
     obstacle_slots : int, default 0
         How many disc obstacles (:class:`~thesislib.obstacles.Disc`) the problem has room for.
     max_obstacle_speed : float, default 0
@@ -761,9 +761,9 @@ def stabilizer(delta: float = 0.1, Tp: float = DEFAULT_TP, Tc: float | None = No
         sampling instants, and is refused.
     safeguard : bool, default False
         Keep the candidate of the decrease argument when it is cheaper than the solver's plan
-        (``candidate_law`` of :class:`SampledDataMPC`, with k_aux): the optimal cost then rises
-        by at most what SC5a allows between two samples, even where the solver lands in a
-        worse local minimum (Chapter 6, "What the checks prove").  Needs ``Tc = Tp``.
+        (``candidate_law`` of :class:`~thesislib.mpc.SampledDataMPC`, with k_aux): the optimal
+        cost then rises by at most what SC5a allows between two samples, even where the solver
+        lands in a worse local minimum (Chapter 6, "What the checks prove").  Needs ``Tc = Tp``.
 
     Returns
     -------

@@ -1,23 +1,23 @@
 """Two-layer MPC control of a vehicle formation (Chapter 7): a package split by its parts.
 
-* :mod:`~thesislib.formation.tree` - the formation as a directed tree rooted at a reference
+* ``thesislib.formation.tree`` - the formation as a directed tree rooted at a reference
   vehicle (Section 7.4.3, Figure 7.2): :class:`Edge`, :class:`Formation` (its desired
   positions, and :meth:`Formation.targets`, the vehicles' places in the world for a pose of the
   reference, e.g. the targets of a reorganisation), :func:`v_formation_offsets`.
-* :mod:`~thesislib.formation.relative` - the relative models (Section 7.4.2):
+* ``thesislib.formation.relative`` - the relative models (Section 7.4.2):
   :func:`relative_pose` (Figure 7.1), :func:`relative_dynamics` and the linearisation (7.13)
   :func:`linearized_relative_model`, discretised by :func:`zero_order_hold` into (7.14).
-* :mod:`~thesislib.formation.formation_layer` - the **formation layer** (Section 7.5.2): per
+* ``thesislib.formation.formation_layer`` - the **formation layer** (Section 7.5.2): per
   vehicle, the constrained LQ problem (7.22)-(7.26) solved offline as an explicit
   piecewise-affine law (7.27) (:func:`formation_laws`, :class:`VehicleLaw`) and applied by
   lookup within the remaining share (30 %) of the wheel limits.
-* :mod:`~thesislib.formation.trajectory_layer` - the **trajectory layer** (Section 7.5.1):
+* ``thesislib.formation.trajectory_layer`` - the **trajectory layer** (Section 7.5.1):
   the Chapter 6 stabilising MPC, run centrally for the reference vehicle with the wheel-speed
   model (7.6)-(7.8), the costs (7.18)-(7.19), the horizon (7.20) and the terminal set (7.21),
   restricted to a share (70 %) of the wheel limits; any
   :class:`~thesislib.obstacles.Obstacle` becomes a constraint on the formation's slots
   (:class:`TrajectoryLayer`, :func:`formation_slots`).
-* :mod:`~thesislib.formation.loop` - the integrated loop (Section 7.5.3): :func:`simulate`
+* ``thesislib.formation.loop`` - the integrated loop (Section 7.5.3): :func:`simulate`
   with its :class:`LoopOptions`, the result :class:`FormationRun`, what passes between the
   vehicles (:func:`transmitted_bytes`) and the placement helpers.
 

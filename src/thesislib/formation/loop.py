@@ -4,8 +4,8 @@ placement helpers.
 
 Every vehicle, the reference included, is simulated with the nonlinear model (7.6)-(7.8); each
 applies ``u = u_trajectory + du``, the reference vehicle's control from the trajectory layer
-(:mod:`~thesislib.formation.trajectory_layer`) plus its own correction from the formation layer
-(:mod:`~thesislib.formation.formation_layer`).
+(``thesislib.formation.trajectory_layer``) plus its own correction from the formation layer
+(``thesislib.formation.formation_layer``).
 """
 
 from __future__ import annotations

@@ -1,12 +1,12 @@
 """The sampled-data receding-horizon loop (4.2), for any vehicle model: a small package.
 
-* :mod:`~thesislib.mpc.costs` - :func:`quadratic_cost`, :func:`quadratic_terminal_cost`, the
+* ``thesislib.mpc.costs`` - :func:`quadratic_cost`, :func:`quadratic_terminal_cost`, the
   :class:`TerminalSet` protocol and :class:`BoxTerminalSet`; angle errors are wrapped on the
   states the model names as angles.
-* :mod:`~thesislib.mpc.controller` - :class:`SampledDataMPC`, problem (4.2) built once and
+* ``thesislib.mpc.controller`` - :class:`SampledDataMPC`, problem (4.2) built once and
   solved by one of the NLP solvers of :mod:`thesislib.nlp`; :class:`Plan`, what a solve
   returns; :class:`Optimizer`, the protocol of every optimiser of the loop.
-* :mod:`~thesislib.mpc.loop` - :func:`run_mpc`, the closed loop with the plant simulated by
+* ``thesislib.mpc.loop`` - :func:`run_mpc`, the closed loop with the plant simulated by
   its own integrator, and its :class:`MPCResult`; :class:`PlanFollower`, the rule at the plant
   (applied controls within the bounds); :class:`Recorder`.
 

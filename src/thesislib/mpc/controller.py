@@ -47,7 +47,7 @@ __all__ = [
 #: Convergence tolerance of each solver in :class:`SampledDataMPC`: every solver then finds the
 #: optimum of an MPC step of Chapter 6 to within 1e-4 of its cost (``tests/test_nlp.py``).
 #: FATROP's is its scaled optimality error; it also meets the constraints to
-#: :data:`FATROP_CONSTRAINT_TOLERANCE`.
+#: ``FATROP_CONSTRAINT_TOLERANCE``.
 DEFAULT_TOLERANCES = {"ipopt": 1e-8, "fatrop": 1e-4, "sqp": 1e-5, "rti": 1e-5}
 
 #: FATROP's ``constr_viol_tol`` in :class:`SampledDataMPC` (its own default is 1e-4): a plan's
@@ -271,14 +271,14 @@ class SampledDataMPC:
         from step to step, and much slower while it changes a lot
         (``benchmarks/bench_mpc_vehicles.py``).
     tolerance : float, optional
-        Convergence tolerance of the solver; default :data:`DEFAULT_TOLERANCES`.
+        Convergence tolerance of the solver; default ``DEFAULT_TOLERANCES``.
     max_iter : int, default 200
         Iteration limit of the solver (``"rti"`` takes one step).
     solver_options : dict, optional
         Extra options of the solver itself (``{"mu_strategy": "monotone"}`` for IPOPT, ...).
         Since every solve but the first starts next to the solution, FATROP starts its barrier
         parameter at ``mu_init = 1e-6`` here and meets the constraints to
-        :data:`FATROP_CONSTRAINT_TOLERANCE`, and IPOPT warm-starts (``warm_start_init_point``)
+        ``FATROP_CONSTRAINT_TOLERANCE``, and IPOPT warm-starts (``warm_start_init_point``)
         with the adaptive barrier update.
     jit : bool or None, default None
         Compile the problem's functions with the system's C compiler: less time per solve

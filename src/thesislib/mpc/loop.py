@@ -76,7 +76,7 @@ class MPCResult:
     interval_costs : (K,) array
         ``int L`` over each sampling interval of the closed loop.
     obstacles : tuple of Disc
-        The obstacles of the run (:func:`stabilize`), empty otherwise.
+        The obstacles of the run (:func:`~thesislib.unicycle_mpc.stabilize`), empty otherwise.
     min_clearance : float
         Smallest distance from the plant's position to an obstacle's boundary over the fine
         plant trajectory (each obstacle where it is at that instant); ``inf`` without

@@ -48,7 +48,7 @@ class Execution:
     u : numpy.ndarray, shape (K - 1, N, 2)
         The controls ``(v, w)`` applied on each step.
     mode : str
-        One of :data:`EXECUTION_MODES`.
+        One of ``EXECUTION_MODES``.
     align_time : float
         How long the vehicles turned on the spot before the plan's clock started (s); 0 in
         mode "track".

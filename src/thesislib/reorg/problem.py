@@ -1,7 +1,7 @@
 """The reorganisation problem: its solution, its instance and the conflicts of its moves.
 
 :class:`Reorganization` is what every solver of ``thesislib.reorg.solvers`` returns, with
-its :class:`ReorgStatus`; :data:`OBJECTIVES` are the criteria of Section 8.2.  The private
+its :class:`ReorgStatus`; ``OBJECTIVES`` are the criteria of Section 8.2.  The private
 ``_Instance`` holds one problem as the solvers see it: the paths and lengths of every
 (vehicle, target) pair (detours around obstacles built once) and, with a separation, the
 pairs of moves (vehicle, target, speed) that come closer than it.  :func:`random_instance`
@@ -90,13 +90,13 @@ class Reorganization:
         Relative optimality gap: 0 for a proven optimum, the MILP solver's gap when it stopped
         at its time limit, None where no bound is known (the DP with separation).
     objective : str, default "max_time"
-        The criterion of Section 8.2 it minimised, one of :data:`OBJECTIVES`.
+        The criterion of Section 8.2 it minimised, one of ``OBJECTIVES``.
 
     Raises
     ------
     ValueError
         If ``status`` is not a :class:`ReorgStatus` value or ``objective`` is not one of
-        :data:`OBJECTIVES`.
+        ``OBJECTIVES``.
     """
 
     assignment: tuple
@@ -140,7 +140,7 @@ class Reorganization:
         Raises
         ------
         ValueError
-            If ``objective`` is not one of :data:`OBJECTIVES`.
+            If ``objective`` is not one of ``OBJECTIVES``.
 
         Examples
         --------
@@ -540,7 +540,7 @@ def dp_state_estimate(n_vehicles: int, n_targets: int, n_speeds: int, separated:
     ------
     ValueError
         If a count is not a positive integer or ``objective`` is not one of
-        :data:`OBJECTIVES`.
+        ``OBJECTIVES``.
     """
     N, M = positive_integer(n_vehicles, "n_vehicles"), positive_integer(n_targets, "n_targets")
     if objective not in OBJECTIVES:

@@ -76,7 +76,7 @@ def reorganize(starts, targets, speeds=(1.0,), separation: float | None = None,
         separation, a 0-1 program solved by HiGHS.
     max_states : int, optional
         For "dp", "exhaustive" and "branch_and_bound": a limit on the work (default
-        :data:`MAX_STATES`).  The DP is refused when :func:`dp_state_estimate` exceeds it, the
+        ``MAX_STATES``).  The DP is refused when :func:`dp_state_estimate` exceeds it, the
         enumeration when its number of candidates does, and the branch and bound stops after
         that many nodes (returning its best solution with status "feasible").
     time_limit : float, optional
